@@ -1,0 +1,22 @@
+"""diffterra: differentiable terramechanics in JAX.
+
+The public API is this file. SI units everywhere (m, N, Pa, rad); see the README.
+"""
+
+from ._kinematics import slip_ratio as slip_ratio
+from ._quadrature import Quadrature as Quadrature
+from ._sinkage import SinkageError as SinkageError
+from ._sinkage import Solution as Solution
+from ._sinkage import load_capacity as load_capacity
+from ._sinkage import solve as solve
+from ._sinkage import static_sinkage as static_sinkage
+from ._sweep import sweep as sweep
+from ._wheel_soil import ContactAngles as ContactAngles
+from ._wheel_soil import Forces as Forces
+from ._wheel_soil import Soil as Soil
+from ._wheel_soil import Wheel as Wheel
+from ._wheel_soil import contact_stresses as contact_stresses
+from ._wheel_soil import entry_angle as entry_angle
+from ._wheel_soil import forces as forces
+
+__version__ = "0.1.0"

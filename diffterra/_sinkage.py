@@ -1,0 +1,281 @@
+"""Sinkage from the vertical load balance Fz(z) = W (eqs. 12–15), implicitly differentiated."""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._checks import check_inputs
+from ._quadrature import DEFAULT_QUADRATURE, Quadrature
+from ._wheel_soil import (
+    ContactAngles,
+    Forces,
+    Soil,
+    Wheel,
+    _forces,
+    _params,
+    _vertical_force,
+    _pytree_dataclass,
+    _safe_pow,
+)
+
+# Status codes of `Solution.status` (failure as data; `solve(throw=True)` turns them into errors).
+CONVERGED = 0
+OVER_CAPACITY = 1  # no root below the wheel radius: load exceeds Fz(z = r)
+MAX_ITERATIONS = 2
+STATUS_MESSAGES = {
+    CONVERGED: "converged",
+    OVER_CAPACITY: "load exceeds what the soil carries at sinkage = wheel radius",
+    MAX_ITERATIONS: "sinkage solve hit the iteration limit",
+}
+
+
+class SinkageError(ValueError):
+    """The load balance Fz(z) = W has no solution (or did not converge) for some inputs."""
+
+
+@_pytree_dataclass
+class Solution(Forces):
+    """`Forces` at the sinkage that balances the load, plus solver diagnostics.
+
+    - `residual`: Fz − W [N]; `iterations`: Newton/bisection steps taken;
+    - `converged`: bool; `status`: 0 converged, 1 load over capacity, 2 iteration limit.
+    """
+
+    residual: jax.Array
+    iterations: jax.Array
+    converged: jax.Array
+    status: jax.Array
+
+
+def _default_rtol(dtype):
+    # 1e-10·W in float64 (the contract); in float32 the quadrature sums carry ~1e-7 round-off,
+    # so the floor is 2^7 machine epsilons (1.5e-5).
+    return max(1e-10, 2.0**7 * float(jnp.finfo(dtype).eps))
+
+
+def _static_sinkage(wheel, soil, load):
+    k = soil.kc / wheel.width + soil.kphi
+    base = 3.0 * load / ((3.0 - soil.n) * wheel.width * k * jnp.sqrt(2.0 * wheel.radius))
+    return _safe_pow(base, 2.0 / (2.0 * soil.n + 1.0))
+
+
+def static_sinkage(wheel: Wheel, soil: Soil, load) -> jax.Array:
+    """Static sinkage z0 [m] of a rigid wheel, Bekker's closed form (eq. 13):
+
+    z0 = (3 W / ((3 − n) b (kc/b + kφ) √(2r)))^(2/(2n + 1)).
+
+    It integrates k z(x)^n under a parabolic rim z(x) = z0 − x²/(2r) with (1 − u²)^n ≈ 1 − n u²,
+    so it is exact for n = 1 and small z/r, and otherwise a few percent off the full solve.
+    """
+    check_inputs(wheel, soil, _NO_ANGLES, slip=0.0, load=load)
+    wheel, soil, _, (w,) = _params(wheel, soil, _NO_ANGLES, load)
+    return _static_sinkage(wheel, soil, w)
+
+
+_NO_ANGLES = ContactAngles(0.0, 0.0, 0.0, 0.0)
+
+
+def _bracketed_secant(residual, z0, z_max, load, p, rtol, max_steps):
+    """Safeguarded root of residual(z) = Fz(z) − W on [0, z_max], elementwise over a batch.
+
+    Fz grows roughly like z^(n+1/2), so h(z) = Fz^p − W^p with p = 1/(n + 1/2) is nearly linear
+    in z. The first step is the power-law Newton step z·(W/Fz)^p (exact for Fz ∝ z^(n+1/2)),
+    later steps are secant steps on h, which converge superlinearly and, unlike Newton, need no
+    derivative evaluation: each step costs one fused evaluation of Fz. A step that leaves the
+    bracket [lo, hi] bisects; a step past z_max first evaluates Fz(z_max), and an entry whose
+    load exceeds Fz(z_max) ends with lo = z_max (no root: over capacity).
+
+    Returns (z, residual at z, lo, iterations).
+    """
+    dtype = z0.dtype
+    tol = rtol * load
+    load_p = _safe_pow(load, p)
+    tiny = jnp.finfo(dtype).tiny
+
+    def transformed(f):
+        fz = f + load
+        ok = fz > 0
+        return jnp.where(ok, _safe_pow(fz, p), 0.0) - load_p, ok
+
+    def cond(state):
+        return jnp.any(~state["done"]) & (state["k"] < max_steps)
+
+    def body(st):
+        z, f, h, ok = st["z"], st["f"], st["h"], st["ok"]
+        lo, hi, hi_known = st["lo"], st["hi"], st["hi_known"]
+        first = st["k"] == 0
+        # power-law step (first) or secant step on h
+        power_step = z * _safe_pow(load / jnp.where(ok, f + load, 1.0), p)
+        dz = z - st["z_prev"]
+        dh = h - st["h_prev"]
+        secant_ok = ok & st["ok_prev"] & (jnp.abs(dh) > tiny) & (dz != 0)
+        secant = z - h * dz / jnp.where(secant_ok, dh, 1.0)
+        z_try = jnp.where(first, power_step, secant)
+        valid = ok & jnp.where(first, True, secant_ok) & jnp.isfinite(z_try)
+        inside = valid & (z_try > lo) & (z_try < hi)
+        beyond = valid & (z_try >= hi) & ~hi_known
+        z_new = jnp.where(inside, z_try, jnp.where(beyond, hi, 0.5 * (lo + hi)))
+        z_new = jnp.where(st["done"], z, z_new)
+        f_new = residual(z_new)
+        h_new, ok_new = transformed(f_new)
+        below = f_new < 0
+        lo_new = jnp.where(below, z_new, lo)
+        hi_new = jnp.where(below, hi, z_new)
+        hi_known_new = hi_known | (z_new >= hi)
+        collapsed = (hi_new - lo_new) <= 4 * jnp.finfo(dtype).eps * hi_new
+        done = st["done"] | (jnp.abs(f_new) <= tol) | collapsed
+        active = ~st["done"]
+        return dict(z=z_new, f=f_new, h=h_new, ok=ok_new,
+                    z_prev=jnp.where(active, z, st["z_prev"]),
+                    h_prev=jnp.where(active, h, st["h_prev"]),
+                    ok_prev=jnp.where(active, ok, st["ok_prev"]),
+                    lo=lo_new, hi=hi_new, hi_known=hi_known_new, done=done,
+                    it=st["it"] + active.astype(jnp.int32), k=st["k"] + 1)
+
+    f0 = residual(z0)
+    h0, ok0 = transformed(f0)
+    below = f0 < 0
+    state = dict(z=z0, f=f0, h=h0, ok=ok0, z_prev=z0, h_prev=h0, ok_prev=ok0,
+                 lo=jnp.where(below, z0, 0.0), hi=jnp.where(below, z_max, z0),
+                 hi_known=~below, done=(jnp.abs(f0) <= tol) | (load <= 0),
+                 it=jnp.zeros(z0.shape, jnp.int32), k=jnp.asarray(0))
+    st = jax.lax.while_loop(cond, body, state)
+    return st["z"], st["f"], st["lo"], st["it"]
+
+
+def _tangent_solve(g, y):
+    # Fz(z) is elementwise in z, so its linearisation is diagonal: divide by g(1).
+    d = g(jnp.ones_like(y))
+    nonzero = d != 0
+    return jnp.where(nonzero, y / jnp.where(nonzero, d, 1.0), 0.0)
+
+
+# Batches are solved in chunks of this many entries (lax.map over chunks): each chunk's loop stops
+# when that chunk has converged and its working set stays in cache. Measured 2.5x faster than
+# one while loop over a 1e5 batch on a 2-core CPU (benchmarks/bench_bekker_wong.py).
+CHUNK = 1024
+
+
+def _solve(wheel, soil, angles, load, slip, quadrature, rtol, max_steps, implicit=True):
+    wheel, soil, angles, (w, s) = _params(wheel, soil, angles, load, slip)
+    if w.size <= CHUNK:
+        return _solve_broadcast(wheel, soil, angles, w, s, quadrature, rtol, max_steps, implicit)
+    shape, size = w.shape, w.size
+    pad = -size % CHUNK
+
+    def to_chunks(x):
+        return jnp.pad(x.reshape(-1), (0, pad), mode="edge").reshape(-1, CHUNK)
+
+    def from_chunks(x):
+        return x.reshape(-1)[:size].reshape(shape)
+
+    args = jax.tree.map(to_chunks, (wheel, soil, angles, w, s))
+    out = jax.lax.map(
+        lambda a: _solve_broadcast(*a, quadrature, rtol, max_steps, implicit), args)
+    return jax.tree.map(from_chunks, out)
+
+
+def _solve_broadcast(wheel, soil, angles, w, s, quadrature, rtol, max_steps, implicit):
+    rtol = _default_rtol(w.dtype) if rtol is None else rtol
+    nondiff = jax.lax.stop_gradient
+    r = nondiff(wheel.radius)
+    # start from eq. 13, kept strictly inside (0, r); a zero load sits at z = 0
+    z_static = nondiff(_static_sinkage(wheel, soil, w))
+    z_init = jnp.where(w > 0, jnp.clip(z_static, jnp.finfo(w.dtype).eps * r, 0.999 * r), 0.0)
+    p = nondiff(1.0 / (soil.n + 0.5))
+
+    def residual(z):
+        return _vertical_force(wheel, soil, angles, z, s, quadrature) - w
+
+    def root(residual_fn, z_start):
+        z, f, lo, it = _bracketed_secant(residual_fn, z_start, r, nondiff(w), p, rtol,
+                                         max_steps)
+        return z, (f, lo, it)
+
+    if implicit:
+        z, (res, lo, it) = jax.lax.custom_root(residual, z_init, root, _tangent_solve,
+                                               has_aux=True)
+    else:  # differentiate through the iterations (forward mode); tests compare with implicit
+        z, (res, lo, it) = root(residual, z_init)
+    over = lo >= r
+    # Fz = W + residual: at the root its derivative is that of W (implicit function theorem),
+    # so only Fx and T need a last quadrature pass.
+    out = _forces(wheel, soil, angles, z, s, quadrature, vertical_force=w + nondiff(res))
+    conv = ~over & (jnp.abs(res) <= rtol * w)
+    status = jnp.where(over, OVER_CAPACITY, jnp.where(conv, CONVERGED, MAX_ITERATIONS))
+    return Solution(**{f: getattr(out, f) for f in Forces.__dataclass_fields__},
+                    residual=res, iterations=it, converged=conv,
+                    status=status.astype(jnp.int32))
+
+
+_solve_jit = jax.jit(_solve, static_argnames=("quadrature", "rtol", "max_steps", "implicit"))
+
+
+def solve(wheel: Wheel, soil: Soil, angles: ContactAngles, load, slip, *,
+          quadrature: Quadrature = DEFAULT_QUADRATURE, rtol: float | None = None,
+          max_steps: int = 60, throw: bool = True) -> Solution:
+    """Steady-state rigid wheel: sinkage from Fz(z) = W, then forces and angles (eqs. 1–15).
+
+    **Arguments:**
+
+    - `wheel`, `soil`, `angles`: parameter pytrees; leaves, `load` [N] and `slip` [-] broadcast.
+    - `quadrature`: static node setting; `rtol`: |Fz − W| ≤ rtol·W (default 1e-10 in float64,
+      1.5e-5 in float32); `max_steps`: iteration cap.
+    - `throw`: on concrete (non-traced) results, raise `SinkageError` for entries that did not
+      converge. Under `jit` nothing can raise: inspect `converged` / `status`.
+
+    Sinkage is found by a bracketed Newton solve on [0, r] started from eq. 13 and differentiated
+    implicitly with `jax.lax.custom_root`: dz/dp = −(∂Fz/∂p)/(∂Fz/∂z), never through the
+    iterations. A load above `load_capacity` (Fz at z = r) returns `converged=False`, status 1,
+    and the finite forces at z = r.
+    """
+    check_inputs(wheel, soil, angles, slip=slip, load=load)
+    sol = _solve_jit(wheel, soil, angles, load, slip, quadrature, rtol, max_steps)
+    if throw and not isinstance(sol.converged, jax.core.Tracer):
+        _raise_if_failed(sol, wheel, soil, angles, load, slip)
+    return sol
+
+
+def _raise_if_failed(sol, wheel, soil, angles, load, slip):
+    conv = np.asarray(sol.converged)
+    if conv.all():
+        return
+    status = np.asarray(sol.status)
+    idx = tuple(int(i) for i in np.argwhere(~conv)[0])
+    shape = conv.shape
+    pick = lambda x: float(np.broadcast_to(np.asarray(x), shape)[idx])  # noqa: E731
+    where = f" at index {idx}" if shape else ""
+    n_bad = int((~conv).sum())
+    more = f" ({n_bad} of {conv.size} entries failed)" if conv.size > 1 else ""
+    if status[idx] == OVER_CAPACITY:
+        capacity = pick(load_capacity(wheel, soil, angles, slip))
+        raise SinkageError(
+            f"no sinkage below the wheel radius carries load={pick(load):.6g} N at "
+            f"slip={pick(slip):.6g}{where}: the largest load this soil carries at that slip is "
+            f"{capacity:.6g} N (Fz at z = r){more}. Use a wider/larger wheel, a "
+            "lighter load, or solve(..., throw=False) and read `converged`.")
+    raise SinkageError(
+        f"sinkage solve did not converge for load={pick(load):.6g} N at slip={pick(slip):.6g}"
+        f"{where}: residual {pick(sol.residual):.3g} N after {int(np.asarray(sol.iterations)[idx])}"
+        f" steps{more}.")
+
+
+@functools.partial(jax.jit, static_argnames=("quadrature",))
+def _load_capacity(wheel, soil, angles, slip, quadrature):
+    wheel, soil, angles, (s,) = _params(wheel, soil, angles, slip)
+    return _vertical_force(wheel, soil, angles, wheel.radius, s, quadrature)
+
+
+def load_capacity(wheel: Wheel, soil: Soil, angles: ContactAngles, slip, *,
+                  quadrature: Quadrature = DEFAULT_QUADRATURE) -> jax.Array:
+    """Largest load [N] the soil carries with the sinkage below the wheel radius: Fz(z = r).
+
+    Fz(z) increases on [0, r] (it peaks near z ≈ 1.8 r), so loads above this have no
+    solution in `solve`. Depends on slip through the shear term of eq. (11).
+    """
+    check_inputs(wheel, soil, angles, slip=slip)
+    return _load_capacity(wheel, soil, angles, slip, quadrature)
