@@ -1,14 +1,24 @@
-"""Quadrature on the two pieces of the wheel–soil contact arc.
+"""Quadrature on the wheel–soil contact arc.
 
-The normal stress of eq. (9) carries the factor (cos θ − cos θf)^n, which behaves like
-(θf − θ)^n at the entry angle and, through the equivalent angle θe of eq. (8), like (θ − θr)^n
-at the exit angle. For non-integer n that is an algebraic endpoint singularity, and plain
-Gauss–Legendre converges only algebraically (16 nodes: ~4e-5 relative error in Fx at n = 0.5).
+Measure the arc by d = θf − θ ∈ [0, D], D = θf − θr. The integrands of eqs. (10)–(11) are
+smooth except at four kinds of points:
 
-We integrate each piece in a variable u ∈ [0, 1] that is zero at the singular end and substitute
-u = t^q, dθ ∝ q t^(q−1) dt, then apply Gauss–Legendre in t. The integrand becomes
-t^(q(n+1)−1) × (smooth), smooth enough for Gauss–Legendre to converge quickly for every n > 0,
-with nodes that do not depend on n (so n stays a traced, differentiable parameter).
+- d = 0 (entry): σ carries (cos θ − cos θf)^n ~ d^n, an algebraic endpoint singularity;
+- d = D (exit): through the equivalent angle θe of eq. (8), σ ~ (D − d)^n;
+- d = θf − θm: the two branches of eq. (9) meet with a kink;
+- up to two points where the shear displacement j of eq. (4) changes sign (only when
+  skidding): the odd Janosi–Hanamoto law (1 − e^(−|j|/K)) sign j has a jump in its second
+  derivative there.
+
+For non-integer n plain Gauss–Legendre converges only algebraically (16 nodes: ~4e-5 relative
+error in Fx at n = 0.5), and a kink inside a piece caps it at O(N^-3). We split [0, D] at
+the three interior break points into four sub-pieces: the first holds the entry singularity and
+the last the exit singularity, each integrated with Gauss–Legendre after the substitution
+u = t^q from its singular end (the singularity u^n becomes t^(q(n+1)−1) × smooth); the middle
+ones are smooth inside and take plain Gauss–Legendre. A sign change that does not occur is
+replaced by a plain split inside the rear part, so the exit singularity stays in the last piece.
+The nodes do not depend on n, so n stays a traced, differentiable parameter, and splitting at
+the break points needs no derivative of their location: the integrand is continuous there.
 """
 
 from __future__ import annotations
@@ -25,16 +35,16 @@ class Quadrature:
 
     **Arguments:**
 
-    - `order`: Gauss–Legendre nodes per piece of the contact arc ([θm, θf] and [θr, θm]).
-    - `power`: exponent q of the substitution u = t^q that removes the endpoint singularity.
+    - `order`: Gauss–Legendre nodes in each of the four sub-pieces of the contact arc.
+    - `power`: exponent q of the end-clustering substitution.
     - `block`: nodes evaluated per fused pass (the rest is a `lax.scan` over blocks); `None`
       unrolls all nodes (fastest single evaluation, slowest compile). Must divide `order`.
 
-    The default reaches ≤ 1e-10 relative error in Fx, Fz and T for n in [0.2, 1.6]
-    (measured in `tests/test_quadrature.py` and `benchmarks/bench_bekker_wong.py`).
+    The default reaches ≤ 1e-10 relative error in Fx, Fz and T for n in [0.2, 1.6], drive and
+    skid (measured in `tests/test_misc.py` and `benchmarks/bench_bekker_wong.py`).
     """
 
-    order: int = 36
+    order: int = 32
     power: int = 4
     block: int | None = 4
 
@@ -51,17 +61,20 @@ class Quadrature:
         return int(self.order if self.block is None else self.block)
 
     def nodes(self):
-        """Nodes u ∈ (0, 1) and weights for ∫_0^1 f(u) du, as float64 NumPy arrays."""
+        """Nodes u ∈ (0, 1) and weights for ∫_0^1 f(u) du, as float64 NumPy arrays of shape
+        (2, order): row 0 clustered at u = 0 (for a singular end), row 1 plain Gauss–Legendre."""
         return _nodes(int(self.order), int(self.power))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _nodes(order: int, power: int):
+    """(u, w) of the end-clustered rule u = t^q (clustered at u = 0) and of plain
+    Gauss–Legendre, both on [0, 1], stacked as arrays of shape (2, order)."""
     t, w = np.polynomial.legendre.leggauss(order)
     t = 0.5 * (t + 1.0)
     w = 0.5 * w
-    u = t**power
-    wu = w * power * t ** (power - 1)
+    u = np.stack([t**power, t])
+    wu = np.stack([w * power * t ** (power - 1), w])
     u.setflags(write=False)
     wu.setflags(write=False)
     return u, wu

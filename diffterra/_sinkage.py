@@ -17,9 +17,9 @@ from ._wheel_soil import (
     Wheel,
     _forces,
     _params,
-    _vertical_force,
     _pytree_dataclass,
     _safe_pow,
+    _vertical_force,
 )
 
 # Status codes of `Solution.status` (failure as data; `solve(throw=True)` turns them into errors).
@@ -194,13 +194,15 @@ def _solve_broadcast(wheel, soil, angles, w, s, quadrature, rtol, max_steps, imp
     def root(residual_fn, z_start):
         z, f, lo, it = _bracketed_secant(residual_fn, z_start, r, nondiff(w), p, rtol,
                                          max_steps)
-        return z, (f, lo, it)
+        # aux leaves must be floating: custom_root's JVP builds integer zero tangents otherwise
+        return z, (f, lo, it.astype(z.dtype))
 
     if implicit:
         z, (res, lo, it) = jax.lax.custom_root(residual, z_init, root, _tangent_solve,
                                                has_aux=True)
     else:  # differentiate through the iterations (forward mode); tests compare with implicit
         z, (res, lo, it) = root(residual, z_init)
+    it = it.astype(jnp.int32)
     over = lo >= r
     # Fz = W + residual: at the root its derivative is that of W (implicit function theorem),
     # so only Fx and T need a last quadrature pass.

@@ -215,6 +215,61 @@ def contact_stresses(wheel: Wheel, soil: Soil, angles: ContactAngles, sinkage, s
 _COMPONENTS = ("x", "z", "t")
 
 
+def _shear_sign_changes(sin_tf, cos_tf, kappa, span, steps=10):
+    """Distances d = θf − θ [rad] in (0, span) where the shear displacement of eq. (4)
+    changes sign: at most two, returned as (d1, d2) with NaN-free fill values (`span`) where
+    there is none. Driving (κ = v/rω ≤ 1) never changes sign.
+
+    j/r = g(d) = d − κ (sin θf − sin(θf − d)), g(0) = 0, g'(d) = 1 − κ cos θ. For κ > 1 the
+    stationary points are θ = ±θc, θc = arccos(1/κ), so g is monotone on θ ∈ [θc, θf] (no root
+    besides d = 0), on [−θc, θc] (decreasing in d) and on θ < −θc (increasing in d): each of the
+    last two holds at most one root, found by Newton safeguarded by bisection. The
+    integrand is continuous at the roots, so no gradient is needed (`stop_gradient`).
+    """
+    sin_tf, cos_tf, kappa, span = (jax.lax.stop_gradient(x) for x in (sin_tf, cos_tf, kappa,
+                                                                       span))
+    skid = kappa > 1
+    theta_c = jnp.arccos(jnp.where(skid, 1.0 / jnp.where(skid, kappa, 1.0), 1.0))
+    theta_f = jnp.arctan2(sin_tf, cos_tf)
+
+    def g(d):
+        return d - kappa * _rim_trig(sin_tf, cos_tf, d)[1]
+
+    def root(lo, hi, decreasing):
+        lo = jnp.clip(lo, 0.0, span)
+        hi = jnp.clip(hi, 0.0, span)
+        sign = jnp.where(decreasing, 1.0, -1.0)  # sign·g > 0 at lo, < 0 at hi when a root
+        exists = skid & (hi > lo) & (sign * g(lo) > 0) & (sign * g(hi) < 0)
+
+        def newton_bisect(_, state):  # Newton, bisecting whenever the step leaves the bracket
+            d, lo, hi = state
+            _, sin_gap, cos_t, _ = _rim_trig(sin_tf, cos_tf, d)
+            g_d = d - kappa * sin_gap
+            above = sign * g_d > 0
+            lo, hi = jnp.where(above, d, lo), jnp.where(above, hi, d)
+            slope = 1.0 - kappa * cos_t
+            ok = slope != 0
+            d_new = d - g_d / jnp.where(ok, slope, 1.0)
+            # A converged root sits on the bracket edge, and XLA may round g differently in the
+            # sign test than in the step (measured): accept steps a few ulps outside the bracket.
+            tol = 16 * jnp.finfo(d.dtype).eps * span
+            inside = (d_new >= lo - tol) & (d_new <= hi + tol)
+            d = jnp.where(ok & inside, d_new, 0.5 * (lo + hi))
+            return d, lo, hi
+
+        d, lo, hi = jax.lax.fori_loop(0, steps, newton_bisect, (0.5 * (lo + hi), lo, hi))
+        return jnp.where(exists, d, span), exists
+
+    d1, ok1 = root(theta_f - theta_c, theta_f + theta_c, True)
+    d2, ok2 = root(theta_f + theta_c, span, False)
+    return (d1, ok1), (d2, ok2)
+
+
+def _sort3(a, b, c):
+    lo, hi = jnp.minimum(a, b), jnp.maximum(a, b)
+    return jnp.minimum(lo, c), jnp.maximum(lo, jnp.minimum(hi, c)), jnp.maximum(hi, c)
+
+
 def _arc_integrals(wheel, soil, angles, z, s, quadrature: Quadrature, components=_COMPONENTS):
     """∫ over [θr, θf] of (τcosθ − σsinθ, σcosθ + τsinθ, τ) dθ, plus the three angles.
 
@@ -222,25 +277,40 @@ def _arc_integrals(wheel, soil, angles, z, s, quadrature: Quadrature, components
     leading axis. Returning one stacked array keeps XLA's CPU backend to a single fused
     pass; three separate outputs split it into ~100 kernels (measured 4x slower).
 
-    Inputs are already broadcast to one shape. Both pieces are integrated in u ∈ [0, 1]
-    measured from their singular end (see `_quadrature`): on [θm, θf] θ = θf − u(θf − θm), on
-    [θr, θm] θ = θr + u(θm − θr) whose equivalent angle θe = θf − u(θf − θm) is the front node
-    itself, so the (cos − cos θf)^n factor is shared and the θm = θr division never appears.
+    Inputs are already broadcast to one shape. The arc, measured by d = θf − θ ∈ [0, D], is
+    split at the θm kink and at the shear sign change d* into three sub-pieces, each
+    integrated with the end-clustered rule of `_quadrature`. On the rear part the equivalent
+    angle of eq. (8) is θe = θf − (D − d)/(θm − θr)·(θf − θm), evaluated without dividing by
+    a zero width.
     """
     theta_f, theta_m, theta_r = _angles(wheel, angles, z, s)
     span_f, span_r = theta_f - theta_m, theta_m - theta_r
-    span_fr = theta_f - theta_r
+    span = theta_f - theta_r
     sin_tf, cos_tf = jnp.sin(theta_f), jnp.cos(theta_f)
     kappa = _slip_velocity_ratio(s)
     modulus = _stress_modulus(wheel, soil)
+    rear_ok = span_r > 0
+    rear_scale = jnp.where(rear_ok, span_f / jnp.where(rear_ok, span_r, 1.0), 0.0)
 
-    def integrands(d, gap=None):
-        gap_d, sin_gap, cos_t, sin_t = _rim_trig(sin_tf, cos_tf, d)
-        sigma = modulus * _safe_pow(gap_d if gap is None else gap, soil.n)
+    (d1, ok1), (d2, ok2) = _shear_sign_changes(sin_tf, cos_tf, kappa, span)
+    # a missing sign change becomes a plain split strictly inside the rear part, so that the
+    # exit singularity always stays in the last sub-piece
+    d1 = jnp.where(ok1, d1, span_f + (span - span_f) / 3.0)
+    d2 = jnp.where(ok2, d2, span_f + 2.0 * (span - span_f) / 3.0)
+    p1, p2, p3 = _sort3(jax.lax.stop_gradient(span_f), d1, d2)
+    # (start, end, rule) of each sub-piece in d: the clustered rule (0) starts at the singular
+    # end, the interior pieces take plain Gauss–Legendre (1)
+    pieces = ((jnp.zeros_like(p1), p1, 0), (p1, p2, 1), (p2, p3, 1), (span, p3, 0))
+
+    def integrands(d):
+        _, sin_gap, cos_t, sin_t = _rim_trig(sin_tf, cos_tf, d)
+        d_e = jnp.where(d <= span_f, d, (span - d) * rear_scale)  # θf − θ, or θf − θe (eq. 8)
+        gap = _rim_trig(sin_tf, cos_tf, d_e)[0]
+        sigma = modulus * _safe_pow(gap, soil.n)
         j = wheel.radius * (d - kappa * sin_gap)
         tau = _shear_stress(soil, sigma, j)
         parts = {"x": tau * cos_t - sigma * sin_t, "z": sigma * cos_t + tau * sin_t, "t": tau}
-        return [parts[c] for c in components], gap_d
+        return jnp.stack([parts[c] for c in components])
 
     # Nodes are visited in blocks of `quadrature.block`, unrolled inside a block and looped over
     # blocks with `lax.scan`: every operation stays elementwise over the batch, so XLA fuses a
@@ -248,25 +318,25 @@ def _arc_integrals(wheel, soil, angles, z, s, quadrature: Quadrature, components
     # on CPU than a trailing node axis), while the scan keeps trace and compile time bounded.
     u_np, w_np = quadrature.nodes()
     block = quadrature.block_size
-    u_blocks = jnp.asarray(u_np.reshape(-1, block), z.dtype)
-    w_blocks = jnp.asarray(w_np.reshape(-1, block), z.dtype)
+    # (blocks, rule, block) so that scan runs over the leading axis
+    u_blocks = jnp.asarray(u_np.reshape(2, -1, block).transpose(1, 0, 2), z.dtype)
+    w_blocks = jnp.asarray(w_np.reshape(2, -1, block).transpose(1, 0, 2), z.dtype)
 
     def add_block(acc, uw):
         u_b, w_b = uw
-        front_acc, rear_acc = acc
+        acc = list(acc)
         for i in range(block):
-            front, gap_front = integrands(u_b[i] * span_f)  # d = θf − θ; = θf − θe on the rear
-            rear, _ = integrands(span_fr - u_b[i] * span_r, gap=gap_front)
-            front_acc = front_acc + w_b[i] * jnp.stack(front)
-            rear_acc = rear_acc + w_b[i] * jnp.stack(rear)
-        return (front_acc, rear_acc), None
+            for k, (start, end, rule) in enumerate(pieces):
+                acc[k] = acc[k] + w_b[rule, i] * integrands(start + u_b[rule, i] * (end - start))
+        return tuple(acc), None
 
     zero = jnp.zeros((len(components),) + z.shape, z.dtype)
+    init = (zero,) * len(pieces)
     if u_blocks.shape[0] == 1:
-        (front_sum, rear_sum), _ = add_block((zero, zero), (u_blocks[0], w_blocks[0]))
+        sums, _ = add_block(init, (u_blocks[0], w_blocks[0]))
     else:
-        (front_sum, rear_sum), _ = jax.lax.scan(add_block, (zero, zero), (u_blocks, w_blocks))
-    integrals = span_f * front_sum + span_r * rear_sum
+        sums, _ = jax.lax.scan(add_block, init, (u_blocks, w_blocks))
+    integrals = sum(jnp.abs(end - start) * acc for (start, end, _), acc in zip(pieces, sums))
     return integrals, (theta_f, theta_m, theta_r)
 
 

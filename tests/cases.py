@@ -34,6 +34,8 @@ def hard_cases():
         ("slip1", w, soil, W20, 5000.0, 1.0),
         ("skid-0.5", w, soil, W20, 5000.0, -0.5),
         ("skid-0.9", w, soil, W20, 5000.0, -0.9),
+        # mild skid: the shear displacement changes sign inside the contact arc
+        ("skid-0.057", w, soil, W20, 6458.7, -0.057),
         ("thm=thr", w, soil, dt.ContactAngles(0.0, 0.0, 0.0, 0.0), 5000.0, 0.2),
         ("thm=thf", w, soil, dt.ContactAngles(1.0, 0.0, -0.4, 0.0), 5000.0, 0.2),
         ("tiny-load", w, rep(soil, n=0.5), W20, 1e-3, 0.2),

@@ -110,3 +110,17 @@ def test_stress_distribution_against_reference(paper):
         assert abs(ta - rt) <= 1e-9 * max(abs(rt), 1.0)
     # the peak of σ sits at θm
     assert abs(theta[np.argmax(sigma)] - tm) <= (theta[1] - theta[0])
+
+
+def test_two_shear_sign_changes():
+    """Deep sinkage, long rear arc and skid: j changes sign twice on the arc (positive →
+    negative → positive); both kinks are split out and the forces still meet 1e-9."""
+    wheel = dt.Wheel(0.4154, 0.285)
+    soil = dt.Soil(-51e3, 1886.6e3, 0.2, 4.1e3, 0.30543, 0.011)
+    angles = dt.ContactAngles(0.1, 0.0, -0.9, 0.0)
+    z, s = 0.3, -0.2
+    fx, fz, t = ref.forces(z, s, *ref.params(wheel, soil, angles))
+    out = dt.forces(wheel, soil, angles, sinkage=z, slip=s)
+    assert rel_err(out.drawbar_pull, fx) <= 1e-9
+    assert rel_err(out.vertical_force, fz) <= 1e-9
+    assert rel_err(out.torque, t) <= 1e-9

@@ -1,0 +1,251 @@
+"""Speed against accuracy of the Bekker–Wong sinkage solve, measured in one run.
+
+Rows: diffterra at several quadrature orders, float64 and float32, batch sizes 1, 1e3, 1e5;
+the paper's method (sinkage swept 0.01–0.7 m in 0.002 m steps, the step whose Fz is closest
+to W taken, here vectorised in JAX with the default quadrature); a plain SciPy implementation
+(quad + brentq, `tests/scipy_reference.py`). Errors are relative, against the SciPy reference
+at epsrel = 1e-13 on a fixed random sample of each batch. The Jacobian column is the time of
+the full Jacobian of (sinkage, Fx, T) w.r.t. the nine parameters kc, kφ, n, c, φ, K, a0, a1, b0
+(forward mode, implicit differentiation) divided by the forward solve, at the same batch.
+
+    python benchmarks/bench_bekker_wong.py [--quick] [--out benchmarks/results/bekker_wong.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+import warnings
+
+os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
+
+import jax  # noqa: E402
+
+jax.config.update("jax_enable_x64", True)
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+
+import scipy_reference as ref  # noqa: E402
+
+import diffterra as dt  # noqa: E402
+import diffterra.presets as P  # noqa: E402
+from diffterra._sinkage import _solve  # noqa: E402
+from diffterra._wheel_soil import _params, _vertical_force  # noqa: E402
+
+WHEEL = P.PAPER_WHEEL
+SOIL = P.CLAY_W20
+ANGLES = P.paper_angles("clay-w20", 5000.0)
+N_CHECK = 12  # reference solves per row
+
+
+def timeit(fn, *args, repeat=5, min_time=0.2):
+    jax.block_until_ready(fn(*args))  # compile + warm up
+    best = np.inf
+    for _ in range(repeat):
+        n, t0 = 0, time.perf_counter()
+        while True:
+            jax.block_until_ready(fn(*args))
+            n += 1
+            if time.perf_counter() - t0 > min_time:
+                break
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best
+
+
+def operating_points(size, seed=0):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(2000.0, 9000.0, size), rng.uniform(-0.3, 0.6, size)
+
+
+def reference_points(loads, slips):
+    idx = np.linspace(0, loads.size - 1, min(N_CHECK, loads.size)).astype(int)
+    p = ref.params(WHEEL, SOIL, ANGLES)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = np.array([ref.solve(loads[i], slips[i], *p)[:2] for i in idx])
+    return idx, out[:, 0], out[:, 1]
+
+
+def rel_errors(z, fx, check):
+    idx, z_ref, fx_ref = check
+    z = np.asarray(z, dtype=float)[idx]
+    fx = np.asarray(fx, dtype=float)[idx]
+    return (float(np.max(np.abs(z - z_ref) / np.abs(z_ref))),
+            float(np.max(np.abs(fx - fx_ref) / np.abs(fx_ref))))
+
+
+def cast(tree, dtype):
+    return jax.tree.map(lambda x: jnp.asarray(x, dtype), tree)
+
+
+def diffterra_rows(sizes, orders, checks):
+    rows = []
+    for dtype in (jnp.float64, jnp.float32):
+        params = cast((WHEEL, SOIL, ANGLES), dtype)
+        for order in orders:
+            quad = dt.Quadrature(order=order)
+
+            def forward(p, w, s, quad=quad):
+                sol = _solve(*p, w, s, quad, None, 60)
+                return sol.sinkage, sol.drawbar_pull, sol.torque
+
+            def jacobian(p, w, s, quad=quad):
+                wheel, soil, angles = p
+                x = jnp.stack([soil.kc, soil.kphi, soil.n, soil.c, soil.phi, soil.K,
+                               angles.a0, angles.a1, angles.b0])
+
+                def f(x):
+                    so = dt.Soil(*(x[i] for i in range(6)))
+                    an = dt.ContactAngles(x[6], x[7], x[8], angles.b1)
+                    return jnp.stack(forward((wheel, so, an), w, s))
+
+                return jax.jacfwd(f)(x)
+
+            fwd = jax.jit(forward)
+            jac = jax.jit(jacobian)
+            for size in sizes:
+                loads, slips = operating_points(size)
+                w, s = jnp.asarray(loads, dtype), jnp.asarray(slips, dtype)
+                t0 = time.perf_counter()
+                z, fx, _ = jax.block_until_ready(fwd(params, w, s))
+                compile_s = time.perf_counter() - t0
+                t = timeit(fwd, params, w, s)
+                tj = timeit(jac, params, w, s, repeat=3) if size <= 1000 else np.nan
+                ez, efx = rel_errors(z, fx, checks[size])
+                rows.append(dict(method=f"diffterra order {order}", dtype=dtype.__name__,
+                                 batch=size, solves_per_s=size / t, us_per_solve=1e6 * t / size,
+                                 err_z=ez, err_fx=efx, jac_ratio=tj / t, compile_s=compile_s))
+                print(_fmt_row(rows[-1]), flush=True)
+    return rows
+
+
+def sharded_row(size, checks):
+    devices = jax.devices()
+    if len(devices) < 2:
+        return []
+    mesh = Mesh(np.array(devices), ("batch",))
+    sharding = NamedSharding(mesh, PartitionSpec("batch"))
+    loads, slips = operating_points(size)
+    w = jax.device_put(jnp.asarray(loads), sharding)
+    s = jax.device_put(jnp.asarray(slips), sharding)
+    quad = dt.Quadrature()
+    fn = jax.jit(lambda w, s: (lambda r: (r.sinkage, r.drawbar_pull))(
+        _solve(WHEEL, SOIL, ANGLES, w, s, quad, None, 60)))
+    t = timeit(fn, w, s)
+    z, fx = fn(w, s)
+    ez, efx = rel_errors(z, fx, checks[size])
+    row = dict(method=f"diffterra default, sharded over {len(devices)} CPU devices",
+               dtype="float64", batch=size, solves_per_s=size / t, us_per_solve=1e6 * t / size,
+               err_z=ez, err_fx=efx, jac_ratio=np.nan, compile_s=np.nan)
+    print(_fmt_row(row), flush=True)
+    return [row]
+
+
+def paper_grid_rows(sizes, checks):
+    """Paper section 5.3: sweep z over 0.01–0.7 m in 2 mm steps, keep the closest Fz."""
+    grid = jnp.arange(0.01, 0.7 + 1e-12, 0.002)
+    quad = dt.Quadrature()
+    grid = jnp.minimum(grid, WHEEL.radius)  # beyond the radius the model is not defined
+
+    def solve_grid(w, s):
+        wheel, soil, angles, (ww, ss) = _params(WHEEL, SOIL, ANGLES, w, s)
+        zz = jnp.broadcast_to(grid, ww.shape + grid.shape)
+        ex = lambda x: jnp.broadcast_to(x[..., None], zz.shape)  # noqa: E731
+        fz = _vertical_force(jax.tree.map(ex, wheel), jax.tree.map(ex, soil),
+                             jax.tree.map(ex, angles), zz, ex(ss), quad)
+        k = jnp.argmin(jnp.abs(fz - ww[..., None]), axis=-1)
+        z = grid[k]
+        return z, dt.forces(WHEEL, SOIL, ANGLES, z, s).drawbar_pull
+
+    fn = jax.jit(solve_grid)
+    rows = []
+    for size in sizes:
+        loads, slips = operating_points(size)
+        w, s = jnp.asarray(loads), jnp.asarray(slips)
+        t = timeit(fn, w, s, repeat=3)
+        z, fx = fn(w, s)
+        ez, efx = rel_errors(z, fx, checks[size])
+        rows.append(dict(method="paper grid search (2 mm steps)", dtype="float64", batch=size,
+                         solves_per_s=size / t, us_per_solve=1e6 * t / size, err_z=ez,
+                         err_fx=efx, jac_ratio=np.nan, compile_s=np.nan))
+        print(_fmt_row(rows[-1]), flush=True)
+    return rows
+
+
+def scipy_row(checks):
+    loads, slips = operating_points(1000)
+    idx = checks[1000][0][:4]
+    p = ref.params(WHEEL, SOIL, ANGLES)
+    rows = []
+    for label, eps in (("SciPy quad+brentq (epsrel 1e-8)", 1e-8),):
+        t0 = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            out = [ref.solve(loads[i], slips[i], *p, epsrel=eps) for i in idx]
+        t = (time.perf_counter() - t0) / len(idx)
+        z = np.zeros(1000)
+        fx = np.zeros(1000)
+        z[idx] = [o[0] for o in out]
+        fx[idx] = [o[1] for o in out]
+        sub = (np.arange(len(idx)), checks[1000][1][:4], checks[1000][2][:4])
+        ez, efx = rel_errors(z[idx], fx[idx], sub)
+        rows.append(dict(method=label, dtype="float64", batch=1, solves_per_s=1 / t,
+                         us_per_solve=1e6 * t, err_z=ez, err_fx=efx, jac_ratio=np.nan,
+                         compile_s=np.nan))
+        print(_fmt_row(rows[-1]), flush=True)
+    return rows
+
+
+COLUMNS = ("method", "dtype", "batch", "solves_per_s", "us_per_solve", "err_z", "err_fx",
+           "jac_ratio", "compile_s")
+HEAD = ("method", "dtype", "batch", "solves/s", "µs/solve", "rel err z", "rel err Fx",
+        "Jacobian (9 params) / forward", "compile [s]")
+
+
+def _num(x, fmt):
+    return "–" if x is None or (isinstance(x, float) and np.isnan(x)) else format(x, fmt)
+
+
+def _fmt_row(r):
+    return " | ".join((r["method"], r["dtype"], f"{r['batch']:g}", _num(r["solves_per_s"], ".3g"),
+                       _num(r["us_per_solve"], ".3g"), _num(r["err_z"], ".1e"),
+                       _num(r["err_fx"], ".1e"), _num(r["jac_ratio"], ".2f"),
+                       _num(r["compile_s"], ".1f")))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="batch sizes 1 and 1e3, two orders")
+    ap.add_argument("--out", default=os.path.join(HERE, "results", "bekker_wong.md"))
+    args = ap.parse_args(argv)
+    sizes = (1, 1000) if args.quick else (1, 1000, 100_000)
+    orders = (8, 36) if args.quick else (8, 16, 24, 36)
+    print("reference solves ...", flush=True)
+    checks = {n: reference_points(*operating_points(n)) for n in sizes}
+    print(" | ".join(HEAD))
+    rows = diffterra_rows(sizes, orders, checks)
+    rows += sharded_row(sizes[-1], checks)
+    rows += paper_grid_rows(sizes[:2], checks)
+    rows += scipy_row(checks)
+    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    with open(args.out, "w") as f:
+        f.write("# Bekker–Wong sinkage solve: speed against accuracy\n\n")
+        f.write(f"Machine: {os.cpu_count()} CPU cores, JAX {jax.__version__}, devices "
+                f"{[d.platform for d in jax.devices()]}. Wheel r = 0.4154 m, b = 0.285 m, "
+                "clay at 20 % moisture (paper Table 3/4), loads 2–9 kN, slips −0.3…0.6.\n\n")
+        f.write("| " + " | ".join(HEAD) + " |\n|" + "---|" * len(HEAD) + "\n")
+        for r in rows:
+            f.write("| " + _fmt_row(r) + " |\n")
+    print(f"\nwritten {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,140 @@
+"""Exact gradients: implicit differentiation against finite differences of the reference."""
+
+import warnings
+
+import jax
+import jax.numpy as jnp
+import jax.test_util
+import numpy as np
+import pytest
+import scipy_reference as ref
+from cases import hard_cases
+
+import diffterra as dt
+from diffterra._sinkage import _solve
+
+NAMES = ["radius", "width", "kc", "kphi", "n", "c", "phi", "K", "a0", "a1", "b0", "b1",
+         "load", "slip"]
+OUTPUTS = ["sinkage", "drawbar_pull", "torque", "theta_f", "theta_m", "theta_r"]
+
+
+def pack(wheel, soil, angles, load, slip):
+    return np.array(ref.params(wheel, soil, angles) + (load, slip))
+
+
+def unpack(x):
+    return (dt.Wheel(x[0], x[1]), dt.Soil(*x[2:8]), dt.ContactAngles(*x[8:12]), x[12], x[13])
+
+
+def model_outputs(x, implicit=True):
+    if implicit:
+        sol = dt.solve(*unpack(x), throw=False)
+    else:
+        sol = _solve(*unpack(x), dt.Quadrature(), None, 60, implicit=False)
+    return jnp.stack([getattr(sol, f) for f in OUTPUTS])
+
+
+def reference_outputs(x):
+    p = tuple(x[:12])
+    load, slip = x[12], x[13]
+    z, fx, fz, t = ref.solve(load, slip, *p)
+    tf, tm, tr = ref.angles(z, p[0], *p[8:12], slip)
+    return np.array([z, fx, t, tf, tm, tr])
+
+
+def scales(x):
+    # typical magnitude of each parameter, so that steps and comparisons are relative
+    s = np.abs(x).copy()
+    s[np.array(NAMES) == "b1"] = 1.0
+    s[np.array(NAMES) == "a1"] = np.maximum(s[np.array(NAMES) == "a1"], 1.0)
+    s[np.array(NAMES) == "slip"] = np.maximum(s[np.array(NAMES) == "slip"], 0.1)
+    return np.maximum(s, 1e-300)
+
+
+def valid(x):
+    a0, a1, b0, b1, slip = x[8], x[9], x[10], x[11], x[13]
+    return b0 + b1 * slip <= a0 + a1 * slip <= 1.0
+
+
+def fd_jacobian(x, rel_step=1e-6):
+    """Central differences; at the edge of the valid domain (θr = θm) a one-sided second-order
+    difference towards the valid side, the derivative the model's formulas continue."""
+    s = scales(x)
+    cols = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for i in range(x.size):
+            h = rel_step * s[i]
+            step = np.zeros_like(x)
+            step[i] = h
+            if valid(x + step) and valid(x - step):
+                col = (reference_outputs(x + step) - reference_outputs(x - step)) / (2 * h)
+            else:
+                sign = 1.0 if valid(x + step) else -1.0
+                f0, f1, f2 = (reference_outputs(x + k * sign * step) for k in (0, 1, 2))
+                col = sign * (-3 * f0 + 4 * f1 - f2) / (2 * h)
+            cols.append(col)
+    return np.stack(cols, axis=1)
+
+
+def assert_jacobians_close(jac, ref_jac, x, rtol):
+    # compare elasticities x_i ∂y/∂x_i, relative to the largest one of each output
+    s = scales(x)
+    a, b = jac * s, ref_jac * s
+    for k, out in enumerate(OUTPUTS):
+        scale = np.max(np.abs(b[k]))
+        err = np.abs(a[k] - b[k]) / scale
+        worst = int(np.argmax(err))
+        assert err[worst] <= rtol, f"d{out}/d{NAMES[worst]}: {a[k, worst]} vs {b[k, worst]}"
+
+
+GRAD_CASES = {c[0]: c for c in hard_cases()}
+
+
+@pytest.mark.parametrize("case", ["paper", "n0.5", "skid-0.5"])
+def test_jacobian_matches_finite_differences(case, paper):
+    if case == "paper":
+        x = pack(*paper, 5000.0, 0.25)
+    else:
+        x = pack(*GRAD_CASES[case][1:])
+    jac = np.asarray(jax.jacfwd(model_outputs)(jnp.asarray(x)))
+    assert_jacobians_close(jac, fd_jacobian(x), x, rtol=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", sorted(set(GRAD_CASES) - {"thm=thf"}))
+def test_jacobian_matches_finite_differences_hard(case):
+    x = pack(*GRAD_CASES[case][1:])
+    jac = np.asarray(jax.jacfwd(model_outputs)(jnp.asarray(x)))
+    assert_jacobians_close(jac, fd_jacobian(x), x, rtol=1e-5)
+
+
+def test_reverse_mode_equals_forward_mode(paper):
+    x = jnp.asarray(pack(*paper, 5000.0, 0.25))
+    fwd = jax.jacfwd(model_outputs)(x)
+    rev = jax.jacrev(model_outputs)(x)
+    np.testing.assert_allclose(rev, fwd, rtol=1e-10, atol=1e-14 * float(jnp.max(jnp.abs(fwd))))
+
+
+def test_implicit_equals_unrolled(paper):
+    """Implicit differentiation agrees with differentiating through the solver iterations."""
+    x = jnp.asarray(pack(*paper, 6000.0, 0.3))
+    implicit = np.asarray(jax.jacfwd(model_outputs)(x))
+    unrolled = np.asarray(jax.jacfwd(lambda y: model_outputs(y, implicit=False))(x))
+    s = scales(np.asarray(x))
+    a, b = implicit * s, unrolled * s
+    for k in range(len(OUTPUTS)):
+        assert np.max(np.abs(a[k] - b[k])) <= 1e-6 * np.max(np.abs(b[k]))
+
+
+def test_forces_gradients_check_grads(paper):
+    """jax.test_util.check_grads on the fixed-sinkage forces (fwd and rev, numerical JVPs)."""
+    wheel, soil, angles = paper
+
+    def f(z, s, n, kc):
+        out = dt.forces(wheel, dt.Soil(kc, soil.kphi, n, soil.c, soil.phi, soil.K), angles,
+                        z, s)
+        return jnp.stack([out.drawbar_pull, out.vertical_force, out.torque])
+
+    jax.test_util.check_grads(f, (0.05, 0.2, 0.92, -51e3), order=1, modes=("fwd", "rev"),
+                              eps=1e-6, rtol=1e-5)

@@ -1,0 +1,143 @@
+"""Slip ratio (eq. 2), quadrature convergence, sweeps with sharding, plots and the CLI."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+import warnings
+
+import jax
+import jax.numpy as jnp
+import matplotlib
+import numpy as np
+import pytest
+import scipy_reference as ref
+
+import diffterra as dt
+import diffterra.presets as P
+
+matplotlib.use("Agg")
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def test_slip_ratio_branches_and_gradients():
+    r = 0.4
+    assert float(dt.slip_ratio(10.0, 3.0, r)) == pytest.approx((4.0 - 3.0) / 4.0)  # drive
+    assert float(dt.slip_ratio(5.0, 3.0, r)) == pytest.approx((2.0 - 3.0) / 3.0)  # skid
+    assert float(dt.slip_ratio(0.0, 3.0, r)) == pytest.approx(-1.0)  # locked wheel
+    assert float(dt.slip_ratio(2.0, 0.0, r)) == pytest.approx(1.0)  # spinning in place
+    assert float(dt.slip_ratio(0.0, 0.0, r)) == 0.0  # at rest
+    # continuous through s = 0 (rω = v) and finite gradients everywhere, rest included
+    eps = 1e-9
+    assert abs(float(dt.slip_ratio(7.5 + eps, 3.0, r)) - float(dt.slip_ratio(7.5 - eps, 3.0, r))
+               ) < 1e-9
+    for omega, v in ((0.0, 0.0), (7.5, 3.0), (0.0, 1.0), (1.0, 0.0), (1e-12, 1e-12)):
+        g = jax.grad(lambda w, u: dt.slip_ratio(w, u, r), argnums=(0, 1))(omega, v)
+        assert all(np.isfinite(float(x)) for x in g)
+    # gradient against central differences in both branches
+    for omega, v in ((10.0, 3.0), (5.0, 3.0)):
+        g = jax.grad(lambda w: dt.slip_ratio(w, v, r))(omega)
+        h = 1e-6
+        fd = (dt.slip_ratio(omega + h, v, r) - dt.slip_ratio(omega - h, v, r)) / (2 * h)
+        assert float(g) == pytest.approx(float(fd), rel=1e-7)
+
+
+def test_quadrature_converges_and_default_meets_1e10():
+    """Error vs node count falls fast; the default rule is ≤ 1e-10 for n in [0.2, 1.6]."""
+    wheel, angles = P.PAPER_WHEEL, P.paper_angles("clay-w20", 7000.0)
+    cases = [(n, z, s) for n in (0.2, 0.5, 1.0, 1.6) for z, s in ((0.05, 0.2), (0.2, 0.9))]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        refs = np.array([ref.forces(z, s, *ref.params(wheel, P.CLAY_W20, angles)[:4], n,
+                                    *ref.params(wheel, P.CLAY_W20, angles)[5:])
+                         for n, z, s in cases])
+    n = np.array([c[0] for c in cases])
+    z = np.array([c[1] for c in cases])
+    s = np.array([c[2] for c in cases])
+    soil = dt.Soil(P.CLAY_W20.kc, P.CLAY_W20.kphi, n, P.CLAY_W20.c, P.CLAY_W20.phi,
+                   P.CLAY_W20.K)
+
+    def max_err(quadrature):
+        f = dt.forces(wheel, soil, angles, z, s, quadrature=quadrature)
+        v = np.stack([f.drawbar_pull, f.vertical_force, f.torque], -1)
+        return np.max(np.abs(v - refs) / np.abs(refs))
+
+    errs = [max_err(dt.Quadrature(order=k)) for k in (8, 16, 24)]
+    assert errs[0] > errs[1] > errs[2]
+    assert errs[2] < 1e-5
+    assert max_err(dt.Quadrature()) <= 1e-10
+    # plain Gauss–Legendre (power 1) converges only algebraically: far worse at equal nodes
+    assert max_err(dt.Quadrature(order=24, power=1)) > 100 * errs[2]
+
+
+def test_sweep_matches_solve():
+    wheel, angles = P.PAPER_WHEEL, P.paper_angles("clay-w20", 5000.0)
+    soils = dt.Soil(P.CLAY_W20.kc, P.CLAY_W20.kphi, np.array([0.85, 0.92]), P.CLAY_W20.c,
+                    P.CLAY_W20.phi, P.CLAY_W20.K)
+    loads, slips = [4000.0, 6000.0, 8000.0], [0.1, 0.3]
+    out = dt.sweep(wheel, soils, angles, loads, slips)
+    assert out.sinkage.shape == (2, 3, 2)
+    one = dt.solve(wheel, dt.Soil(P.CLAY_W20.kc, P.CLAY_W20.kphi, 0.85, P.CLAY_W20.c,
+                                  P.CLAY_W20.phi, P.CLAY_W20.K), angles, 8000.0, 0.3)
+    np.testing.assert_allclose(out.drawbar_pull[0, 2, 1], one.drawbar_pull, rtol=1e-12)
+    flat = dt.sweep(wheel, P.CLAY_W20, angles, loads, slips)
+    assert flat.sinkage.shape == (3, 2)
+
+
+def test_sweep_shards_over_two_cpu_devices():
+    code = textwrap.dedent("""
+        import jax, numpy as np
+        jax.config.update("jax_enable_x64", True)
+        import diffterra as dt, diffterra.presets as P
+        assert len(jax.devices()) == 2
+        a = P.paper_angles("clay-w20", 5000.0)
+        out = dt.sweep(P.PAPER_WHEEL, P.CLAY_W20, a, [4000.0, 5000.0, 6000.0], [0.1, 0.2, 0.3])
+        one = dt.solve(P.PAPER_WHEEL, P.CLAY_W20, a, 6000.0, 0.2)
+        assert abs(float(out.sinkage[2, 1]) / float(one.sinkage) - 1) < 1e-12
+        assert out.sinkage.sharding.mesh.devices.size == 2
+    """)
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2",
+               JAX_PLATFORMS="cpu")
+    res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+
+
+def test_sweep_bad_sets():
+    a = P.paper_angles("clay-w20", 5000.0)
+    soils = dt.Soil(P.CLAY_W20.kc, P.CLAY_W20.kphi, np.array([0.8, 0.9]), np.array([1, 2, 3.0]),
+                    P.CLAY_W20.phi, P.CLAY_W20.K)
+    with pytest.raises(ValueError, match="different lengths"):
+        dt.sweep(P.PAPER_WHEEL, soils, a, [5000.0], [0.2])
+
+
+def test_plots_show_the_model():
+    import diffterra.plot as plot
+
+    wheel, soil, angles = P.PAPER_WHEEL, P.CLAY_W20, P.paper_angles("clay-w20", 5000.0)
+    ax = plot.rim_stresses(wheel, soil, angles, load=5000.0, slip=0.2)
+    sol = dt.solve(wheel, soil, angles, 5000.0, 0.2)
+    theta_deg, sigma_kpa = ax.lines[0].get_data()
+    sig, _ = dt.contact_stresses(wheel, soil, angles, sol.sinkage, 0.2, np.radians(theta_deg))
+    np.testing.assert_allclose(sigma_kpa, np.asarray(sig) / 1e3, rtol=1e-12)
+    marks = sorted(float(line.get_xdata()[0]) for line in ax.lines[2:])
+    np.testing.assert_allclose(marks, sorted(np.degrees([sol.theta_r, sol.theta_m,
+                                                          sol.theta_f])), rtol=1e-12)
+    axes = plot.slip_curves(wheel, soil, angles, load=5000.0, slips=[0.1, 0.2, 0.3])
+    np.testing.assert_allclose(axes[0].lines[0].get_ydata(),
+                               dt.solve(wheel, soil, angles, 5000.0,
+                                        np.array([0.1, 0.2, 0.3])).drawbar_pull, rtol=1e-12)
+
+
+def test_cli_default_grid_json():
+    res = subprocess.run([sys.executable, "-m", "diffterra.invert", "--json"], cwd=ROOT,
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    rows = json.loads(res.stdout)["forward_grid"]
+    assert len(rows) == 16 and all(r["converged"] for r in rows)
+    r = next(r for r in rows if r["soil"] == "clay-w20" and r["load_N"] == 5000 and
+             r["slip"] == 0.2)
+    sol = dt.solve(P.PAPER_WHEEL, P.CLAY_W20, P.paper_angles("clay-w20", 5000.0), 5000.0, 0.2)
+    assert r["sinkage_m"] == pytest.approx(float(sol.sinkage), rel=1e-12)
+    assert r["theta_f_deg"] == pytest.approx(float(jnp.degrees(sol.theta_f)), rel=1e-12)

@@ -1,0 +1,138 @@
+"""Eq. 13 static sinkage, eqs. 21–24 soil conversions, presets against the paper's numbers."""
+
+import dataclasses
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+from scipy import integrate
+
+import diffterra as dt
+import diffterra.presets as P
+import diffterra.soil as S
+
+TABLES = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "reference",
+                      "paper_tables.json")
+
+
+def bekker_parabolic_load(z0, wheel, soil):
+    """W = b ∫ k z(x)^n dx under the parabolic rim z(x) = z0 − x²/(2r), x in [−0, √(2 r z0)]."""
+    k = soil.kc / wheel.width + soil.kphi
+    x_max = math.sqrt(2 * wheel.radius * z0)
+    val, _ = integrate.quad(lambda x: (z0 - x * x / (2 * wheel.radius)) ** soil.n, 0.0, x_max,
+                            epsabs=0, epsrel=1e-13)
+    return wheel.width * k * val
+
+
+def test_static_sinkage_formula_exact_for_n1(paper):
+    """For n = 1 the (1 − u²)^n ≈ 1 − n u² step is exact: eq. 13 inverts the parabolic integral."""
+    wheel, soil, _ = paper
+    soil1 = dataclasses.replace(soil, n=1.0)
+    for load in (500.0, 5000.0, 20000.0):
+        z0 = float(dt.static_sinkage(wheel, soil1, load))
+        assert bekker_parabolic_load(z0, wheel, soil1) == pytest.approx(load, rel=1e-12)
+
+
+def test_static_sinkage_formula_closed_form(paper):
+    """Eq. 13 equals W = b k √(2r) z0^(n+1/2) (3 − n)/3 for every n (its own definition)."""
+    wheel, soil, _ = paper
+    for n in (0.3, 0.92, 1.25):
+        s = dataclasses.replace(soil, n=n)
+        z0 = float(dt.static_sinkage(wheel, s, 5000.0))
+        k = s.kc / wheel.width + s.kphi
+        w = wheel.width * k * math.sqrt(2 * wheel.radius) * z0 ** (n + 0.5) * (3 - n) / 3
+        assert w == pytest.approx(5000.0, rel=1e-12)
+        # eq. 13 replaces ∫_0^1 (1 − u²)^n du = √π Γ(n+1) / (2 Γ(n+3/2)) by (3 − n)/3
+        exact = bekker_parabolic_load(z0, wheel, s)
+        beta = math.sqrt(math.pi) * math.gamma(n + 1) / (2 * math.gamma(n + 1.5))
+        assert exact / 5000.0 == pytest.approx(beta / ((3 - n) / 3), rel=1e-10)
+
+
+def test_static_vs_full_solve_without_shear(paper):
+    """With τ = 0 and σ on the front arc only, the full solve differs from eq. 13 only by the
+    circle-vs-parabola rim: the gap shrinks like z/r (n = 1)."""
+    wheel, soil, _ = paper
+    no_shear = dataclasses.replace(soil, n=1.0, c=0.0, phi=0.0)
+    front_only = dt.ContactAngles(0.0, 0.0, 0.0, 0.0)
+    gaps = []
+    for load in (50.0, 500.0, 5000.0):
+        z0 = float(dt.static_sinkage(wheel, no_shear, load))
+        z = float(dt.solve(wheel, no_shear, front_only, load, 0.2).sinkage)
+        gaps.append(abs(z / z0 - 1))
+        assert gaps[-1] < 0.05
+    assert gaps[0] < gaps[1] < gaps[2]
+
+
+def test_table2_follows_from_table3():
+    tables = json.load(open(TABLES))
+    for t2, t3 in zip(tables["table2_drucker_prager"], tables["table3_bekker_wong"]):
+        dp = S.abaqus_drucker_prager(t3["c_kPa"] * 1e3, math.radians(t3["phi_deg"]))
+        assert math.degrees(float(dp.beta)) == pytest.approx(t2["beta_deg"], rel=0.01)
+        assert float(dp.yield_stress) / 1e3 == pytest.approx(t2["yield_stress_kPa"], rel=0.01)
+        assert float(dp.flow_stress_ratio) == pytest.approx(t2["Kt"], rel=0.01)
+
+
+def test_plane_strain_dp_matches_mohr_coulomb():
+    """Bui et al. (2008): with associated flow and plane strain (dε2 = 0), Drucker–Prager with
+    (α_φ, k_c) yields exactly on Mohr–Coulomb's failure states."""
+    from scipy import optimize
+
+    c, phi = 4.1e3, math.radians(17.5)
+    dp = S.plane_strain_drucker_prager(c, phi)
+    alpha, k = float(dp.alpha_phi), float(dp.k_c)
+
+    def invariants(s1, s2, s3):
+        i1 = s1 + s2 + s3
+        m = i1 / 3
+        sq_j2 = math.sqrt(0.5 * ((s1 - m) ** 2 + (s2 - m) ** 2 + (s3 - m) ** 2))
+        return i1, sq_j2, s2 - m
+
+    for s3 in (-10e3, -50e3, -100e3):  # tension positive; σ3 the most compressive
+        s1 = (2 * c * math.cos(phi) + s3 * (1 - math.sin(phi))) / (1 + math.sin(phi))
+
+        def plane_strain(s2):  # associated flow: ∂f/∂σ2 = α + s2_dev / (2√J2) = 0
+            _, sq_j2, dev2 = invariants(s1, s2, s3)
+            return alpha + dev2 / (2 * sq_j2)
+
+        s2 = optimize.brentq(plane_strain, s3 + 1e-9, s1 - 1e-9, xtol=1e-12)
+        i1, sq_j2, _ = invariants(s1, s2, s3)
+        assert abs(alpha * i1 + sq_j2 - k) < 1e-9 * abs(s3)
+
+
+def test_eq24_against_hooke():
+    """E = Es(1 − 2ν²/(1 − ν)) equals the oedometric relation from Lamé constants."""
+    for e, nu in ((4.3e6, 0.44), (3.3e6, 0.43), (10e6, 0.3)):
+        lam = e * nu / ((1 + nu) * (1 - 2 * nu))
+        mu = e / (2 * (1 + nu))
+        es = lam + 2 * mu  # constrained (oedometric) modulus
+        assert float(S.elastic_modulus(es, nu)) == pytest.approx(e, rel=1e-12)
+        assert float(S.compression_modulus(e, nu)) == pytest.approx(es, rel=1e-12)
+
+
+def test_presets_units_and_paper_angles():
+    tables = json.load(open(TABLES))
+    for t3, soil in zip(tables["table3_bekker_wong"], (P.CLAY_W15, P.CLAY_W20)):
+        assert soil.kphi == pytest.approx(1000 * t3["kphi_printed"])
+        assert soil.kc == pytest.approx(1000 * t3["kc_printed"])
+        assert soil.c == pytest.approx(1000 * t3["c_kPa"])
+        assert soil.phi == pytest.approx(math.radians(t3["phi_deg"]))
+    for row in tables["table4_identified_angles"]:
+        a = P.paper_angles(f"clay-w{row['moisture_pct']}", row["load_N"])
+        assert (a.a0, a.a1, a.b0, a.b1) == (row["a0"], row["a1"], row["b0"], row["b1"])
+    lo_f, hi_f = tables["reported_ranges"]["entry_angle_deg_20pct"]
+    lo_m, hi_m = tables["reported_ranges"]["max_stress_angle_deg_20pct"]
+    slips = np.array(P.PAPER_SLIPS)
+    sol = dt.solve(P.PAPER_WHEEL, P.CLAY_W20, P.paper_angles("clay-w20", 5000.0), 5000.0, slips)
+    tf, tm = np.degrees(sol.theta_f), np.degrees(sol.theta_m)
+    assert np.all((tf >= lo_f) & (tf <= hi_f)), tf
+    assert np.all((tm >= lo_m) & (tm <= hi_m)), tm
+    assert np.all(np.diff(tf) > 0) and np.all(np.diff(tm) > 0)  # both grow with slip
+
+
+def test_preset_lookup_errors():
+    with pytest.raises(ValueError, match="unknown soil preset"):
+        P.soil("peat")
+    with pytest.raises(ValueError, match="Table 4"):
+        P.paper_angles("clay-w20", 6000.0)
