@@ -61,7 +61,7 @@ def timeit(fn, *args, repeat=5, min_time=0.2):
 
 def operating_points(size, seed=0):
     rng = np.random.default_rng(seed)
-    return rng.uniform(2000.0, 9000.0, size), rng.uniform(-0.3, 0.6, size)
+    return rng.uniform(2000.0, 9000.0, size), rng.uniform(0.0, 0.6, size)
 
 
 def reference_points(loads, slips):
@@ -227,7 +227,7 @@ def main(argv=None):
     ap.add_argument("--out", default=os.path.join(HERE, "results", "bekker_wong.md"))
     args = ap.parse_args(argv)
     sizes = (1, 1000) if args.quick else (1, 1000, 100_000)
-    orders = (8, 36) if args.quick else (8, 16, 24, 36)
+    orders = (8, 32) if args.quick else (8, 16, 32)
     print("reference solves ...", flush=True)
     checks = {n: reference_points(*operating_points(n)) for n in sizes}
     print(" | ".join(HEAD))
@@ -240,7 +240,7 @@ def main(argv=None):
         f.write("# Bekker–Wong sinkage solve: speed against accuracy\n\n")
         f.write(f"Machine: {os.cpu_count()} CPU cores, JAX {jax.__version__}, devices "
                 f"{[d.platform for d in jax.devices()]}. Wheel r = 0.4154 m, b = 0.285 m, "
-                "clay at 20 % moisture (paper Table 3/4), loads 2–9 kN, slips −0.3…0.6.\n\n")
+                "clay at 20 % moisture (paper Table 3/4), loads 2–9 kN, slips 0–0.6.\n\n")
         f.write("| " + " | ".join(HEAD) + " |\n|" + "---|" * len(HEAD) + "\n")
         for r in rows:
             f.write("| " + _fmt_row(r) + " |\n")

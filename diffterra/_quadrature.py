@@ -37,8 +37,6 @@ class Quadrature:
 
     - `order`: Gauss–Legendre nodes in each of the four sub-pieces of the contact arc.
     - `power`: exponent q of the end-clustering substitution.
-    - `block`: nodes evaluated per fused pass (the rest is a `lax.scan` over blocks); `None`
-      unrolls all nodes (fastest single evaluation, slowest compile). Must divide `order`.
 
     The default reaches ≤ 1e-10 relative error in Fx, Fz and T for n in [0.2, 1.6], drive and
     skid (measured in `tests/test_misc.py` and `benchmarks/bench_bekker_wong.py`).
@@ -46,19 +44,12 @@ class Quadrature:
 
     order: int = 32
     power: int = 4
-    block: int | None = 4
 
     def __post_init__(self):
         if int(self.order) != self.order or self.order < 2:
             raise ValueError(f"Quadrature.order must be an integer >= 2, got {self.order!r}")
         if int(self.power) != self.power or self.power < 1:
             raise ValueError(f"Quadrature.power must be an integer >= 1, got {self.power!r}")
-        if self.block is not None and (self.block < 1 or self.order % self.block):
-            raise ValueError(f"Quadrature.block must divide order={self.order}, got {self.block!r}")
-
-    @property
-    def block_size(self) -> int:
-        return int(self.order if self.block is None else self.block)
 
     def nodes(self):
         """Nodes u ∈ (0, 1) and weights for ∫_0^1 f(u) du, as float64 NumPy arrays of shape

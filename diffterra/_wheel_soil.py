@@ -12,6 +12,7 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax.typing import ArrayLike
 
 from ._quadrature import DEFAULT_QUADRATURE, Quadrature
@@ -241,8 +242,8 @@ def _shear_sign_changes(sin_tf, cos_tf, kappa, span, steps=10):
         sign = jnp.where(decreasing, 1.0, -1.0)  # sign·g > 0 at lo, < 0 at hi when a root
         exists = skid & (hi > lo) & (sign * g(lo) > 0) & (sign * g(hi) < 0)
 
-        def newton_bisect(_, state):  # Newton, bisecting whenever the step leaves the bracket
-            d, lo, hi = state
+        d = 0.5 * (lo + hi)
+        for _ in range(steps):  # Newton, bisecting whenever the step leaves the bracket
             _, sin_gap, cos_t, _ = _rim_trig(sin_tf, cos_tf, d)
             g_d = d - kappa * sin_gap
             above = sign * g_d > 0
@@ -255,14 +256,19 @@ def _shear_sign_changes(sin_tf, cos_tf, kappa, span, steps=10):
             tol = 16 * jnp.finfo(d.dtype).eps * span
             inside = (d_new >= lo - tol) & (d_new <= hi + tol)
             d = jnp.where(ok & inside, d_new, 0.5 * (lo + hi))
-            return d, lo, hi
-
-        d, lo, hi = jax.lax.fori_loop(0, steps, newton_bisect, (0.5 * (lo + hi), lo, hi))
         return jnp.where(exists, d, span), exists
 
-    d1, ok1 = root(theta_f - theta_c, theta_f + theta_c, True)
-    d2, ok2 = root(theta_f + theta_c, span, False)
-    return (d1, ok1), (d2, ok2)
+    def both_roots(_):
+        return (root(theta_f - theta_c, theta_f + theta_c, True),
+                root(theta_f + theta_c, span, False))
+
+    def none(_):
+        no = (span, jnp.zeros(span.shape, bool))
+        return no, no
+
+    # Driving never changes sign: skip the search unless some entry skids (under vmap this
+    # becomes a select and both run).
+    return jax.lax.cond(jnp.any(skid), both_roots, none, None)
 
 
 def _sort3(a, b, c):
@@ -270,12 +276,29 @@ def _sort3(a, b, c):
     return jnp.minimum(lo, c), jnp.maximum(lo, jnp.minimum(hi, c)), jnp.maximum(hi, c)
 
 
+def _integrands_at(d, ex, sin_tf, cos_tf, span_f, span, rear_scale, modulus, soil, wheel,
+                   kappa, components):
+    """The integrands of eqs. (10)–(11) and of the torque at arc distances d = θf − θ,
+    stacked on a leading axis in the order of `components`. `ex` expands per-wheel values to
+    the shape of d."""
+    sin_tf, cos_tf, span_f, span, rear_scale, modulus, kappa = (
+        ex(x) for x in (sin_tf, cos_tf, span_f, span, rear_scale, modulus, kappa))
+    soil = jax.tree.map(ex, soil)
+    _, sin_gap, cos_t, sin_t = _rim_trig(sin_tf, cos_tf, d)
+    d_e = jnp.where(d <= span_f, d, (span - d) * rear_scale)  # θf − θ, or θf − θe (eq. 8)
+    gap = _rim_trig(sin_tf, cos_tf, d_e)[0]
+    sigma = modulus * _safe_pow(gap, soil.n)
+    j = ex(wheel.radius) * (d - kappa * sin_gap)
+    tau = _shear_stress(soil, sigma, j)
+    parts = {"x": tau * cos_t - sigma * sin_t, "z": sigma * cos_t + tau * sin_t, "t": tau}
+    return jnp.stack([parts[c] for c in components])
+
+
 def _arc_integrals(wheel, soil, angles, z, s, quadrature: Quadrature, components=_COMPONENTS):
     """∫ over [θr, θf] of (τcosθ − σsinθ, σcosθ + τsinθ, τ) dθ, plus the three angles.
 
     `components` (static) picks which of the three ("x", "z", "t") to return, stacked on a
-    leading axis. Returning one stacked array keeps XLA's CPU backend to a single fused
-    pass; three separate outputs split it into ~100 kernels (measured 4x slower).
+    leading axis (the load balance needs only "z").
 
     Inputs are already broadcast to one shape. The arc, measured by d = θf − θ ∈ [0, D], is
     split at the θm kink and at the shear sign change d* into three sub-pieces, each
@@ -302,41 +325,19 @@ def _arc_integrals(wheel, soil, angles, z, s, quadrature: Quadrature, components
     # end, the interior pieces take plain Gauss–Legendre (1)
     pieces = ((jnp.zeros_like(p1), p1, 0), (p1, p2, 1), (p2, p3, 1), (span, p3, 0))
 
-    def integrands(d):
-        _, sin_gap, cos_t, sin_t = _rim_trig(sin_tf, cos_tf, d)
-        d_e = jnp.where(d <= span_f, d, (span - d) * rear_scale)  # θf − θ, or θf − θe (eq. 8)
-        gap = _rim_trig(sin_tf, cos_tf, d_e)[0]
-        sigma = modulus * _safe_pow(gap, soil.n)
-        j = wheel.radius * (d - kappa * sin_gap)
-        tau = _shear_stress(soil, sigma, j)
-        parts = {"x": tau * cos_t - sigma * sin_t, "z": sigma * cos_t + tau * sin_t, "t": tau}
-        return jnp.stack([parts[c] for c in components])
-
-    # Nodes are visited in blocks of `quadrature.block`, unrolled inside a block and looped over
-    # blocks with `lax.scan`: every operation stays elementwise over the batch, so XLA fuses a
-    # block into one pass without materialising (batch, nodes) arrays (measured 5-10x faster
-    # on CPU than a trailing node axis), while the scan keeps trace and compile time bounded.
+    # Nodes on a trailing axis (..., piece, node). Measured on the 2-core CPU against unrolling
+    # the node loop (one fused kernel per block of nodes): same batch throughput, 1.5x faster
+    # single solves and 3-5x faster compiles.
     u_np, w_np = quadrature.nodes()
-    block = quadrature.block_size
-    # (blocks, rule, block) so that scan runs over the leading axis
-    u_blocks = jnp.asarray(u_np.reshape(2, -1, block).transpose(1, 0, 2), z.dtype)
-    w_blocks = jnp.asarray(w_np.reshape(2, -1, block).transpose(1, 0, 2), z.dtype)
-
-    def add_block(acc, uw):
-        u_b, w_b = uw
-        acc = list(acc)
-        for i in range(block):
-            for k, (start, end, rule) in enumerate(pieces):
-                acc[k] = acc[k] + w_b[rule, i] * integrands(start + u_b[rule, i] * (end - start))
-        return tuple(acc), None
-
-    zero = jnp.zeros((len(components),) + z.shape, z.dtype)
-    init = (zero,) * len(pieces)
-    if u_blocks.shape[0] == 1:
-        sums, _ = add_block(init, (u_blocks[0], w_blocks[0]))
-    else:
-        sums, _ = jax.lax.scan(add_block, init, (u_blocks, w_blocks))
-    integrals = sum(jnp.abs(end - start) * acc for (start, end, _), acc in zip(pieces, sums))
+    starts = jnp.stack([p[0] for p in pieces], -1)[..., :, None]  # (..., 4, 1)
+    ends = jnp.stack([p[1] for p in pieces], -1)[..., :, None]
+    rules = np.array([p[2] for p in pieces])
+    u = jnp.asarray(u_np[rules], z.dtype)  # (4, N)
+    w = jnp.asarray(w_np[rules], z.dtype)
+    d = starts + u * (ends - starts)  # (..., 4, N)
+    vals = _integrands_at(d, lambda x: x[..., None, None], sin_tf, cos_tf, span_f, span,
+                          rear_scale, modulus, soil, wheel, kappa, components)  # (C, ..., 4, N)
+    integrals = jnp.sum(vals * (w * jnp.abs(ends - starts)), axis=(-2, -1))
     return integrals, (theta_f, theta_m, theta_r)
 
 

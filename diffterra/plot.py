@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg", force=False)
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ._sinkage import solve  # noqa: E402
-from ._wheel_soil import contact_stresses  # noqa: E402
+from ._sinkage import solve
+from ._wheel_soil import contact_stresses
 
 
 def rim_stresses(wheel, soil, angles, *, load, slip, ax=None, samples=400):

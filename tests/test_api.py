@@ -184,5 +184,5 @@ def test_over_capacity_raises_eagerly_and_flags_under_jit(paper):
 def test_quadrature_setting_validation():
     with pytest.raises(ValueError, match="order"):
         dt.Quadrature(order=1)
-    with pytest.raises(ValueError, match="block"):
-        dt.Quadrature(order=10, block=4)
+    with pytest.raises(ValueError, match="power"):
+        dt.Quadrature(order=4, power=0)

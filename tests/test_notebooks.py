@@ -1,0 +1,22 @@
+"""Notebooks run top to bottom (their own asserts check the numbers they show)."""
+
+import os
+
+import nbformat
+import pytest
+from nbclient import NotebookClient
+
+NOTEBOOKS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                         "notebooks")
+
+
+@pytest.mark.parametrize("name", ["bekker_wong_tour.ipynb"])
+def test_notebook_executes(name):
+    nb = nbformat.read(os.path.join(NOTEBOOKS, name), as_version=4)
+    NotebookClient(nb, timeout=600, kernel_name="python3",
+                   resources={"metadata": {"path": NOTEBOOKS}}).execute()
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
+    assert not [o for o in outputs if o.get("output_type") == "error"]
+    text = "".join(o.get("text", "") for o in outputs if o.get("output_type") == "stream")
+    assert "θf=" in text and "implicit:" in text
+    assert any("image/png" in o.get("data", {}) for o in outputs)
