@@ -320,10 +320,13 @@ def _arc_integrals(wheel, soil, angles, z, s, quadrature: Quadrature, components
     # exit singularity always stays in the last sub-piece
     d1 = jnp.where(ok1, d1, span_f + (span - span_f) / 3.0)
     d2 = jnp.where(ok2, d2, span_f + 2.0 * (span - span_f) / 3.0)
-    p1, p2, p3 = _sort3(jax.lax.stop_gradient(span_f), d1, d2)
+    p1, p2, p3 = _sort3(span_f, d1, d2)
     # (start, end, rule) of each sub-piece in d: the clustered rule (0) starts at the singular
-    # end, the interior pieces take plain Gauss–Legendre (1)
+    # end, the interior pieces take plain Gauss–Legendre (1). The last piece runs backwards
+    # from the exit; its length is taken oriented (span − p3, not |·|) so that the moving exit
+    # end keeps its derivative f(D)·dD when the piece has zero width (θm = θr).
     pieces = ((jnp.zeros_like(p1), p1, 0), (p1, p2, 1), (p2, p3, 1), (span, p3, 0))
+    lengths = jnp.stack([p1, p2 - p1, p3 - p2, span - p3], -1)[..., :, None]
 
     # Nodes on a trailing axis (..., piece, node). Measured on the 2-core CPU against unrolling
     # the node loop (one fused kernel per block of nodes): same batch throughput, 1.5x faster
@@ -337,7 +340,7 @@ def _arc_integrals(wheel, soil, angles, z, s, quadrature: Quadrature, components
     d = starts + u * (ends - starts)  # (..., 4, N)
     vals = _integrands_at(d, lambda x: x[..., None, None], sin_tf, cos_tf, span_f, span,
                           rear_scale, modulus, soil, wheel, kappa, components)  # (C, ..., 4, N)
-    integrals = jnp.sum(vals * (w * jnp.abs(ends - starts)), axis=(-2, -1))
+    integrals = jnp.sum(vals * (w * lengths), axis=(-2, -1))
     return integrals, (theta_f, theta_m, theta_r)
 
 
