@@ -13,8 +13,9 @@ import diffterra as dt
 import diffterra.presets as P
 import diffterra.soil as S
 
-TABLES = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "reference",
-                      "paper_tables.json")
+# a copy of shared/reference/paper_tables.json (the paper's tables, transcribed), so the
+# tests run from any checkout
+TABLES = os.path.join(os.path.dirname(__file__), "data", "paper_tables.json")
 
 
 def bekker_parabolic_load(z0, wheel, soil):
