@@ -196,21 +196,28 @@ def contact_stresses(wheel: Wheel, soil: Soil, angles: ContactAngles, sinkage, s
     """
     wheel, soil, angles, (z, s, theta) = _params(wheel, soil, angles, sinkage, slip, theta)
     theta_f, theta_m, theta_r = _angles(wheel, angles, z, s)
-    sin_tf, cos_tf = jnp.sin(theta_f), jnp.cos(theta_f)
-    d = theta_f - theta  # angular distance from the entry point
-    span_f = theta_f - theta_m
-    span_r = theta_m - theta_r
-    # rear part: θe = θf − (θ − θr)(θf − θm)/(θm − θr), i.e. a distance from θf that runs 0 → span_f
-    safe_span_r = jnp.where(span_r > 0, span_r, 1.0)
-    d_e = jnp.where(span_r > 0, (theta - theta_r) / safe_span_r, 0.0) * span_f
-    gap_front, sin_gap, _, _ = _rim_trig(sin_tf, cos_tf, d)
-    gap_rear = _rim_trig(sin_tf, cos_tf, d_e)[0]
-    gap = jnp.where(theta >= theta_m, gap_front, gap_rear)
-    sigma = _stress_modulus(wheel, soil) * _safe_pow(gap, soil.n)
-    j = wheel.radius * (d - _slip_velocity_ratio(s) * sin_gap)
-    tau = _shear_stress(soil, sigma, j)
+    span_f, span_r = theta_f - theta_m, theta_m - theta_r
+    rear_ok = span_r > 0
+    rear_scale = jnp.where(rear_ok, span_f / jnp.where(rear_ok, span_r, 1.0), 0.0)
+    sigma, tau, _, _ = _rim_stresses(
+        theta_f - theta, jnp.sin(theta_f), jnp.cos(theta_f), span_f, theta_f - theta_r,
+        rear_scale, _stress_modulus(wheel, soil), soil, wheel.radius, _slip_velocity_ratio(s))
     inside = (theta <= theta_f) & (theta >= theta_r)
     return jnp.where(inside, sigma, 0.0), jnp.where(inside, tau, 0.0)
+
+
+def _rim_stresses(d, sin_tf, cos_tf, span_f, span, rear_scale, modulus, soil, radius, kappa):
+    """σ, τ [Pa] and cos θ, sin θ at arc distances d = θf − θ [rad] (eqs. 3, 4, 8, 9).
+
+    On the rear part (d > θf − θm) the equivalent angle of eq. (8) is
+    θf − θe = (D − d)·(θf − θm)/(θm − θr) with D = θf − θr; `rear_scale` is that ratio.
+    """
+    _, sin_gap, cos_t, sin_t = _rim_trig(sin_tf, cos_tf, d)
+    d_e = jnp.where(d <= span_f, d, (span - d) * rear_scale)  # θf − θ, or θf − θe
+    gap = _rim_trig(sin_tf, cos_tf, d_e)[0]
+    sigma = modulus * _safe_pow(gap, soil.n)
+    j = radius * (d - kappa * sin_gap)
+    return sigma, _shear_stress(soil, sigma, j), cos_t, sin_t
 
 
 _COMPONENTS = ("x", "z", "t")
@@ -283,13 +290,9 @@ def _integrands_at(d, ex, sin_tf, cos_tf, span_f, span, rear_scale, modulus, soi
     the shape of d."""
     sin_tf, cos_tf, span_f, span, rear_scale, modulus, kappa = (
         ex(x) for x in (sin_tf, cos_tf, span_f, span, rear_scale, modulus, kappa))
-    soil = jax.tree.map(ex, soil)
-    _, sin_gap, cos_t, sin_t = _rim_trig(sin_tf, cos_tf, d)
-    d_e = jnp.where(d <= span_f, d, (span - d) * rear_scale)  # θf − θ, or θf − θe (eq. 8)
-    gap = _rim_trig(sin_tf, cos_tf, d_e)[0]
-    sigma = modulus * _safe_pow(gap, soil.n)
-    j = ex(wheel.radius) * (d - kappa * sin_gap)
-    tau = _shear_stress(soil, sigma, j)
+    sigma, tau, cos_t, sin_t = _rim_stresses(d, sin_tf, cos_tf, span_f, span, rear_scale,
+                                             modulus, jax.tree.map(ex, soil),
+                                             ex(wheel.radius), kappa)
     parts = {"x": tau * cos_t - sigma * sin_t, "z": sigma * cos_t + tau * sin_t, "t": tau}
     return jnp.stack([parts[c] for c in components])
 
