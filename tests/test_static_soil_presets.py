@@ -132,7 +132,7 @@ def test_presets_units_and_paper_angles():
     assert np.all(np.diff(tf) > 0) and np.all(np.diff(tm) > 0)  # both grow with slip
 
 
-def test_preset_lookup_errors():
+def test_preset_lookup_rejects_unknown_names():
     with pytest.raises(ValueError, match="unknown soil preset"):
         P.soil("peat")
     with pytest.raises(ValueError, match="Table 4"):
