@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.typing import ArrayLike
 
+from ._checks import check_inputs
 from ._quadrature import DEFAULT_QUADRATURE, Quadrature
 
 
@@ -392,7 +393,5 @@ def forces(wheel: Wheel, soil: Soil, angles: ContactAngles, sinkage, slip, *,
     **Returns:** `Forces` with Fx = rb∫(τcosθ − σsinθ)dθ, Fz = rb∫(σcosθ + τsinθ)dθ and
     T = r²b∫τdθ over [θr, θf].
     """
-    from ._checks import check_inputs
-
     check_inputs(wheel, soil, angles, slip=slip, sinkage=sinkage)
     return _forces_jit(wheel, soil, angles, sinkage, slip, quadrature)
