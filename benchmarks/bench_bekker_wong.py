@@ -179,28 +179,29 @@ def paper_grid_rows(sizes, checks):
     return rows
 
 
-def scipy_row(checks):
+def scipy_row(checks, n=4, epsrel=1e-8):
+    """Plain SciPy (quad + brentq) at a looser epsrel, one solve at a time, on n checked points."""
     loads, slips = operating_points(1000)
-    idx = checks[1000][0][:4]
+    idx, z_ref, fx_ref = (c[:n] for c in checks[1000])
     p = ref.params(WHEEL, SOIL, ANGLES)
-    rows = []
-    for label, eps in (("SciPy quad+brentq (epsrel 1e-8)", 1e-8),):
-        t0 = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            out = [ref.solve(loads[i], slips[i], *p, epsrel=eps) for i in idx]
-        t = (time.perf_counter() - t0) / len(idx)
-        z = np.zeros(1000)
-        fx = np.zeros(1000)
-        z[idx] = [o[0] for o in out]
-        fx[idx] = [o[1] for o in out]
-        sub = (np.arange(len(idx)), checks[1000][1][:4], checks[1000][2][:4])
-        ez, efx = rel_errors(z[idx], fx[idx], sub)
-        rows.append(dict(method=label, dtype="float64", batch=1, solves_per_s=1 / t,
-                         us_per_solve=1e6 * t, err_z=ez, err_fx=efx, jac_ratio=np.nan,
-                         compile_s=np.nan))
-        print(_fmt_row(rows[-1]), flush=True)
-    return rows
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = np.array([ref.solve(loads[i], slips[i], *p, epsrel=epsrel)[:2] for i in idx])
+    t = (time.perf_counter() - t0) / n
+    ez, efx = rel_errors(out[:, 0], out[:, 1], (np.arange(n), z_ref, fx_ref))
+    row = dict(method=f"SciPy quad+brentq (epsrel {epsrel:g})", dtype="float64", batch=1,
+               solves_per_s=1 / t, us_per_solve=1e6 * t, err_z=ez, err_fx=efx,
+               jac_ratio=np.nan, compile_s=np.nan)
+    print(_fmt_row(row), flush=True)
+    return [row]
+
+
+def dispatch_overhead_us():
+    """Time of a trivial jitted call on two scalars: the floor under any single solve."""
+    f = jax.jit(lambda a, b: a * b)
+    x = jnp.asarray(0.5)
+    return 1e6 * timeit(f, x, x)
 
 
 COLUMNS = ("method", "dtype", "batch", "solves_per_s", "us_per_solve", "err_z", "err_fx",
@@ -235,12 +236,15 @@ def main(argv=None):
     rows += sharded_row(sizes[-1], checks)
     rows += paper_grid_rows(sizes[:2], checks)
     rows += scipy_row(checks)
+    overhead = dispatch_overhead_us()
+    print(f"dispatch overhead of a trivial jitted call: {overhead:.1f} µs")
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     with open(args.out, "w") as f:
         f.write("# Bekker–Wong sinkage solve: speed against accuracy\n\n")
         f.write(f"Machine: {os.cpu_count()} CPU cores, JAX {jax.__version__}, devices "
                 f"{[d.platform for d in jax.devices()]}. Wheel r = 0.4154 m, b = 0.285 m, "
-                "clay at 20 % moisture (paper Table 3/4), loads 2–9 kN, slips 0–0.6.\n\n")
+                "clay at 20 % moisture (paper Table 3/4), loads 2–9 kN, slips 0–0.6. "
+                f"A trivial jitted call (two scalars) costs {overhead:.1f} µs here.\n\n")
         f.write("| " + " | ".join(HEAD) + " |\n|" + "---|" * len(HEAD) + "\n")
         for r in rows:
             f.write("| " + _fmt_row(r) + " |\n")

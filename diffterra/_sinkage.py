@@ -155,8 +155,8 @@ def _tangent_solve(g, y):
 
 
 # Batches are solved in chunks of this many entries (lax.map over chunks): each chunk's loop stops
-# when that chunk has converged and its working set stays in cache. Measured 2.5x faster than
-# one while loop over a 1e5 batch on a 2-core CPU (benchmarks/bench_bekker_wong.py).
+# when that chunk has converged and its working set stays in cache (faster than one while loop
+# over a 1e5 batch on a 2-core CPU in development measurements; 1024 was the best of 64–4096).
 CHUNK = 1024
 
 

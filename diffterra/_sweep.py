@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import functools
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -11,7 +9,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ._checks import check_inputs
 from ._quadrature import DEFAULT_QUADRATURE, Quadrature
-from ._sinkage import Solution, _solve
+from ._sinkage import Solution, _solve_jit
 
 
 def _n_sets(tree):
@@ -23,11 +21,6 @@ def _n_sets(tree):
     if len(sizes) > 1:
         raise ValueError(f"sweep: parameter sets of different lengths {sorted(sizes)}")
     return sizes.pop() if sizes else None
-
-
-@functools.partial(jax.jit, static_argnames=("quadrature", "rtol", "max_steps"))
-def _solve_flat(wheel, soil, angles, load, slip, quadrature, rtol, max_steps):
-    return _solve(wheel, soil, angles, load, slip, quadrature, rtol, max_steps)
 
 
 def sweep(wheel, soil, angles, loads, slips, *, devices=None,
@@ -75,6 +68,6 @@ def sweep(wheel, soil, angles, loads, slips, *, devices=None,
         return jax.device_put(x, NamedSharding(mesh, PartitionSpec("batch")))
 
     args = jax.tree.map(shard, (*flat_params, flat_load, flat_slip))
-    sol = _solve_flat(*args, quadrature, rtol, max_steps)
+    sol = _solve_jit(*args, quadrature, rtol, max_steps)
     out_shape = grid if n_sets is not None else grid[1:]
     return jax.tree.map(lambda x: x[:total].reshape(out_shape), sol)

@@ -332,9 +332,9 @@ def _arc_integrals(wheel, soil, angles, z, s, quadrature: Quadrature, components
     pieces = ((jnp.zeros_like(p1), p1, 0), (p1, p2, 1), (p2, p3, 1), (span, p3, 0))
     lengths = jnp.stack([p1, p2 - p1, p3 - p2, span - p3], -1)[..., :, None]
 
-    # Nodes on a trailing axis (..., piece, node). Measured on the 2-core CPU against unrolling
-    # the node loop (one fused kernel per block of nodes): same batch throughput, 1.5x faster
-    # single solves and 3-5x faster compiles.
+    # Nodes on a trailing axis (..., piece, node). Against unrolling the node loop (one fused
+    # kernel per block of nodes) this compiled several times faster with no loss in batch
+    # throughput in development measurements on the 2-core CPU.
     u_np, w_np = quadrature.nodes()
     starts = jnp.stack([p[0] for p in pieces], -1)[..., :, None]  # (..., 4, 1)
     ends = jnp.stack([p[1] for p in pieces], -1)[..., :, None]
