@@ -1,6 +1,5 @@
 """Slip ratio (eq. 2), quadrature convergence, sweeps with sharding, plots and the CLI."""
 
-import json
 import os
 import subprocess
 import sys
@@ -8,7 +7,6 @@ import textwrap
 import warnings
 
 import jax
-import jax.numpy as jnp
 import matplotlib
 import numpy as np
 import pytest
@@ -128,16 +126,3 @@ def test_plots_show_the_model():
     np.testing.assert_allclose(axes[0].lines[0].get_ydata(),
                                dt.solve(wheel, soil, angles, 5000.0,
                                         np.array([0.1, 0.2, 0.3])).drawbar_pull, rtol=1e-12)
-
-
-def test_cli_default_grid_json():
-    res = subprocess.run([sys.executable, "-m", "diffterra.invert", "--json"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=600)
-    assert res.returncode == 0, res.stderr[-2000:]
-    rows = json.loads(res.stdout)["forward_grid"]
-    assert len(rows) == 16 and all(r["converged"] for r in rows)
-    r = next(r for r in rows if r["soil"] == "clay-w20" and r["load_N"] == 5000 and
-             r["slip"] == 0.2)
-    sol = dt.solve(P.PAPER_WHEEL, P.CLAY_W20, P.paper_angles("clay-w20", 5000.0), 5000.0, 0.2)
-    assert r["sinkage_m"] == pytest.approx(float(sol.sinkage), rel=1e-12)
-    assert r["theta_f_deg"] == pytest.approx(float(jnp.degrees(sol.theta_f)), rel=1e-12)

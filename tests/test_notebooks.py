@@ -10,7 +10,13 @@ NOTEBOOKS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file_
                          "notebooks")
 
 
-@pytest.mark.parametrize("name", ["bekker_wong_tour.ipynb"])
+EXPECT = {  # text each notebook prints once its own asserts have passed
+    "bekker_wong_tour.ipynb": ("θf=", "implicit:"),
+    "calibration.ipynb": ("max held-out traction error", "kc and kphi cannot be separated"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(EXPECT))
 def test_notebook_executes(name):
     nb = nbformat.read(os.path.join(NOTEBOOKS, name), as_version=4)
     NotebookClient(nb, timeout=600, kernel_name="python3",
@@ -18,5 +24,5 @@ def test_notebook_executes(name):
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
     assert not [o for o in outputs if o.get("output_type") == "error"]
     text = "".join(o.get("text", "") for o in outputs if o.get("output_type") == "stream")
-    assert "θf=" in text and "implicit:" in text
+    assert all(marker in text for marker in EXPECT[name]), text[-2000:]
     assert any("image/png" in o.get("data", {}) for o in outputs)

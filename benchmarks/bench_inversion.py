@@ -1,0 +1,149 @@
+"""Time to fit the six parameters on the paper's 16-condition grid, against SciPy, in one run.
+
+The grid: 2 clays (Table 3, each with its 5000 N angle set of Table 4) × 2 loads × 4 slips,
+fitted per clay (8 wheel rows, all six quantities, plus strip-plate curves at 35 and 50 mm),
+so one "grid fit" is two fits. Start 30 % off the truth. Data noise-free (error = max relative
+parameter error against the truth) and with 1 % / 0.5° noise (error against the tight
+optimum found by diffterra LM, reached by all solvers at equal cost).
+
+Rows, all on the same data, the same scaled residual function (diffterra's model, jitted) and
+the same start:
+- diffterra `inverse.fit` (jaxopt LM, Jacobian by forward-mode implicit differentiation, whole
+  loop compiled; time includes the covariance and identifiability analysis);
+- `scipy.optimize.least_squares` (method "trf" and "lm") with finite-difference Jacobians
+  ("2-point"), the residual called from Python per evaluation;
+- the same with diffterra's exact Jacobian (jitted jacfwd) passed to SciPy, which separates the
+  gain of exact derivatives from that of compiling the loop.
+
+    python benchmarks/bench_inversion.py [--repeat 5] [--out benchmarks/results/inversion.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+import scipy.optimize as so  # noqa: E402
+
+import diffterra as dt  # noqa: E402
+import diffterra.presets as P  # noqa: E402
+import inverse as inv  # noqa: E402
+from inverse._fit import _setup, residual_fn  # noqa: E402
+from inverse._params import DEFAULT_FREE, as_dict, as_pytrees  # noqa: E402
+from inverse.synthetic import START_FACTORS, synthetic_dataset  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+TOL = 1e-10
+
+
+def problems(noise):
+    out = []
+    for name in ("clay-w15", "clay-w20"):
+        soil, angles = P.soil(name), P.paper_angles(name, 5000.0)
+        obs, plates = synthetic_dataset(soil, angles, noise=noise,
+                                        angle_noise=math.radians(0.5) if noise else 0.0,
+                                        seed=11)
+        truth = as_dict(soil, angles)
+        start = {k: v * START_FACTORS.get(k, 1.0) for k, v in truth.items()}
+        out.append((name, obs, plates, truth, start))
+    return out
+
+
+def best_of(fn, repeat):
+    fn()  # compile / warm up
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        result = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), result
+
+
+def run(noise, repeat):
+    probs = problems(noise)
+    rows = {}
+    # diffterra
+    def ours():
+        return [inv.fit(o, p, soil=as_pytrees(s)[0], angles=as_pytrees(s)[1])
+                for _, o, p, _, s in probs]
+    t, fits = best_of(ours, repeat)
+    reference = [{k: f.params[k] for k in DEFAULT_FREE} for f in fits]
+    rows["diffterra LM (jaxopt, implicit-AD Jacobian)"] = (
+        t, sum(f.iterations for f in fits), [f.params for f in fits], [f.cost for f in fits])
+
+    for label, method, exact in (("SciPy least_squares trf, FD Jacobian", "trf", False),
+                                 ("SciPy least_squares lm (MINPACK), FD Jacobian", "lm", False),
+                                 ("SciPy least_squares trf, diffterra exact Jacobian", "trf",
+                                  True)):
+        setups = []
+        for _, o, p, _, s in probs:
+            soil, angles = as_pytrees(s)
+            config, data, u0, *_ = _setup(
+                o, p, free=DEFAULT_FREE, soil=soil, angles=angles, init=None, scales=None,
+                weights=None, loss="linear", f_scale=3.0, solver="lm", settings=None,
+                quadrature=dt.Quadrature())
+            res_u = jax.jit(residual_fn(config))
+            jac_u = jax.jit(jax.jacfwd(residual_fn(config)))
+            setups.append((config, data, np.asarray(u0), res_u, jac_u))
+
+        def scipy_fit(method=method, exact=exact, setups=setups):
+            outs = []
+            for config, data, u0, res_u, jac_u in setups:
+                fun = lambda u, r=res_u, d=data: np.asarray(r(u, d))  # noqa: E731
+                jac = (lambda u, j=jac_u, d=data: np.asarray(j(u, d))) if exact else "2-point"  # noqa: E731
+                sol = so.least_squares(fun, u0, jac=jac, method=method, xtol=TOL, ftol=TOL,
+                                       gtol=TOL, max_nfev=20000)
+                values = config.transform.to_physical(sol.x)
+                outs.append((sol, {k: float(v) for k, v in values.items()}))
+            return outs
+        t, outs = best_of(scipy_fit, repeat)
+        iters = sum(int(s.nfev) for s, _ in outs)
+        rows[label] = (t, iters, [v for _, v in outs], [float(s.cost) for s, _ in outs])
+
+    def err(params_list, target):
+        return max(abs(pr[k] / tg[k] - 1) for pr, tg in zip(params_list, target)
+                   for k in DEFAULT_FREE)
+
+    target = [t for *_, t, _ in probs] if noise == 0 else reference
+    return {label: (t, it, err(pl, target), sum(c)) for label, (t, it, pl, c) in rows.items()}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--out", default=os.path.join(HERE, "results", "inversion.md"))
+    args = ap.parse_args(argv)
+    lines = ["# Inversion benchmark: the paper's 16-condition grid (2 clays × 8 conditions)", "",
+             f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPU "
+             f"cores, JAX {jax.__version__} on {jax.default_backend()}, float64. Best of "
+             f"{args.repeat} runs after compilation; `python benchmarks/bench_inversion.py`.",
+             "", "Iterations: LM iterations for diffterra; residual evaluations (nfev, "
+             "excluding Jacobian evaluations) for SciPy.", ""]
+    for noise, title in ((0.0, "noise-free data; error = max relative error against the truth"),
+                         (0.01, "1 % / 0.5° noise; error = max relative difference from "
+                          "diffterra's optimum")):
+        res = run(noise, args.repeat)
+        base = res["diffterra LM (jaxopt, implicit-AD Jacobian)"][0]
+        lines += [f"## {title}", "",
+                  "| solver | time [s] | × diffterra time | iterations / nfev | error | "
+                  "total cost |", "|---|---:|---:|---:|---:|---:|"]
+        for label, (t, it, e, c) in res.items():
+            lines.append(f"| {label} | {t:.3f} | {t / base:.1f} | {it} | {e:.1e} | {c:.4g} |")
+        lines.append("")
+    text = "\n".join(lines)
+    print(text)
+    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    with open(args.out, "w") as f:
+        f.write(text + "\n")
+
+
+if __name__ == "__main__":
+    main()

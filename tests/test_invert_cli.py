@@ -1,0 +1,141 @@
+"""`python -m diffterra.invert`: the default run, options, files, and bad input."""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import inverse as inv
+from diffterra import invert
+from inverse.synthetic import default_truth, synthetic_dataset
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+CONTRACT_KEYS = {"params", "stderr", "correlation", "cost", "converged", "warnings"}
+
+
+def test_default_run_end_to_end(tmp_path):
+    """No data arguments: the embedded dataset, as a user runs it (subprocess, --json, --out)."""
+    res = subprocess.run([sys.executable, "-m", "diffterra.invert", "--json", "--out",
+                          str(tmp_path)], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    out = json.loads(res.stdout)  # stdout is the JSON and nothing else
+    assert CONTRACT_KEYS <= out.keys() and out["converged"]
+    truth = default_truth()
+    assert out["truth"] == pytest.approx(truth)
+    for p in ("a0", "a1", "b0", "kc", "kphi", "n"):  # noisy data: within 4.5 standard errors
+        assert abs(out["params"][p] - truth[p]) < 4.5 * out["stderr"][p], p
+    assert out["params"]["b1"] == 0.0 and out["linear"]["params"]["b1"] == 0.0
+    assert "synthetic" in out["dataset"]
+    assert sorted(os.listdir(tmp_path)) == ["fit.png", "residuals.csv", "results.json"]
+    assert json.loads((tmp_path / "results.json").read_text()) == out
+    with open(tmp_path / "residuals.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 8
+    assert float(rows[0]["drawbar_pull_N_observed"]) == pytest.approx(
+        inv.read_observations(os.path.join(ROOT, "diffterra", "data",
+                                           "default_observations.csv")).drawbar_pull[0])
+    assert (tmp_path / "fit.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_embedded_dataset_is_reproducible(tmp_path):
+    from inverse.synthetic import write_default_dataset
+
+    write_default_dataset(tmp_path)
+    data = os.path.join(ROOT, "diffterra", "data")
+    for name in ("default_observations.csv", "default_plates.csv", "default_dataset.json"):
+        assert (tmp_path / name).read_text() == open(os.path.join(data, name)).read(), name
+
+
+def _write(path, text):
+    path.write_text(text)
+    return str(path)
+
+
+def test_user_data_table_and_options(tmp_path, capsys):
+    """A user's CSV without wheel columns, the wheel from flags, angles only + plates."""
+    obs, plates = synthetic_dataset(quantities=("theta_f", "theta_m", "theta_r"))
+    path = tmp_path / "obs.csv"
+    inv.write_observations(path, obs)
+    text = path.read_text().splitlines()
+    # drop the wheel columns: they come from --wheel-radius / --wheel-width
+    rows = [line.split(",")[:8] for line in text]
+    path.write_text("\n".join(",".join(r) for r in rows) + "\n")
+    inv.write_plates(tmp_path / "plates.csv", plates)
+    rc = invert.main(["--data", str(path), "--plates", str(tmp_path / "plates.csv"),
+                      "--wheel-radius", "0.4154", "--wheel-width", "0.285",
+                      "--free", "a0,a1,b0", "--init", "clay-w20", "--method", "joint",
+                      "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["converged"]
+    truth = default_truth()
+    for p in ("a0", "a1", "b0"):
+        assert out["params"][p] == pytest.approx(truth[p], rel=1e-6)
+    assert out["free"] == ["a0", "a1", "b0"] and "linear" not in out
+    # the readable table: a header row and one row per parameter
+    rc = invert.main(["--data", str(path), "--wheel-radius", "0.4154", "--wheel-width",
+                      "0.285", "--method", "linear"])
+    text = capsys.readouterr().out
+    assert rc == 0 and "linear fit" in text and "R² of θm/θf" in text
+    a0_row = next(line for line in text.splitlines() if line.startswith("a0 "))
+    assert float(a0_row.split()[-1]) == pytest.approx(truth["a0"], rel=1e-6)
+
+
+BAD = {
+    "missing column": ("load,slip,drawbar_pull_N\n5000,0.1,700\n", "line 1, column 'load_N'"),
+    "non-numeric": ("load_N,slip,drawbar_pull_N\n5000,0.1,700\n5000,abc,800\n",
+                    "line 3, column 'slip': not a number: 'abc'"),
+    "slip range": ("load_N,slip,drawbar_pull_N\n5000,1.2,700\n",
+                   "line 2, column 'slip': slip must lie in (-1, 1]"),
+    "negative load": ("load_N,slip,drawbar_pull_N\n5000,0.1,700\n-5000,0.2,700\n",
+                      "line 3, column 'load_N': load must be positive"),
+    "too few": ("load_N,slip,drawbar_pull_N\n5000,0.2,700\n",
+                "1 observed values cannot determine 6 free parameters"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_input_one_line_exit_2_no_files(case, tmp_path, capsys):
+    text, message = BAD[case]
+    path = _write(tmp_path / "obs.csv", text)
+    out_dir = tmp_path / "out"
+    rc = invert.main(["--data", path, "--wheel-radius", "0.4", "--wheel-width", "0.3",
+                      "--out", str(out_dir)])
+    captured = capsys.readouterr()
+    assert rc == 2 and captured.out == ""
+    err = captured.err.strip()
+    assert len(err.splitlines()) == 1 and path in err and message in err, err
+    assert not out_dir.exists()
+
+
+def test_unreadable_file_and_bad_init_subprocess(tmp_path):
+    """As a user sees it: one line on stderr, exit 2, no traceback."""
+    for args, message in (
+            (["--data", str(tmp_path / "nope.csv")], "nope.csv: cannot read file"),
+            (["--init", '{"kq": 1}'], "--init: unknown parameter 'kq'"),
+            (["--plates", _write(tmp_path / "p.csv", "plate_width_m,sinkage_m,pressure_Pa\n"
+                                 "0.05,0.01,-3\n")], "line 2, column 'pressure_Pa'")):
+        res = subprocess.run([sys.executable, "-m", "diffterra.invert", *args], cwd=ROOT,
+                             capture_output=True, text=True, timeout=300)
+        assert res.returncode == 2, res.stderr
+        assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1
+        assert message in res.stderr and res.stdout == ""
+
+
+def test_help_states_units():
+    text = invert._parser().format_help()
+    for unit in ("load_N [N]", "theta_f_deg", "degrees", "plate_width_m [m]", "pressure_Pa [Pa]",
+                 "N/m^(n+1)"):
+        assert unit in text
+
+
+def test_csv_round_trip(tmp_path):
+    obs, plates = synthetic_dataset()
+    obs = obs.subset(np.arange(len(obs)) != 3)
+    inv.write_observations(tmp_path / "o.csv", obs)
+    back = inv.read_observations(tmp_path / "o.csv")
+    for q in inv.QUANTITIES + ("load", "slip", "wheel_radius", "wheel_width"):
+        np.testing.assert_allclose(getattr(back, q), getattr(obs, q), rtol=1e-9)
