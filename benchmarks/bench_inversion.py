@@ -13,7 +13,10 @@ the same start:
 - `scipy.optimize.least_squares` (method "trf" and "lm") with finite-difference Jacobians
   ("2-point"), the residual called from Python per evaluation;
 - the same with diffterra's exact Jacobian (jitted jacfwd) passed to SciPy, which separates the
-  gain of exact derivatives from that of compiling the loop.
+  gain of exact derivatives from that of compiling the loop;
+- the conventional workflow (noise-free data only, one run): `least_squares` "trf" with
+  finite differences on a plain SciPy model of the same equations (quad + brentq,
+  `tests/scipy_reference.py`, epsrel 1e-10).
 
     python benchmarks/bench_inversion.py [--repeat 5] [--out benchmarks/results/inversion.md]
 """
@@ -24,6 +27,7 @@ import argparse
 import math
 import os
 import platform
+import sys
 import time
 
 import jax
@@ -42,6 +46,9 @@ from inverse.synthetic import START_FACTORS, synthetic_dataset  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 TOL = 1e-10
+sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+
+import scipy_reference as ref  # noqa: E402
 
 
 def problems(noise):
@@ -67,7 +74,7 @@ def best_of(fn, repeat):
     return min(times), result
 
 
-def run(noise, repeat):
+def run(noise, repeat, scipy_model):
     probs = problems(noise)
     rows = {}
     # diffterra
@@ -112,14 +119,57 @@ def run(noise, repeat):
         return max(abs(pr[k] / tg[k] - 1) for pr, tg in zip(params_list, target)
                    for k in DEFAULT_FREE)
 
+    if noise == 0 and scipy_model:
+        t0 = time.perf_counter()
+        outs = [_scipy_model_fit(o, p, s) for _, o, p, _, s in probs]
+        rows["SciPy least_squares trf, FD Jacobian, SciPy model (quad + brentq)"] = (
+            time.perf_counter() - t0, sum(n for _, n, _ in outs), [v for v, _, _ in outs],
+            [c for _, _, c in outs])
+
     target = [t for *_, t, _ in probs] if noise == 0 else reference
     return {label: (t, it, err(pl, target), sum(c)) for label, (t, it, pl, c) in rows.items()}
+
+
+def _scipy_model_fit(obs, plates, start, epsrel=1e-10):
+    """The conventional route: SciPy optimiser, finite differences, SciPy model."""
+    soil, angles = as_pytrees(start)
+    config, data, u0, *_ = _setup(
+        obs, plates, free=DEFAULT_FREE, soil=soil, angles=angles, init=None, scales=None,
+        weights=None, loss="linear", f_scale=3.0, solver="lm", settings=None,
+        quadrature=dt.Quadrature())
+    observed, mask, inv_scale = (np.asarray(x) for x in (data.observed, data.mask,
+                                                         data.inv_scale))
+
+    def fun(u):
+        v = {k: float(x) for k, x in config.transform.to_physical(u).items()}
+        pred = np.zeros_like(observed)
+        for i in range(len(obs)):
+            r, b, s = obs.wheel_radius[i], obs.wheel_width[i], obs.slip[i]
+            p = (r, b, v["kc"], v["kphi"], v["n"], v["c"], v["phi"], v["K"], v["a0"],
+                 v["a1"], v["b0"], v["b1"])
+            try:
+                z, fx, _, t = ref.solve(obs.load[i], s, *p, epsrel=epsrel)
+            except ValueError:  # no root below the radius at this trial point
+                z = r
+                fx, _, t = ref.forces(z, s, *p, epsrel=epsrel)
+            pred[:, i] = (z, fx, t, *ref.angles(z, r, v["a0"], v["a1"], v["b0"], v["b1"], s))
+        rw = np.where(mask > 0, (pred - observed) * inv_scale, 0.0).ravel()
+        rp = ((v["kc"] / plates.width + v["kphi"]) * plates.sinkage ** v["n"]
+              - plates.pressure) * np.asarray(data.plate_inv_scale)
+        return np.concatenate([rw, rp])
+
+    sol = so.least_squares(fun, np.asarray(u0), jac="2-point", method="trf", xtol=TOL,
+                           ftol=TOL, gtol=TOL, max_nfev=2000)
+    values = {k: float(x) for k, x in config.transform.to_physical(sol.x).items()}
+    return values, int(sol.nfev), float(sol.cost)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--out", default=os.path.join(HERE, "results", "inversion.md"))
+    ap.add_argument("--no-scipy-model", action="store_true",
+                    help="skip the slow SciPy-model row (about 2 minutes)")
     args = ap.parse_args(argv)
     lines = ["# Inversion benchmark: the paper's 16-condition grid (2 clays × 8 conditions)", "",
              f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPU "
@@ -130,7 +180,7 @@ def main(argv=None):
     for noise, title in ((0.0, "noise-free data; error = max relative error against the truth"),
                          (0.01, "1 % / 0.5° noise; error = max relative difference from "
                           "diffterra's optimum")):
-        res = run(noise, args.repeat)
+        res = run(noise, args.repeat, not args.no_scipy_model)
         base = res["diffterra LM (jaxopt, implicit-AD Jacobian)"][0]
         lines += [f"## {title}", "",
                   "| solver | time [s] | × diffterra time | iterations / nfev | error | "

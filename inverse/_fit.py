@@ -310,7 +310,24 @@ def fit(observations: Observations, plates: PlateCurves | None = None, *,
                    scales=scales, weights=weights, loss=loss, f_scale=f_scale, solver=solver,
                    settings=settings, quadrature=quadrature)
     config, data, u0, mask, values0, n_obs = setup
-    out = jax.device_get(_compiled(config)(u0, data))
+    run = _compiled(config)
+    out = jax.device_get(run(u0, data))
+    # A local search can end on a bound it was pushed onto early (e.g. a0 + a1 = 1 while kc, kφ
+    # are still far off). Restart once with those parameters back at their start and keep the
+    # better of the two.
+    free = config.transform.free
+    values = {**dict(config.transform.fixed), **dict(zip(free, map(float, out["theta"])))}
+    edge = {p for _, _, params in _on_bounds(values, free) for p in params}
+    if edge:
+        u1 = np.array(out["u"])
+        for i, p in enumerate(free):
+            if p in edge:
+                u1[i] = float(u0[i])
+        retry = jax.device_get(run(jnp.asarray(u1, u0.dtype), data))
+        iterations = int(out["iterations"]) + int(retry["iterations"])
+        if float(np.sum(retry["residuals"] ** 2)) < float(np.sum(out["residuals"] ** 2)):
+            out = retry
+        out["iterations"] = iterations
     return _analyse(out, config, observations, plates, mask, values0, absolute_scales,
                     rank_rtol, n_obs)
 
@@ -464,22 +481,26 @@ def _analyse(out, config, obs, plates, mask, values0, absolute_scales, rank_rtol
                      loss=config.loss)
 
 
-def _bound_warnings(v, free, warnings):
-    tol = 1e-4
+def _on_bounds(v, free, tol=1e-4):
+    """(label, range, free parameters involved) for each Wong–Reece bound that the values `v`
+    (all parameters by name) sit on."""
     edges = []
     if "a0" in free and v["a0"] < tol:
-        edges.append(("a0", "0 ≤ a0"))
+        edges.append(("a0", "0 ≤ a0", ("a0",)))
     if "a1" in free and v["a1"] < tol:
-        edges.append(("a1", "0 ≤ a1"))
-    if ("a0" in free or "a1" in free) and v["a0"] + v["a1"] > 1 - tol:
-        edges.append(("a0 + a1", "a0 + a1 ≤ 1"))
+        edges.append(("a1", "0 ≤ a1", ("a1",)))
+    pair = tuple(p for p in ("a0", "a1") if p in free)
+    if pair and v["a0"] + v["a1"] > 1 - tol:
+        edges.append(("a0 + a1", "a0 + a1 ≤ 1", pair))
     if "b1" in free and (v["b1"] > -tol or v["b1"] < -1 + tol):
-        edges.append(("b1", "−1 ≤ b1 ≤ 0"))
+        edges.append(("b1", "−1 ≤ b1 ≤ 0", ("b1",)))
     if "b0" in free and abs(v["b0"]) > 1 - tol:
-        edges.append(("b0", "−1 < b0 < 1"))
-    for name, rng in edges:
+        edges.append(("b0", "−1 < b0 < 1", ("b0",)))
+    return edges
+
+
+def _bound_warnings(v, free, warnings):
+    for name, rng, _ in _on_bounds(v, free):
         warnings.append(f"{name} sits on the edge of its Wong–Reece range ({rng}): the data "
                         "pulls it outside; its standard error assumes an interior minimum and "
                         "is not reliable.")
-
-

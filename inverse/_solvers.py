@@ -26,12 +26,16 @@ class SolverSettings:
     - `xtol`: LM stops when a step changes u by ≤ xtol·(‖u‖ + xtol);
     - `gtol`: stop when the gradient of the cost w.r.t. u is ≤ gtol (∞-norm for LM, 2-norm
       for the optax solvers);
+    - `damping`: LM's initial damping relative to max diag(JᵀJ) (Madsen–Nielsen's τ; jaxopt's
+      default 1e-6. 1e-3 took 34 iterations against 41 on the default dataset, but led one
+      start with missing values onto the a0 + a1 = 1 bound in development);
     - `learning_rate`: Adam only.
     """
 
     maxiter: int | None = None
     xtol: float = 1e-10
     gtol: float = 1e-10
+    damping: float = 1e-6
     learning_rate: float = 0.02
 
 
@@ -54,7 +58,7 @@ def _levenberg_marquardt(residual_fn, u0, data, settings, maxiter):
     lm = jaxopt.LevenbergMarquardt(
         residual_fun=residual_fn, maxiter=maxiter, stop_criterion="madsen-nielsen",
         xtol=settings.xtol, gtol=settings.gtol, materialize_jac=True, solver="cholesky",
-        implicit_diff=False, jit=True)
+        damping_parameter=settings.damping, implicit_diff=False, jit=True)
     u, state = lm.run(u0, data)
     return u, state.iter_num, state.iter_num < maxiter
 
