@@ -77,7 +77,7 @@ def test_single_width_no_plates_warns_and_fits_the_combination(clean):
 @pytest.mark.slow
 def test_second_wheel_width_separates_kc_kphi():
     a, _ = synthetic_dataset(plate_widths=())
-    b, _ = synthetic_dataset(dt.Wheel(0.30, 0.15), plate_widths=())
+    b, _ = synthetic_dataset(wheel=dt.Wheel(0.30, 0.15), plate_widths=())
     both = inv.Observations.create(
         np.r_[a.load, b.load], np.r_[a.slip, b.slip], wheel_radius=np.r_[a.wheel_radius,
                                                                       b.wheel_radius],
