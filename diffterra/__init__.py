@@ -11,6 +11,11 @@ from ._sinkage import load_capacity as load_capacity
 from ._sinkage import solve as solve
 from ._sinkage import static_sinkage as static_sinkage
 from ._sweep import sweep as sweep
+from ._traction import SlipResult as SlipResult
+from ._traction import best_efficiency_slip as best_efficiency_slip
+from ._traction import max_drawbar_pull_slip as max_drawbar_pull_slip
+from ._traction import slip_for_drawbar_pull as slip_for_drawbar_pull
+from ._traction import tractive_efficiency as tractive_efficiency
 from ._wheel_soil import ContactAngles as ContactAngles
 from ._wheel_soil import Forces as Forces
 from ._wheel_soil import Soil as Soil

@@ -160,10 +160,14 @@ def _tangent_solve(g, y):
 CHUNK = 1024
 
 
-def _solve(wheel, soil, angles, load, slip, quadrature, rtol, max_steps, implicit=True):
-    wheel, soil, angles, (w, s) = _params(wheel, soil, angles, load, slip)
+def _solve(wheel, soil, angles, load, slip, quadrature, rtol, max_steps, implicit=True,
+           sinkage_guess=None):
+    extra = () if sinkage_guess is None else (sinkage_guess,)
+    wheel, soil, angles, (w, s, *guess) = _params(wheel, soil, angles, load, slip, *extra)
+    guess = guess[0] if guess else None
     if w.size <= CHUNK:
-        return _solve_broadcast(wheel, soil, angles, w, s, quadrature, rtol, max_steps, implicit)
+        return _solve_broadcast(wheel, soil, angles, w, s, quadrature, rtol, max_steps, implicit,
+                                guess)
     shape, size = w.shape, w.size
     pad = -size % CHUNK
 
@@ -173,19 +177,24 @@ def _solve(wheel, soil, angles, load, slip, quadrature, rtol, max_steps, implici
     def from_chunks(x):
         return x.reshape(-1)[:size].reshape(shape)
 
-    args = jax.tree.map(to_chunks, (wheel, soil, angles, w, s))
+    args = jax.tree.map(to_chunks, (wheel, soil, angles, w, s, guess))
     out = jax.lax.map(
-        lambda a: _solve_broadcast(*a, quadrature, rtol, max_steps, implicit), args)
+        lambda a: _solve_broadcast(*a[:5], quadrature, rtol, max_steps, implicit, a[5]), args)
     return jax.tree.map(from_chunks, out)
 
 
-def _solve_broadcast(wheel, soil, angles, w, s, quadrature, rtol, max_steps, implicit):
+def _solve_broadcast(wheel, soil, angles, w, s, quadrature, rtol, max_steps, implicit,
+                     guess=None):
     rtol = _default_rtol(w.dtype) if rtol is None else rtol
     nondiff = jax.lax.stop_gradient
     r = nondiff(wheel.radius)
-    # start from eq. 13, kept strictly inside (0, r); a zero load sits at z = 0
-    z_static = nondiff(_static_sinkage(wheel, soil, w))
-    z_init = jnp.where(w > 0, jnp.clip(z_static, jnp.finfo(w.dtype).eps * r, 0.999 * r), 0.0)
+    # start from the caller's guess (warm start) where it is usable, else from eq. 13; kept
+    # strictly inside (0, r); a zero load sits at z = 0
+    z_start = nondiff(_static_sinkage(wheel, soil, w))
+    if guess is not None:
+        guess = nondiff(guess)
+        z_start = jnp.where(jnp.isfinite(guess) & (guess > 0), guess, z_start)
+    z_init = jnp.where(w > 0, jnp.clip(z_start, jnp.finfo(w.dtype).eps * r, 0.999 * r), 0.0)
     p = nondiff(1.0 / (soil.n + 0.5))
 
     def residual(z):
@@ -219,7 +228,7 @@ _solve_jit = jax.jit(_solve, static_argnames=("quadrature", "rtol", "max_steps",
 
 def solve(wheel: Wheel, soil: Soil, angles: ContactAngles, load, slip, *,
           quadrature: Quadrature = DEFAULT_QUADRATURE, rtol: float | None = None,
-          max_steps: int = 60, throw: bool = True) -> Solution:
+          max_steps: int = 60, throw: bool = True, sinkage_guess=None) -> Solution:
     """Steady-state rigid wheel: sinkage from Fz(z) = W, then forces and angles (eqs. 1–15).
 
     **Arguments:**
@@ -229,6 +238,9 @@ def solve(wheel: Wheel, soil: Soil, angles: ContactAngles, load, slip, *,
       1.5e-5 in float32); `max_steps`: iteration cap.
     - `throw`: on concrete (non-traced) results, raise `SinkageError` for entries that did not
       converge. Under `jit` nothing can raise: inspect `converged` / `status`.
+    - `sinkage_guess`: warm start [m], e.g. the previous time step's sinkage inside a vehicle
+      simulation (broadcasts; entries that are NaN or ≤ 0 fall back to eq. 13). It changes
+      the iterations, not the answer (to the solver tolerance) nor its derivatives.
 
     Sinkage is found by a bracketed Newton solve on [0, r] started from eq. 13 and differentiated
     implicitly with `jax.lax.custom_root`: dz/dp = −(∂Fz/∂p)/(∂Fz/∂z), never through the
@@ -236,7 +248,8 @@ def solve(wheel: Wheel, soil: Soil, angles: ContactAngles, load, slip, *,
     and the finite forces at z = r.
     """
     check_inputs(wheel, soil, angles, slip=slip, load=load)
-    sol = _solve_jit(wheel, soil, angles, load, slip, quadrature, rtol, max_steps)
+    sol = _solve_jit(wheel, soil, angles, load, slip, quadrature, rtol, max_steps,
+                     sinkage_guess=sinkage_guess)
     if throw and not isinstance(sol.converged, jax.core.Tracer):
         _raise_if_failed(sol, wheel, soil, angles, load, slip)
     return sol

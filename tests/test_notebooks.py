@@ -13,10 +13,14 @@ NOTEBOOKS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file_
 EXPECT = {  # text each notebook prints once its own asserts have passed
     "bekker_wong_tour.ipynb": ("θf=", "implicit:"),
     "calibration.ipynb": ("max held-out traction error", "kc and kphi cannot be separated"),
+    "vehicle.ipynb": ("steepest slope", "optimised knots"),
 }
+# the vehicle notebook compiles the nested solves of the climbing helpers (minutes): slow suite
+SLOW = {"vehicle.ipynb"}
 
 
-@pytest.mark.parametrize("name", sorted(EXPECT))
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n
+                                  for n in sorted(EXPECT)])
 def test_notebook_executes(name):
     nb = nbformat.read(os.path.join(NOTEBOOKS, name), as_version=4)
     NotebookClient(nb, timeout=600, kernel_name="python3",

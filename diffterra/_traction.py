@@ -1,0 +1,205 @@
+"""Steady-state traction helpers: the slip for a required drawbar pull, the slip of maximum
+drawbar pull and of best tractive efficiency. All are differentiable (implicitly, through
+`jax.lax.custom_root`) and broadcast over their inputs."""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+
+from ._checks import check_inputs
+from ._quadrature import DEFAULT_QUADRATURE, Quadrature
+from ._sinkage import Solution, _solve
+from ._wheel_soil import _params, _pytree_dataclass
+
+_GOLDEN = 0.6180339887498949
+# the bracket shrinks to 0.618^44 ≈ 6e-10 of [0, 1]; the maximiser of a smooth objective is
+# only defined to about √eps relative (the objective is flat there), so more steps buy nothing
+_GOLDEN_STEPS = 44
+_NOT_ACHIEVABLE_HIGH = 1  # requested pull above the maximum drawbar pull
+_NOT_ACHIEVABLE_LOW = 2  # below the drawbar pull at the lowest slip searched
+
+
+@_pytree_dataclass
+class SlipResult:
+    """A slip found by a traction helper and the wheel state there.
+
+    - `slip` [-]; `solution`: `Solution` at that slip (sinkage, forces, angles);
+    - `converged`: bool; `status`: 0 ok, 1 requested pull above the maximum, 2 below the pull
+      at the lowest slip searched; `at_bound`: the optimum sits on the search interval's end
+      (its derivative w.r.t. parameters is then zero: the bound is active).
+    """
+
+    slip: jax.Array
+    solution: Solution
+    converged: jax.Array
+    status: jax.Array
+    at_bound: jax.Array
+
+
+def tractive_efficiency(solution: Solution, slip, radius):
+    """η = Fx·v/(T·ω) = Fx·r·(1 − s)/T [-] for a driven wheel (v = rω(1 − s), eq. 2);
+    0 where the torque is not positive."""
+    ok = solution.torque > 0
+    return jnp.where(ok, solution.drawbar_pull * radius * (1.0 - slip)
+                     / jnp.where(ok, solution.torque, 1.0), 0.0)
+
+
+def _objective(kind, wheel, soil, angles, load, slip, quadrature):
+    sol = _solve(wheel, soil, angles, load, slip, quadrature, None, 60)
+    if kind == "drawbar_pull":
+        return sol.drawbar_pull
+    return tractive_efficiency(sol, slip, wheel.radius)
+
+
+def _golden_max(fn, lo, hi, steps=_GOLDEN_STEPS):
+    """Maximiser of a unimodal fn on [lo, hi], elementwise, by golden-section search.
+
+    fn is traced twice only (once on the stacked first points and both ends, once in the
+    loop): each trace inlines a whole sinkage solve, and compile time grows with the copies.
+    """
+    c = hi - _GOLDEN * (hi - lo)
+    d = lo + _GOLDEN * (hi - lo)
+    f_c, f_d, f_lo, f_hi = fn(jnp.stack([c, d, lo, hi]))
+
+    def body(_, state):
+        a, b, c, d, fc, fd = state
+        left = fc >= fd  # the maximum lies in [a, d]
+        a2 = jnp.where(left, a, c)
+        b2 = jnp.where(left, d, b)
+        c2 = jnp.where(left, b2 - _GOLDEN * (b2 - a2), d)
+        d2 = jnp.where(left, c, a2 + _GOLDEN * (b2 - a2))
+        f_new = fn(jnp.where(left, c2, d2))
+        fc2 = jnp.where(left, f_new, fd)
+        fd2 = jnp.where(left, fc, f_new)
+        return a2, b2, c2, d2, fc2, fd2
+
+    a, b, c, d, fc, fd = jax.lax.fori_loop(0, steps, body, (lo, hi, c, d, f_c, f_d))
+    x = jnp.where(fc >= fd, c, d)
+    # a monotone objective peaks on an end of the interval
+    f_x = jnp.maximum(fc, fd)
+    return jnp.where(f_hi > f_x, hi, jnp.where(f_lo > f_x, lo, x))
+
+
+def _diagonal_solve(g, y):
+    d = g(jnp.ones_like(y))
+    ok = d != 0
+    return jnp.where(ok, y / jnp.where(ok, d, 1.0), 0.0)
+
+
+def _argmax_slip(kind, wheel, soil, angles, load, lo, hi, quadrature):
+    def objective(s):
+        return _objective(kind, wheel, soil, angles, load, s, quadrature)
+
+    def slope(s):  # ∂objective/∂s: zero at an interior maximum
+        return jax.jvp(objective, (s,), (jnp.ones_like(s),))[1]
+
+    def search(_, s0):
+        return _golden_max(objective, jnp.full_like(s0, lo), jnp.full_like(s0, hi))
+
+    s0 = jnp.full(load.shape, 0.5 * (lo + hi), load.dtype)
+    s_star = jax.lax.custom_root(slope, s0, search, _diagonal_solve)
+    span = hi - lo
+    at_bound = (s_star <= lo + 1e-9 * span) | (s_star >= hi - 1e-9 * span)
+    # on an active bound the maximiser does not move with the parameters
+    return jnp.where(at_bound, jax.lax.stop_gradient(s_star), s_star), at_bound
+
+
+@functools.partial(jax.jit, static_argnames=("kind", "lo", "hi", "quadrature"))
+def _optimum(kind, wheel, soil, angles, load, lo, hi, quadrature):
+    wheel, soil, angles, (w,) = _params(wheel, soil, angles, load)
+    s, at_bound = _argmax_slip(kind, wheel, soil, angles, w, lo, hi, quadrature)
+    sol = _solve(wheel, soil, angles, w, s, quadrature, None, 60)
+    return SlipResult(slip=s, solution=sol, converged=sol.converged,
+                      status=jnp.zeros(s.shape, jnp.int32), at_bound=at_bound)
+
+
+def max_drawbar_pull_slip(wheel, soil, angles, load, *, slip_range=(0.0, 1.0),
+                          quadrature: Quadrature = DEFAULT_QUADRATURE) -> SlipResult:
+    """The slip in `slip_range` at which the drawbar pull (eq. 10) is largest, at load W [N].
+
+    Golden-section search (Fx(s) is unimodal for the Bekker–Wong model on [0, 1]); its
+    derivative w.r.t. every parameter comes from ∂Fx/∂s = 0 by implicit differentiation.
+    A maximum on the interval's end (e.g. sands whose pull still grows at s = 1) is flagged
+    `at_bound` and has zero derivative.
+    """
+    check_inputs(wheel, soil, angles, slip=0.0, load=load)
+    lo, hi = (float(x) for x in slip_range)
+    return _optimum("drawbar_pull", wheel, soil, angles, load, lo, hi, quadrature)
+
+
+def best_efficiency_slip(wheel, soil, angles, load, *, slip_range=(0.0, 1.0),
+                         quadrature: Quadrature = DEFAULT_QUADRATURE) -> SlipResult:
+    """The slip of best tractive efficiency η = Fx·v/(T·ω) (see `tractive_efficiency`)."""
+    check_inputs(wheel, soil, angles, slip=0.0, load=load)
+    lo, hi = (float(x) for x in slip_range)
+    return _optimum("efficiency", wheel, soil, angles, load, lo, hi, quadrature)
+
+
+def _bracketed_root(fn, a, b, tol, max_steps, fa=None, fb=None):
+    """Root of an increasing fn on [a, b], elementwise: regula falsi, with a bisection every
+    third step so that the bracket always shrinks. Returns the better end when [a, b] holds
+    no sign change. `fa`, `fb`: fn at the ends when the caller has them (saves a trace)."""
+    if fa is None or fb is None:
+        fa, fb = fn(jnp.stack([a, b]))
+
+    def cond(st):
+        a, b, _, _, k = st
+        return (k < max_steps) & jnp.any((b - a) > tol)
+
+    def body(st):
+        a, b, fa, fb, k = st
+        denom = fb - fa
+        x = b - fb * (b - a) / jnp.where(denom != 0, denom, 1.0)
+        x = jnp.where((denom != 0) & (x > a) & (x < b) & (k % 3 != 2), x, 0.5 * (a + b))
+        fx = fn(x)
+        left = fx > 0  # the root lies in [a, x]
+        active = (b - a) > tol
+        a2 = jnp.where(active & ~left, x, a)
+        b2 = jnp.where(active & left, x, b)
+        return a2, b2, jnp.where(active & ~left, fx, fa), jnp.where(active & left, fx, fb), k + 1
+
+    a, b, fa, fb, _ = jax.lax.while_loop(cond, body, (a, b, fa, fb, jnp.asarray(0)))
+    return jnp.where(jnp.abs(fa) < jnp.abs(fb), a, b)
+
+
+@functools.partial(jax.jit, static_argnames=("lo", "quadrature", "tol", "max_steps"))
+def _slip_for_pull(wheel, soil, angles, load, pull, lo, quadrature, tol, max_steps):
+    wheel, soil, angles, (w, f) = _params(wheel, soil, angles, load, pull)
+    s_peak, _ = _argmax_slip("drawbar_pull", wheel, soil, angles, w, lo, 1.0, quadrature)
+    s_peak = jax.lax.stop_gradient(s_peak)
+
+    def pull_at(s):
+        return _solve(wheel, soil, angles, w, s, quadrature, None, 60).drawbar_pull
+
+    lo_arr = jnp.full_like(s_peak, lo)
+    f_lo, f_peak = jax.lax.stop_gradient(pull_at(jnp.stack([lo_arr, s_peak])))
+
+    def search(res_fn, s0):
+        return _bracketed_root(res_fn, lo_arr, s_peak, tol, max_steps, f_lo - f, f_peak - f)
+
+    s = jax.lax.custom_root(lambda s: pull_at(s) - f, 0.5 * (lo + s_peak), search,
+                            _diagonal_solve)
+    sol = _solve(wheel, soil, angles, w, s, quadrature, None, 60)
+    status = jnp.where(f > f_peak, _NOT_ACHIEVABLE_HIGH,
+                       jnp.where(f < f_lo, _NOT_ACHIEVABLE_LOW, 0)).astype(jnp.int32)
+    converged = (status == 0) & sol.converged
+    return SlipResult(slip=s, solution=sol, converged=converged, status=status,
+                      at_bound=status != 0)
+
+
+def slip_for_drawbar_pull(wheel, soil, angles, load, drawbar_pull, *, min_slip=-0.9,
+                          quadrature: Quadrature = DEFAULT_QUADRATURE,
+                          tol: float = 1e-12, max_steps: int = 100) -> SlipResult:
+    """The slip at which the wheel delivers `drawbar_pull` Fx [N] at load W [N] (eq. 10).
+
+    Searches [min_slip, s_peak], where s_peak is the slip of maximum pull and Fx increases
+    (skid, s < 0, gives negative pull: braking). Differentiable: ds/dp = −(∂Fx/∂p)/(∂Fx/∂s).
+    A pull above the maximum (status 1) or below the pull at `min_slip` (status 2) gives
+    `converged=False` and the slip at the nearest end.
+    """
+    check_inputs(wheel, soil, angles, slip=min_slip, load=load)
+    return _slip_for_pull(wheel, soil, angles, load, drawbar_pull, float(min_slip), quadrature,
+                          float(tol), int(max_steps))

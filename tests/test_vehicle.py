@@ -1,0 +1,221 @@
+"""diffterra as a vehicle-model library: warm starts, traction helpers, the quasi-static
+four-wheel vehicle and the longitudinal drive, with gradients against finite differences."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import diffterra as dt
+import diffterra.presets as P
+from diffterra import vehicle as V
+
+WHEEL, SOIL = P.PAPER_WHEEL, P.CLAY_W20
+ANGLES = P.paper_angles("clay-w20", 5000.0)
+CAR = V.Vehicle(mass=2400.0, wheelbase=3.2, cg_to_front=1.4, cg_height=0.8, wheel=WHEEL,
+                wheel_inertia=2.0)
+
+
+def central_fd(f, x, h):
+    return (f(x + h) - f(x - h)) / (2 * h)
+
+
+def soil_with(name, value):
+    return dataclasses.replace(SOIL, **{name: value})
+
+
+# ---------------------------------------------------------------------------------------------
+# warm start
+
+
+def test_warm_start_agrees_and_takes_fewer_iterations():
+    loads = jnp.array([4000.0, 5000.0, 6500.0, 8000.0])
+    slips = jnp.array([0.05, 0.2, 0.35, 0.6])
+    cold = dt.solve(WHEEL, SOIL, ANGLES, loads, slips)
+    # the previous step's sinkage at a nearby operating point
+    prev = dt.solve(WHEEL, SOIL, ANGLES, loads * 1.01, slips + 0.01)
+    warm = dt.solve(WHEEL, SOIL, ANGLES, loads, slips, sinkage_guess=prev.sinkage)
+    assert bool(jnp.all(warm.converged))
+    np.testing.assert_allclose(warm.sinkage, cold.sinkage, rtol=1e-9)
+    assert int(jnp.sum(warm.iterations)) < int(jnp.sum(cold.iterations))
+    assert bool(jnp.all(warm.iterations <= cold.iterations))
+    # a warm start does not change the derivatives (implicit differentiation)
+    def z_of(kphi, guess):
+        return dt.solve(WHEEL, soil_with("kphi", kphi), ANGLES, loads, slips,
+                        sinkage_guess=guess).sinkage
+    g_cold = jax.jacfwd(z_of)(SOIL.kphi, None)
+    g_warm = jax.jacfwd(z_of)(SOIL.kphi, prev.sinkage)
+    np.testing.assert_allclose(g_warm, g_cold, rtol=1e-8)
+
+
+# ---------------------------------------------------------------------------------------------
+# traction helpers
+
+
+@pytest.mark.slow
+def test_slip_for_drawbar_pull_inverts_the_model_and_its_gradient():
+    target = jnp.array([300.0, 600.0, 750.0])
+    res = dt.slip_for_drawbar_pull(WHEEL, SOIL, ANGLES, 5000.0, target)
+    assert bool(jnp.all(res.converged)) and bool(jnp.all(res.status == 0))
+    np.testing.assert_allclose(dt.solve(WHEEL, SOIL, ANGLES, 5000.0, res.slip).drawbar_pull,
+                               target, rtol=1e-9)
+    for name, h in (("kphi", 1e-4 * SOIL.kphi), ("n", 1e-5), ("c", 1e-2)):
+        f = lambda v, name=name: dt.slip_for_drawbar_pull(  # noqa: E731
+            WHEEL, soil_with(name, v), ANGLES, 5000.0, target).slip
+        g = jax.jacfwd(f)(getattr(SOIL, name))
+        np.testing.assert_allclose(g, central_fd(f, getattr(SOIL, name), h), rtol=1e-5)
+    # braking: a negative pull comes from skid
+    brake = dt.slip_for_drawbar_pull(WHEEL, SOIL, ANGLES, 5000.0, -400.0)
+    assert bool(brake.converged) and float(brake.slip) < 0
+
+
+@pytest.mark.slow
+def test_unachievable_pull_is_flagged():
+    peak = dt.max_drawbar_pull_slip(WHEEL, SOIL, ANGLES, 5000.0)
+    res = dt.slip_for_drawbar_pull(WHEEL, SOIL, ANGLES, 5000.0,
+                                   peak.solution.drawbar_pull + 10.0)
+    assert not bool(res.converged) and int(res.status) == 1
+    assert np.isfinite(float(res.slip))
+
+
+@pytest.mark.slow
+def test_max_drawbar_pull_slip_is_the_maximum_and_differentiable():
+    res = dt.max_drawbar_pull_slip(WHEEL, SOIL, ANGLES, 5000.0)
+    s = float(res.slip)
+    assert 0.05 < s < 0.95 and not bool(res.at_bound)
+    grid = jnp.linspace(s - 0.02, s + 0.02, 81)
+    fx = dt.solve(WHEEL, SOIL, ANGLES, 5000.0, grid).drawbar_pull
+    assert float(res.solution.drawbar_pull) >= float(jnp.max(fx)) - 1e-9
+    for name, h in (("kphi", 1e-3 * SOIL.kphi), ("phi", 1e-4), ("K", 1e-5)):
+        f = lambda v, name=name: dt.max_drawbar_pull_slip(  # noqa: E731
+            WHEEL, soil_with(name, v), ANGLES, 5000.0).slip
+        g = float(jax.jacfwd(f)(getattr(SOIL, name)))
+        assert g == pytest.approx(float(central_fd(f, getattr(SOIL, name), h)), rel=1e-3)
+
+
+@pytest.mark.slow
+def test_best_efficiency_slip_against_a_dense_grid():
+    res = dt.best_efficiency_slip(WHEEL, SOIL, ANGLES, 5000.0)
+    grid = jnp.linspace(0.001, 0.999, 999)
+    sol = dt.solve(WHEEL, SOIL, ANGLES, 5000.0, grid)
+    eta = dt.tractive_efficiency(sol, grid, WHEEL.radius)
+    k = int(jnp.argmax(eta))
+    assert abs(float(res.slip) - float(grid[k])) <= 2e-3
+    eta_star = dt.tractive_efficiency(res.solution, res.slip, WHEEL.radius)
+    assert float(eta_star) >= float(eta[k]) - 1e-12 and 0 < float(eta_star) < 1
+
+
+@pytest.mark.slow
+def test_slip_for_drawbar_pull_value():
+    target = jnp.array([300.0, 750.0])
+    res = dt.slip_for_drawbar_pull(WHEEL, SOIL, ANGLES, 5000.0, target)
+    assert bool(jnp.all(res.converged))
+    np.testing.assert_allclose(dt.solve(WHEEL, SOIL, ANGLES, 5000.0, res.slip).drawbar_pull,
+                               target, rtol=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------
+# quasi-static vehicle
+
+
+def test_axle_loads_balance_weight_and_moments():
+    alpha = 0.2
+    front, rear = V.axle_loads(CAR, alpha)
+    m_g = CAR.mass * V.GRAVITY
+    assert float(2 * (front + rear)) == pytest.approx(m_g * np.cos(alpha), rel=1e-12)
+    # moments about the centre of gravity: the axles' normal loads against the traction that
+    # carries the slope force, acting at the ground, h below the centre of gravity
+    moment = (2 * rear * (CAR.wheelbase - CAR.cg_to_front) - 2 * front * CAR.cg_to_front
+              - m_g * np.sin(alpha) * CAR.cg_height)
+    assert abs(float(moment)) < 1e-9 * m_g
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.1])
+def test_climb_slip_balances_the_slope(alpha):
+    res = V.climb_slip(CAR, SOIL, ANGLES, alpha)
+    assert bool(res.converged)
+    pull = 2 * (res.front.drawbar_pull + res.rear.drawbar_pull)
+    m_g = CAR.mass * V.GRAVITY
+    assert float(pull) == pytest.approx(m_g * np.sin(alpha), rel=1e-9, abs=1e-9 * m_g)
+    if alpha == 0:  # the rigid-wheel model already pulls at s = 0: flat ground needs skid
+        assert float(res.slip) < 0
+    # a slope steeper than the maximum is flagged
+    assert not bool(V.climb_slip(CAR, SOIL, ANGLES, 0.6).converged)
+
+
+@pytest.mark.slow
+def test_max_climb_slope_and_its_soil_sensitivities():
+    alpha, s = V.max_climb_slope(CAR, SOIL, ANGLES)
+    alpha = float(alpha)
+    assert 0.05 < alpha < 0.6
+    # at α*, the best total pull over a dense slip grid just carries the slope
+    grid = jnp.linspace(0.0, 1.0, 2001)
+    front, rear = V.axle_loads(CAR, alpha)
+    pull = 2 * (dt.solve(WHEEL, SOIL, ANGLES, front, grid).drawbar_pull
+                + dt.solve(WHEEL, SOIL, ANGLES, rear, grid).drawbar_pull)
+    assert float(jnp.max(pull)) == pytest.approx(CAR.mass * V.GRAVITY * np.sin(alpha),
+                                                 rel=1e-5)
+    for name, h in (("kc", 1e-3 * 1e5), ("kphi", 1e-4 * SOIL.kphi), ("n", 1e-5),
+                    ("c", 1e-1), ("phi", 1e-5)):
+        f = lambda v, name=name: V.max_climb_slope(CAR, soil_with(name, v), ANGLES)[0]  # noqa: E731
+        g = float(jax.grad(f)(getattr(SOIL, name)))
+        assert g == pytest.approx(float(central_fd(f, getattr(SOIL, name), h)), rel=2e-4), name
+
+
+# ---------------------------------------------------------------------------------------------
+# drive
+
+
+STEPS, DT = 90, 0.02
+
+
+# a moving start (1 m/s at slip 0.1): at rest eq. 2 is singular and the distance has kinks
+MOVING = V.DriveState(x=jnp.asarray(0.0), v=jnp.asarray(1.0),
+                      omega=jnp.asarray(1.0 / (WHEEL.radius * 0.9)),
+                      sinkage=jnp.full((2,), jnp.nan))
+
+
+def _distance(knots, kphi=SOIL.kphi, c=SOIL.c, state=MOVING):
+    soil = dataclasses.replace(SOIL, kphi=kphi, c=c)
+    return V.simulate_drive(CAR, soil, ANGLES, V.torque_profile(knots, STEPS), dt=DT,
+                            state=state)[0].x
+
+
+# compiled once for all drive tests (same shapes)
+distance = jax.jit(_distance)
+distance_grad = jax.jit(jax.grad(_distance, argnums=(0, 1, 2)))
+trajectory = jax.jit(lambda knots: V.simulate_drive(CAR, SOIL, ANGLES,
+                                                    V.torque_profile(knots, STEPS), dt=DT))
+
+
+def test_drive_from_rest_through_slip_zero_and_spin_is_finite():
+    # ramp up, cut (the wheels skid, slip < 0, while coasting), then far too much torque
+    knots = jnp.array([0.0, 2500.0, 0.0, 0.0, 2e4, 2e4])
+    final, traj = trajectory(knots)
+    for k, v in traj.items():
+        assert bool(jnp.all(jnp.isfinite(v))), k
+    slip = np.asarray(traj["slip"])
+    assert slip[0] == 0.0  # at rest (eq. 2's 0/0, defined as 0)
+    assert slip.min() < 0 < slip.max() and slip.max() > 0.9
+    assert bool(jnp.all(traj["converged"]))
+    grads = distance_grad(knots, SOIL.kphi, SOIL.c, V.at_rest())
+    assert all(bool(jnp.all(jnp.isfinite(g))) for g in grads)
+
+
+def test_drive_gradients_against_finite_differences():
+    """From a moving start, where no clamp (ω ≥ 0, v ≥ 0) switches within the
+    finite-difference steps."""
+    knots = jnp.array([2000.0, 2500.0, 2200.0, 2200.0, 1500.0, 800.0])
+    g_knots, g_kphi, g_c = distance_grad(knots, SOIL.kphi, SOIL.c)
+    for i in range(6):
+        e = jnp.zeros(6).at[i].set(1.0)
+        fd = (distance(knots + e) - distance(knots - e)) / 2.0
+        assert float(g_knots[i]) == pytest.approx(float(fd), rel=1e-4, abs=1e-9), i
+    h = 1e-5 * SOIL.kphi
+    fd_kphi = (distance(knots, SOIL.kphi + h) - distance(knots, SOIL.kphi - h)) / (2 * h)
+    fd_c = (distance(knots, SOIL.kphi, SOIL.c + 1.0)
+            - distance(knots, SOIL.kphi, SOIL.c - 1.0)) / 2.0
+    assert float(g_kphi) == pytest.approx(float(fd_kphi), rel=1e-4)
+    assert float(g_c) == pytest.approx(float(fd_c), rel=1e-4)
