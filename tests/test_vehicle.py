@@ -190,6 +190,7 @@ trajectory = jax.jit(lambda knots: V.simulate_drive(CAR, SOIL, ANGLES,
                                                     V.torque_profile(knots, STEPS), dt=DT))
 
 
+@pytest.mark.slow  # its own compile (~1 min); the gradient check below stays in the default
 def test_drive_from_rest_through_slip_zero_and_spin_is_finite():
     # ramp up, cut (the wheels skid, slip < 0, while coasting), then far too much torque
     knots = jnp.array([0.0, 2500.0, 0.0, 0.0, 2e4, 2e4])
