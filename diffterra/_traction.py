@@ -12,6 +12,7 @@ import jax.numpy as jnp
 from ._checks import check_inputs
 from ._quadrature import DEFAULT_QUADRATURE, Quadrature
 from ._sinkage import Solution, _solve
+from ._sinkage import _tangent_solve as _diagonal_solve
 from ._wheel_soil import _params, _pytree_dataclass
 
 _GOLDEN = 0.6180339887498949
@@ -81,12 +82,6 @@ def _golden_max(fn, lo, hi, steps=_GOLDEN_STEPS):
     # a monotone objective peaks on an end of the interval
     f_x = jnp.maximum(fc, fd)
     return jnp.where(f_hi > f_x, hi, jnp.where(f_lo > f_x, lo, x))
-
-
-def _diagonal_solve(g, y):
-    d = g(jnp.ones_like(y))
-    ok = d != 0
-    return jnp.where(ok, y / jnp.where(ok, d, 1.0), 0.0)
 
 
 def _argmax_slip(kind, wheel, soil, angles, load, lo, hi, quadrature):

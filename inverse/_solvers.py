@@ -27,8 +27,8 @@ class SolverSettings:
     - `gtol`: stop when the gradient of the cost w.r.t. u is ≤ gtol (∞-norm for LM, 2-norm
       for the optax solvers);
     - `damping`: LM's initial damping relative to max diag(JᵀJ) (Madsen–Nielsen's τ; jaxopt's
-      default 1e-6. 1e-3 took 34 iterations against 41 on the default dataset, but led one
-      start with missing values onto the a0 + a1 = 1 bound in development);
+      default 1e-6. Larger values saved a few iterations in development but led one start
+      with missing values onto the a0 + a1 = 1 bound);
     - `learning_rate`: Adam only.
     """
 
