@@ -1,0 +1,172 @@
+"""The paper's image path against direct extraction from the particle fields.
+
+States: `diffterra.vision.synthetic_wheel_state` for the paper's 16 conditions (15 % / 20 %
+clay, 5000 / 7000 N, slip 0.1–0.4; Table 4 angle coefficients, Bekker–Wong sinkage and rim
+stresses, square lattice of `--spacing` m). The SPH solver's states replace them when that
+issue lands. For each state:
+- direct: `diffterra.sph.rim_stress_profile` + `contact_angles_from_rim` (rim particles' σn);
+- image: `render_stress_image` (stress measure, colour map, pixels per metre) then
+  `contact_angles_from_image` with the paper's thresholds;
+- truth: the model's θf and θm; for θr the exit angle of the lattice-quantised rut surface.
+Reported per configuration: mean |image − direct|, mean |image − truth|, mean |direct − truth|
+per angle [deg], frames rejected, time per image (extraction; rendering separately).
+
+    python benchmarks/bench_vision.py [--spacing 0.01] [--out benchmarks/results/vision.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import os
+import platform
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+
+import diffterra.presets as P  # noqa: E402
+from diffterra import sph, vision  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+CONDITIONS = list(itertools.product(("clay-w15", "clay-w20"), (5000.0, 7000.0),
+                                    (0.1, 0.2, 0.3, 0.4)))
+SOILS = {"clay-w15": P.CLAY_W15, "clay-w20": P.CLAY_W20}
+
+
+def states(spacing):
+    out = []
+    for name, load, slip in CONDITIONS:
+        st = vision.synthetic_wheel_state(P.PAPER_WHEEL, SOILS[name], P.paper_angles(name, load),
+                                          load, slip, spacing)
+        prof = sph.rim_stress_profile(st["positions"], st["stress"], st["wheel_centre"],
+                                      st["wheel_radius"], st["spacing"])
+        st["direct"] = sph.contact_angles_from_rim(prof)
+        st["truth"] = (st["theta_f_deg"], st["theta_m_deg"], st["theta_r_lattice_deg"])
+        out.append(st)
+    return out
+
+
+def run_config(sts, measure, cmap, ppm, settings=None, levels=12):
+    diffs_direct, diffs_truth, t_extract, t_render, rejected, reasons = [], [], [], [], 0, set()
+    for st in sts:
+        values = vision.stress_measure(st["stress"], measure, positions=st["positions"],
+                                       wheel_centre=st["wheel_centre"])
+        t0 = time.perf_counter()
+        image, _ = vision.render_stress_image(
+            st["positions"], values, st["wheel_centre"], st["wheel_radius"], st["spacing"],
+            vision.RenderSettings(pixels_per_metre=ppm, cmap=cmap, levels=levels))
+        t_render.append(time.perf_counter() - t0)
+        vision.contact_angles_from_image(image, settings)  # warm caches
+        best = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            res = vision.contact_angles_from_image(image, settings)
+            best = min(best, time.perf_counter() - t0)
+        t_extract.append(best)
+        if not res.valid:
+            rejected += 1
+            reasons.add(res.reason.split(":")[0].split("(")[0].strip())
+            continue
+        got = np.array([res.theta_f_deg, res.theta_m_deg, res.theta_r_deg])
+        diffs_direct.append(got - np.array(st["direct"]))
+        diffs_truth.append(got - np.array(st["truth"]))
+    mean_abs = (lambda d: np.mean(np.abs(d), axis=0) if d else np.full(3, np.nan))  # noqa: E731
+    return {"vs_direct": mean_abs(diffs_direct), "vs_truth": mean_abs(diffs_truth),
+            "max_vs_direct": (np.max(np.abs(diffs_direct), axis=0) if diffs_direct
+                              else np.full(3, np.nan)),
+            "rejected": rejected, "n": len(sts), "reasons": sorted(reasons),
+            "extract_ms": 1e3 * float(np.median(t_extract)),
+            "render_ms": 1e3 * float(np.median(t_render)),
+            "radius_px": P.PAPER_WHEEL.radius * ppm}
+
+
+def fmt3(a):
+    return " / ".join(f"{x:.2f}" for x in a)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--spacing", type=float, default=0.01, help="particle spacing [m]")
+    ap.add_argument("--out", default=os.path.join(HERE, "results", "vision.md"))
+    args = ap.parse_args(argv)
+
+    t0 = time.perf_counter()
+    sts = states(args.spacing)
+    direct_vs_truth = np.mean([np.abs(np.subtract(s["direct"], s["truth"])) for s in sts], axis=0)
+    print(f"{len(sts)} states built in {time.perf_counter() - t0:.1f} s "
+          f"({len(sts[0]['positions'])} particles each, dx = {args.spacing * 1e3:.0f} mm)")
+
+    configs = [("radial", "jet", 500.0, None, 12, "default resolution, radial stress"),
+               ("mises", "jet", 500.0, None, 12, "von Mises"),
+               ("pressure", "jet", 500.0, None, 12, "pressure"),
+               ("radial", "turbo", 500.0, vision.ExtractionSettings(cmap="turbo"), 12, "turbo"),
+               ("radial", "jet", 500.0, None, 0, "continuous colours"),
+               ("radial", "jet", 250.0, None, 12, "half resolution"),
+               ("radial", "jet", 1000.0, None, 12, "double resolution"),
+               ("radial", "jet", 500.0, vision.ExtractionSettings(max_stress_rule="centroid"),
+                12, "B = whole red region"),
+               ("radial", "jet", 500.0, vision.ExtractionSettings(refine_px=0), 12,
+                "raw band pixel (no refinement)"),
+               ("mises", "jet", 500.0, vision.ExtractionSettings(soil_colour="any"), 12,
+                "von Mises, soil = any colour")]
+    rows = []
+    for measure, cmap, ppm, settings, levels, label in configs:
+        r = run_config(sts, measure, cmap, ppm, settings, levels)
+        rows.append((label, measure, cmap, ppm, levels, r))
+        print(f"{label:34s} |img−direct| θf/θm/θr {fmt3(r['vs_direct'])}  |img−truth| "
+              f"{fmt3(r['vs_truth'])}  rejected {r['rejected']}/{r['n']}  "
+              f"{r['extract_ms']:.1f} ms/image")
+
+    lines = [
+        "# Image-based contact angles vs direct extraction",
+        "",
+        f"Generated by `python benchmarks/bench_vision.py --spacing {args.spacing}` on "
+        f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, "
+        f"{time.strftime('%Y-%m-%d')}.",
+        "",
+        "States: `vision.synthetic_wheel_state` for the paper's 16 conditions (15 %/20 % clay, "
+        "5000/7000 N, slip 0.1–0.4), paper wheel (r = 0.4154 m), particle spacing "
+        f"{args.spacing * 1e3:.0f} mm, {len(sts[0]['positions'])} particles (SPH states replace "
+        "them when the SPH solver lands). Truth: the model's θf, θm; for θr the exit angle of "
+        "the lattice-quantised rut surface. Angles in degrees, mean over the accepted frames "
+        "of θf / θm / θr.",
+        "",
+        f"Direct extraction (rim particles' σn) against truth: {fmt3(direct_vs_truth)}.",
+        "",
+        "| configuration | measure | cmap | px/m | r [px] | levels | mean \\|image − direct\\| "
+        "| max \\|image − direct\\| | mean \\|image − truth\\| | rejected | extract [ms] | "
+        "render [ms] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for label, measure, cmap, ppm, levels, r in rows:
+        rej = f"{r['rejected']}/{r['n']}" + (f" ({'; '.join(r['reasons'])})" if r["reasons"]
+                                             else "")
+        lines.append(f"| {label} | {measure} | {cmap} | {ppm:.0f} | {r['radius_px']:.0f} | "
+                     f"{levels or 'continuous'} | {fmt3(r['vs_direct'])} | "
+                     f"{fmt3(r['max_vs_direct'])} | {fmt3(r['vs_truth'])} | {rej} | "
+                     f"{r['extract_ms']:.1f} | {r['render_ms']:.0f} |")
+    d = rows[0][5]
+    lines += [
+        "",
+        f"Target (issue): within 1° of direct extraction at the default resolution and under "
+        f"20 ms per image. Default row: mean |image − direct| {fmt3(d['vs_direct'])}°, "
+        f"{d['extract_ms']:.1f} ms per image.",
+        "",
+        "Reading the θr column: the rut surface meets the rim at a shallow angle (θr ≈ −5° to "
+        "−13°), where one particle of vertical uncertainty is dx / (r sin|θr|) ≈ "
+        f"{np.degrees(args.spacing / (P.PAPER_WHEEL.radius * np.sin(np.radians(9)))):.0f}° "
+        "at 9°: both the image and the rim particles resolve θr only to that, so θr differences "
+        "there measure the particle size, not the image path.",
+    ]
+    os.makedirs(os.path.dirname(args.out), exist_ok=True)
+    with open(args.out, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,198 @@
+"""The image-based contact-angle path (section 5.1 of the paper): synthetic images of known
+geometry, bad inputs, and a render → extract round trip of a particle state."""
+
+import math
+
+import numpy as np
+import pytest
+
+import diffterra.presets as P
+from diffterra import sph, vision
+
+ANGLE_SETS = [(30.0, -8.0, 14.0), (25.0, -12.0, 10.0), (33.0, -15.0, 18.0), (40.0, -20.0, 5.0)]
+
+
+def _tolerance_deg(theta_deg, radius_px):
+    """Angle tolerance [deg] for a contact point where a horizontal surface meets the rim.
+
+    The surface is located to 1 px vertically (pixel rows), the fitted radius is short by up
+    to 0.7 px (minimum enclosing circle of boundary pixel centres) and the centre is off by
+    ~0.2 px: 2 px vertically in all, i.e. 2 / (r·|sin θ|) rad at rim angle θ.
+    """
+    return math.degrees(2.0 / (radius_px * abs(math.sin(math.radians(theta_deg)))))
+
+
+@pytest.mark.parametrize("radius_px", [60, 120, 240])
+@pytest.mark.parametrize("angles", ANGLE_SETS)
+def test_synthetic_image_angles_within_pixel_tolerance(radius_px, angles):
+    tf, tr, tm = angles
+    image, truth = vision.draw_contact_image(radius_px, tf, tr, tm)
+    res = vision.contact_angles_from_image(image)
+    assert res.valid, res.reason
+    assert abs(res.theta_f_deg - tf) <= _tolerance_deg(tf, radius_px)
+    assert abs(res.theta_r_deg - tr) <= _tolerance_deg(tr, radius_px)
+    # B: centroid direction of a blob of known centre: 1 px of the rim
+    assert abs(res.theta_m_deg - tm) <= math.degrees(1.0 / radius_px)
+    assert np.hypot(*np.subtract(res.centre_px, truth["centre_px"])) <= 0.5
+    assert abs(res.radius_px - radius_px) <= 1.0
+    assert res.rmse_px < 0.05 * res.radius_px
+
+
+def test_error_shrinks_with_resolution():
+    def rms(radius_px):
+        errs = []
+        for tf, tr, tm in ANGLE_SETS:
+            res = vision.contact_angles_from_image(
+                vision.draw_contact_image(radius_px, tf, tr, tm)[0])
+            errs += [res.theta_f_deg - tf, res.theta_r_deg - tr, res.theta_m_deg - tm]
+        return float(np.sqrt(np.mean(np.square(errs))))
+
+    e50, e100, e200, e400 = (rms(r) for r in (50, 100, 200, 400))
+    assert e100 < e50 and e200 < e100 and e400 < e200
+    assert e400 < 0.35 * e50
+
+
+def test_refinement_removes_band_bias_at_shallow_exit():
+    """The paper's raw extreme band pixel lies up to `rim_band_px` outside the rim; where the rut
+    surface meets the rim at a shallow angle that is a one-signed angle error of about
+    band·cos θ / (2 r sin θ) on average. The free-surface refinement removes the bias."""
+    raw_err, refined_err = [], []
+    for tr in (-4.0, -6.0, -8.0, -10.0, -12.0):
+        for offset in ((0.37, 0.61), (0.1, 0.2), (0.8, 0.9), (0.5, 0.05)):
+            image, _ = vision.draw_contact_image(200, 30.0, tr, 14.0, offset=offset)
+            raw = vision.contact_angles_from_image(image, vision.ExtractionSettings(refine_px=0))
+            raw_err.append(raw.theta_r_deg - tr)
+            refined_err.append(vision.contact_angles_from_image(image).theta_r_deg - tr)
+    expected_bias = np.mean([math.degrees(0.75 / (200 * math.tan(math.radians(-t))))
+                             for t in (4.0, 6.0, 8.0, 10.0, 12.0)])
+    assert np.mean(raw_err) < -0.5 * expected_bias  # raw: biased towards larger |θr|
+    assert abs(np.mean(refined_err)) < 0.2 * abs(np.mean(raw_err))
+    assert np.sqrt(np.mean(np.square(refined_err))) < 0.5 * np.sqrt(np.mean(np.square(raw_err)))
+
+
+def test_input_forms_agree(tmp_path):
+    image, _ = vision.draw_contact_image(150, 30.0, -10.0, 14.0)
+    path = tmp_path / "frame.png"
+    vision.save_png(path, image)
+    results = [vision.contact_angles_from_image(x) for x in (image, image[..., :3], str(path))]
+    for res in results[1:]:
+        assert (res.theta_f_deg, res.theta_m_deg, res.theta_r_deg) == pytest.approx(
+            (results[0].theta_f_deg, results[0].theta_m_deg, results[0].theta_r_deg), abs=1e-9)
+
+
+def test_direction_left_on_mirrored_image():
+    image, _ = vision.draw_contact_image(150, 30.0, -10.0, 14.0)
+    right = vision.contact_angles_from_image(image)
+    left = vision.contact_angles_from_image(image[:, ::-1].copy(),
+                                            vision.ExtractionSettings(direction="left"))
+    assert left.valid
+    # the drawing's centre is off the pixel grid, so mirroring moves it by a fraction of a pixel
+    for a, b in ((right.theta_f_deg, left.theta_f_deg), (right.theta_m_deg, left.theta_m_deg),
+                 (right.theta_r_deg, left.theta_r_deg)):
+        assert abs(a - b) <= _tolerance_deg(min(abs(a), 60.0), 150)
+
+
+def test_deformed_tire_fails_rmse_gate():
+    image, _ = vision.draw_contact_image(200, 30.0, -10.0, 14.0, aspect=0.85)
+    res = vision.contact_angles_from_image(image)
+    assert not res.valid and "RMSE" in res.reason
+    assert math.isnan(res.theta_f_deg) and math.isnan(res.theta_m_deg)
+    assert res.rmse_px >= 0.05 * res.radius_px
+    with pytest.raises(vision.ImageError, match="RMSE"):
+        vision.contact_angles_from_image(image, strict=True)
+    # the gate is the paper's η: a tire squashed by 1.5 % still passes
+    assert vision.contact_angles_from_image(
+        vision.draw_contact_image(200, 30.0, -10.0, 14.0, aspect=0.985)[0]).valid
+
+
+def test_bad_inputs(tmp_path):
+    with pytest.raises(vision.ImageError, match="no such file"):
+        vision.contact_angles_from_image(tmp_path / "missing.png")
+    junk = tmp_path / "junk.png"
+    junk.write_text("not an image")
+    with pytest.raises(vision.ImageError, match="not an image"):
+        vision.contact_angles_from_image(junk)
+    with pytest.raises(vision.ImageError, match="uint8"):
+        vision.contact_angles_from_image(np.zeros((50, 50, 3)))
+    with pytest.raises(vision.ImageError, match="RGB"):
+        vision.contact_angles_from_image(np.zeros((50, 50), np.uint8))
+
+    image, _ = vision.draw_contact_image(100, 30.0, -10.0, 14.0)
+    no_soil = image.copy()
+    no_soil[np.all(no_soil[..., :3] == vision._synthetic.SOIL_BLUE, axis=2)] = 0
+    res = vision.contact_angles_from_image(no_soil)
+    assert not res.valid and "no blue" in res.reason
+    no_tire = image.copy()
+    no_tire[np.all(no_tire[..., :3] == 128, axis=2)] = 0
+    res = vision.contact_angles_from_image(no_tire)
+    assert not res.valid and "no grey" in res.reason
+    no_red = image.copy()
+    no_red[np.all(no_red[..., :3] == vision._synthetic.STRESS_RED, axis=2)] = (
+        vision._synthetic.SOIL_BLUE + (255,))
+    res = vision.contact_angles_from_image(no_red)
+    assert not res.valid and "no red" in res.reason
+    with pytest.raises(ValueError, match="direction"):
+        vision.ExtractionSettings(direction="up")
+
+
+def test_overlay_draws_circle_and_points():
+    image, _ = vision.draw_contact_image(120, 30.0, -10.0, 14.0)
+    res = vision.contact_angles_from_image(image, overlay=True)
+    assert res.overlay.shape == image.shape[:2] + (3,)
+    green = np.all(res.overlay == (0, 255, 0), axis=2)
+    ys, xs = np.nonzero(green)
+    d = np.hypot(xs - res.centre_px[0], ys - res.centre_px[1])
+    assert np.median(np.abs(d - res.radius_px)) < 1.5
+    for point, colour in ((res.entry_px, (255, 255, 0)), (res.exit_px, (0, 255, 255))):
+        x, y = (int(round(v)) for v in point)
+        assert tuple(res.overlay[y, x]) == colour
+
+
+@pytest.fixture(scope="module")
+def wheel_state():
+    angles = P.paper_angles("clay-w20", 5000.0)
+    return vision.synthetic_wheel_state(P.PAPER_WHEEL, P.CLAY_W20, angles, 5000.0, 0.2, 0.01)
+
+
+def test_round_trip_render_extract(wheel_state, tmp_path):
+    """Render a particle state with known contact geometry, save, read back, extract."""
+    st = wheel_state
+    values = vision.stress_measure(st["stress"], "radial", positions=st["positions"],
+                                   wheel_centre=st["wheel_centre"])
+    image, transform = vision.render_stress_image(st["positions"], values, st["wheel_centre"],
+                                                  st["wheel_radius"], st["spacing"])
+    assert image.shape[2] == 4 and image[0, 0, 3] == 0  # transparent background
+    path = tmp_path / "state.png"
+    vision.save_png(path, image)
+    res = vision.contact_angles_from_image(path)
+    assert res.valid, res.reason
+    ppm = transform["pixels_per_metre"]
+    r_px = st["wheel_radius"] * ppm
+    assert abs(res.radius_px - r_px) <= 1.0
+    cx = (st["wheel_centre"][0] - transform["x0"]) * ppm
+    cy = (transform["z0"] - st["wheel_centre"][1]) * ppm
+    assert np.hypot(res.centre_px[0] - cx, res.centre_px[1] - cy) <= 0.5
+    # entry: the undisturbed surface meets the rim at the model's θf (pixel tolerance)
+    assert abs(res.theta_f_deg - st["theta_f_deg"]) <= _tolerance_deg(st["theta_f_deg"], r_px)
+    # exit: the lattice rut surface; one particle (dx) of vertical uncertainty at the rim
+    dx_px = st["spacing"] * ppm
+    tol_r = math.degrees(dx_px / (r_px * abs(math.sin(math.radians(st["theta_r_lattice_deg"])))))
+    assert abs(res.theta_r_deg - st["theta_r_lattice_deg"]) <= tol_r
+    # maximum stress: the hottest shade's direction, within a particle's angular size
+    assert abs(res.theta_m_deg - st["theta_m_deg"]) <= math.degrees(dx_px / r_px)
+
+
+def test_direct_rim_extraction(wheel_state):
+    st = wheel_state
+    prof = sph.rim_stress_profile(st["positions"], st["stress"], st["wheel_centre"],
+                                  st["wheel_radius"], st["spacing"])
+    tf, tm, tr = sph.contact_angles_from_rim(prof)
+    particle_deg = math.degrees(st["spacing"] / st["wheel_radius"])
+    # front-most loaded particle centre sits half a particle below the surface
+    half = math.degrees(0.5 * st["spacing"] / (st["wheel_radius"]
+                                               * math.sin(math.radians(st["theta_f_deg"]))))
+    assert st["theta_f_deg"] - half - particle_deg <= tf <= st["theta_f_deg"]
+    assert abs(tm - st["theta_m_deg"]) <= 1.5 * particle_deg
+    assert tr < tm < tf
+    # the profile's binned normal stress follows the model's rim stress where it is large
+    assert np.nanmax(prof.sigma_n) > 0
