@@ -104,7 +104,8 @@ def optimise_schedule(steps, dt, slip_limit=0.25, n_knots=6, iterations=20,
         return -final.x + 200.0 * jnp.sum(excess**2) * dt, (final.x, jnp.max(traj["slip"]))
 
     step_fn = jax.jit(jax.value_and_grad(loss, has_aux=True))
-    u = jnp.full(n_knots, -1.0)  # start at 27 % of the maximum torque
+    u = jnp.zeros(n_knots)  # start at half the maximum torque: the vehicle moves (a start that
+    # leaves it stuck at rest has zero gradient: the drive pins v = 0 under stop_gradient)
     opt = optax.adam(learning_rate)
     state = opt.init(u)
     history = []
