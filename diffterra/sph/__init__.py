@@ -1,6 +1,37 @@
-"""SPH virtual test rig (issue in progress): for now the rim post-processing shared with the
-image-based angle path. Physical units SI (m, Pa, N)."""
+"""Virtual test rig: elasto-plastic SPH for clay (Bui et al. 2008), 2D plane strain.
 
+Scenes: `geostatic_bin`, `column_collapse`, `plate_test`, `wheel_test`; `run` advances a
+scene frame by frame (`lax.scan` inside each frame) and raises `SPHError` on blow-up.
+Post-processing: `wheel_result` (steady state, rim contact stresses, contact angles),
+`rim_stress_profile` / `contact_angles_from_rim` (from particle stresses). SI units.
+CLI: `python -m diffterra.sph wheel|plate|column`.
+"""
+
+from ._material import SPH_SOILS as SPH_SOILS
+from ._material import SPHSoil as SPHSoil
+from ._results import WheelResult as WheelResult
+from ._results import rim_contact_profile as rim_contact_profile
+from ._results import savgol as savgol
+from ._results import steady_window as steady_window
+from ._results import wheel_result as wheel_result
+from ._results import wheel_series as wheel_series
 from ._rim import RimProfile as RimProfile
 from ._rim import contact_angles_from_rim as contact_angles_from_rim
 from ._rim import rim_stress_profile as rim_stress_profile
+from ._scenes import Scene as Scene
+from ._scenes import SPHError as SPHError
+from ._scenes import capacities as capacities
+from ._scenes import column_collapse as column_collapse
+from ._scenes import geostatic_bin as geostatic_bin
+from ._scenes import plate_test as plate_test
+from ._scenes import run as run
+from ._scenes import time_step as time_step
+from ._scenes import wheel_test as wheel_test
+from ._solver import FLAGS as FLAGS
+from ._solver import Body as Body
+from ._solver import Config as Config
+from ._solver import State as State
+from ._solver import advance as advance
+from ._solver import build_neighbours as build_neighbours
+from ._solver import return_map as return_map
+from ._solver import step as step

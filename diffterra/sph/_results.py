@@ -1,0 +1,153 @@
+"""Results of the virtual tests: wheel time series, steady state, rim stresses and contact
+angles; plate pressure–sinkage curve; column runout. NumPy post-processing, SI units."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ._rim import RimProfile, contact_angles_from_rim
+from ._solver import _body_sdf
+
+__all__ = ["WheelResult", "rim_contact_profile", "savgol", "steady_window", "wheel_result"]
+
+
+def savgol(y, window: int = 7, order: int = 2):
+    """Savitzky–Golay smoothing (least-squares polynomial of `order` in a centred window of
+    `window` samples, shrunk at the ends); NumPy only."""
+    y = np.asarray(y, dtype=float)
+    n = y.size
+    half = max(1, window // 2)
+    out = np.empty_like(y)
+    for i in range(n):
+        lo, hi = max(0, i - half), min(n, i + half + 1)
+        t = np.arange(lo, hi) - i
+        deg = min(order, hi - lo - 1)
+        out[i] = np.polyval(np.polyfit(t, y[lo:hi], deg), 0.0) if deg > 0 else y[lo:hi].mean()
+    return out
+
+
+def steady_window(sinkage, t, t_from, *, tolerance=5e-4, min_frames=4):
+    """Index of the first frame of the steady window: after `t_from` [s], the smoothed sinkage
+    changes by less than `tolerance` [m] (the paper's 0.5 mm) between adjacent frames from that
+    frame on. Returns (index, steady) with steady False (and the last `min_frames` frames) when
+    no such window of at least `min_frames` frames exists."""
+    s = savgol(sinkage)
+    change = np.abs(np.diff(s, prepend=s[0]))
+    n = len(s)
+    ok = (np.asarray(t) >= t_from) & (change < tolerance)
+    # longest run of ok frames reaching the end of the series
+    i = n
+    while i > 0 and ok[i - 1]:
+        i -= 1
+    if n - i >= min_frames:
+        return i, True
+    return max(0, n - min_frames), False
+
+
+def rim_contact_profile(state, cfg, young, *, bins: int = 90) -> RimProfile:
+    """Normal and shear contact stress on the rim [Pa] binned by rim angle, from the penalty
+    contact forces of the state (force per unit width over the bin's arc length r·Δθ);
+    per-particle values are force / dx. θ from the downward vertical, positive ahead; τ is
+    the shear on the rim along increasing θ (at the bottom: forward), i.e. positive when it
+    drives the wheel, as τ of eq. 3. `young` is the soil's E [Pa] (penalty stiffness)."""
+    x = np.asarray(state.x[: cfg.n_soil], dtype=float)
+    v = np.asarray(state.v[: cfg.n_soil], dtype=float)
+    body = state.body
+    import jax.numpy as jnp
+
+    d, normal = (np.asarray(a) for a in _body_sdf(jnp.asarray(x), body, cfg))
+    centre = np.asarray(body.centre, dtype=float)
+    pen = np.maximum(0.5 * cfg.spacing - d, 0.0)
+    touching = pen > 0
+    rel = x - centre
+    radius = cfg.body_size[0]
+    theta = np.degrees(np.arctan2(rel[:, 0], -rel[:, 1]))
+    # recompute the contact force as the solver does (elastic part; damping is transient)
+    k = cfg.contact_stiffness * float(young)
+    fn = np.where(touching, k * pen, 0.0)
+    omega = float(np.asarray(body.omega))
+    v_point = np.asarray(body.velocity, dtype=float) + omega * np.stack([rel[:, 1], -rel[:, 0]],
+                                                                        axis=1)
+    v_rel = v - v_point
+    vn = np.sum(v_rel * normal, axis=1)
+    vt = v_rel - vn[:, None] * normal
+    tangent = np.stack([-normal[:, 1], normal[:, 0]], axis=1)   # direction of increasing θ
+    vt_s = np.sum(vt * tangent, axis=1)
+    ft = -cfg.friction * fn * np.tanh(np.abs(vt_s) / cfg.slip_velocity) * np.sign(vt_s)
+    tau_p = -ft   # reaction on the rim
+    edges = np.linspace(-90.0, 90.0, bins + 1)
+    sel = touching & (theta > -90) & (theta < 90)
+    idx = np.clip(np.searchsorted(edges, theta[sel]) - 1, 0, bins - 1)
+    arc = radius * math.radians(edges[1] - edges[0])
+    sum_n = np.bincount(idx, weights=fn[sel], minlength=bins)
+    sum_t = np.bincount(idx, weights=tau_p[sel], minlength=bins)
+    count = np.bincount(idx, minlength=bins)
+    return RimProfile(0.5 * (edges[1:] + edges[:-1]), sum_n / arc, sum_t / arc, count,
+                      theta[sel], fn[sel] / cfg.spacing)
+
+
+@dataclasses.dataclass(frozen=True)
+class WheelResult:
+    """Steady-state single-wheel result (SI; angles in degrees; forces for the wheel width)."""
+
+    sinkage_m: float
+    drawbar_pull_N: float
+    torque_Nm: float
+    vertical_force_N: float
+    theta_f_deg: float
+    theta_m_deg: float
+    theta_r_deg: float
+    steady: bool
+    steady_from_s: float
+    series: dict
+    profile: RimProfile | None = None
+
+    def summary(self) -> dict:
+        return {k: getattr(self, k) for k in (
+            "sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
+            "theta_m_deg", "theta_r_deg", "steady")}
+
+
+def wheel_series(series, meta):
+    """Per-frame wheel quantities for the wheel width: t [s], x [m], sinkage [m] (below the
+    undisturbed surface), drawbar_pull [N], vertical_force [N], torque [N·m], omega [rad/s]."""
+    b, r, surface = meta["width"], meta["radius"], meta["surface"]
+    centre = np.asarray(series["centre"], dtype=float)
+    force = np.asarray(series["force"], dtype=float)
+    return {
+        "t": np.asarray(series["t"], dtype=float),
+        "x": centre[:, 0],
+        "sinkage": surface - (centre[:, 1] - r),
+        "drawbar_pull": b * force[:, 0],
+        "vertical_force": b * force[:, 1],
+        "torque": b * np.asarray(series["moment"], dtype=float),
+        "omega": np.asarray(series["omega"], dtype=float),
+    }
+
+
+def wheel_result(scene, series, states=(), *, threshold: float = 0.02) -> WheelResult:
+    """Steady-state means (over the steady window, after the ω ramp) of sinkage, drawbar pull,
+    torque, vertical force; contact angles from the rim contact stresses averaged over the
+    `states` given (the last frames), θf/θr at `threshold` of the peak normal stress."""
+    meta = scene.meta
+    ws = wheel_series(series, meta)
+    i0, steady = steady_window(ws["sinkage"], ws["t"], meta["settle"] + meta["ramp"])
+    mean = {k: float(np.mean(ws[k][i0:])) for k in ("sinkage", "drawbar_pull", "torque",
+                                                     "vertical_force")}
+    profile = None
+    angles = (math.nan, math.nan, math.nan)
+    if states:
+        young = float(np.asarray(scene.soil.E))
+        profiles = [rim_contact_profile(s, scene.cfg, young) for s in states]
+        profile = RimProfile(
+            profiles[0].theta_deg, np.mean([p.sigma_n for p in profiles], axis=0),
+            np.mean([p.tau for p in profiles], axis=0), np.sum([p.count for p in profiles], 0),
+            np.concatenate([p.particle_theta_deg for p in profiles]),
+            np.concatenate([p.particle_sigma_n for p in profiles]))
+        angles = contact_angles_from_rim(profile, threshold=threshold)
+    return WheelResult(mean["sinkage"], mean["drawbar_pull"], mean["torque"],
+                       mean["vertical_force"], *angles, steady=steady,
+                       steady_from_s=float(ws["t"][i0]), series=ws, profile=profile)

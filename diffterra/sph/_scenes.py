@@ -1,0 +1,265 @@
+"""Scenes of the virtual test rig: geostatic soil bin, granular column collapse, rigid strip
+plate (pressure–sinkage) and rigid wheel (single-wheel test). 2D plane strain; a scene models
+only what it needs: a bin just long and deep enough, walls of dummy particles.
+
+Each scene returns a `Scene` (static `Config`, initial `State`, the soil, and the scene's
+metadata); `run(scene, ...)` advances it frame by frame (a jitted `lax.scan` per frame), checks
+the failure flags after each frame, records the time series and shows a progress bar.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._material import SPHSoil
+from ._solver import Body, Config, State, advance, describe_flags, lattice_grad_scale
+
+__all__ = ["Scene", "SPHError", "column_collapse", "geostatic_bin", "plate_test", "run",
+           "time_step", "wheel_test"]
+
+
+class SPHError(RuntimeError):
+    """A run stopped: blow-up, particles escaping, neighbour overflow (message names the step)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Scene:
+    cfg: Config
+    state: State
+    soil: SPHSoil
+    meta: dict
+
+
+def time_step(soil: SPHSoil, spacing: float, h_ratio: float = 1.3, cfl: float = 0.2,
+              speed: float = 0.0) -> float:
+    """CFL time step [s]: cfl·h / (c_p + speed), c_p the P-wave speed √((K + 4G/3)/ρ)
+    (Bui et al. 2008 use c = √(E/ρ) with a 0.1–0.2 factor; c_p is ≥ that)."""
+    e, nu, rho = float(soil.E), float(soil.poisson), float(soil.density)
+    modulus = e * (1 - nu) / ((1 + nu) * (1 - 2 * nu))
+    return cfl * h_ratio * spacing / (math.sqrt(modulus / rho) + speed)
+
+
+def capacities(h_ratio=1.3, skin=0.3):
+    """(capacity, cell_capacity) for a square lattice: 1.3 × the lattice neighbours within
+    the cutoff 2h + skin (compression and shear add a few), and 2 × the lattice particles per
+    cell. Overflow is detected and reported by the run either way."""
+    reach = 2 * h_ratio + skin
+    k = int(math.ceil(reach))
+    g = np.arange(-k, k + 1)
+    count = int(((g[:, None] ** 2 + g[None] ** 2) <= reach * reach).sum()) - 1
+    return int(math.ceil(1.3 * count)), int(math.ceil(2 * reach * reach))
+
+
+def _config(**kwargs):
+    h_ratio, skin = kwargs.get("h_ratio", 1.3), kwargs.get("skin", 0.3)
+    cap, cell = capacities(h_ratio, skin)
+    kwargs.setdefault("capacity", cap)
+    kwargs.setdefault("cell_capacity", cell)
+    kwargs.setdefault("grad_scale", lattice_grad_scale(h_ratio))
+    return Config(**kwargs)
+
+
+def _lattice(x0, x1, z0, z1, dx):
+    xs = np.arange(x0 + 0.5 * dx, x1 - 1e-9 * dx, dx)
+    zs = np.arange(z0 + 0.5 * dx, z1 - 1e-9 * dx, dx)
+    gx, gz = np.meshgrid(xs, zs, indexing="ij")
+    return np.stack([gx.ravel(), gz.ravel()], axis=1)
+
+
+def _walls(length, depth, dx, layers, left=True, right=True, floor_length=None):
+    """Dummy wall particles: a floor under [0, floor_length] and side walls to `depth`."""
+    fl = length if floor_length is None else floor_length
+    parts = [_lattice(-layers * dx if left else 0.0, fl + (layers * dx if right else 0.0),
+                      -layers * dx, 0.0, dx)]
+    if left:
+        parts.append(_lattice(-layers * dx, 0.0, 0.0, depth, dx))
+    if right:
+        parts.append(_lattice(fl, fl + layers * dx, 0.0, depth, dx))
+    return np.concatenate(parts)
+
+
+def geostatic_stress(z, surface, soil: SPHSoil, k0=None):
+    """(σxx, σzz, σxz, σyy) [Pa] at rest: σzz = −ρ g (surface − z), σxx = σyy = K0 σzz with
+    K0 = ν/(1 − ν) (elastic at rest) unless given."""
+    nu = float(soil.poisson)
+    k0 = nu / (1 - nu) if k0 is None else k0
+    szz = -float(soil.density) * 9.81 * np.maximum(surface - z, 0.0)
+    return np.stack([k0 * szz, szz, np.zeros_like(szz), k0 * szz], axis=1)
+
+
+def _no_body(dtype):
+    z = jnp.zeros((), dtype)
+    return Body(centre=jnp.zeros(2, dtype), velocity=jnp.zeros(2, dtype), omega=z, load=z,
+                mass=z + 1.0, damping=z, slip=z, omega_target=z, rate=z, t_start=z, t_ramp=z,
+                force=jnp.zeros(2, dtype), moment=z)
+
+
+def _state(soil_x, wall_x, sigma_soil, soil: SPHSoil, cfg: Config, body: Body, dtype):
+    from ._solver import build_neighbours
+
+    x = jnp.asarray(np.concatenate([soil_x, wall_x]), dtype)
+    sigma = jnp.asarray(np.concatenate([sigma_soil, np.zeros((len(wall_x), 4))]), dtype)
+    n = x.shape[0]
+    nbr, _ = build_neighbours(x, cfg)
+    return State(x=x, v=jnp.zeros_like(x), sigma=sigma,
+                 rho=jnp.full((n,), float(soil.density), dtype), nbr=nbr, x_ref=x,
+                 t=jnp.zeros((), dtype), steps=jnp.zeros((), jnp.int32),
+                 flags=jnp.zeros((), jnp.int32), body=body)
+
+
+def _cast_soil(soil: SPHSoil, dtype):
+    return jax.tree_util.tree_map(lambda a: jnp.asarray(a, dtype), soil)
+
+
+def geostatic_bin(soil: SPHSoil, *, width=0.4, depth=0.3, spacing=0.01, dtype=jnp.float64,
+                  wall_layers=3, cfl=0.2, **config):
+    """Soil at rest in a box (floor and two side walls), geostatic initial stress."""
+    soil_x = _lattice(0.0, width, 0.0, depth, spacing)
+    wall_x = _walls(width, depth + 2 * spacing, spacing, wall_layers)
+    pad = (wall_layers + 4) * spacing
+    cfg = _config(spacing=spacing, dt=time_step(soil, spacing, cfl=cfl), n_soil=len(soil_x),
+                 n_wall=len(wall_x), domain=(-pad, width + pad, -pad, depth + pad), **config)
+    state = _state(soil_x, wall_x, geostatic_stress(soil_x[:, 1], depth, soil), soil, cfg,
+                   _no_body(dtype), dtype)
+    return Scene(cfg, state, _cast_soil(soil, dtype),
+                 {"kind": "geostatic", "width": width, "depth": depth})
+
+
+def column_collapse(soil: SPHSoil, *, length=0.2, height=0.1, floor=0.6, spacing=0.005,
+                    dtype=jnp.float64, wall_layers=3, cfl=0.2, **config):
+    """Granular column collapse: a column L0 × H against a left wall, released at t = 0 on a
+    floor of length `floor` (no right wall). Geostatic initial stress."""
+    soil_x = _lattice(0.0, length, 0.0, height, spacing)
+    wall_x = _walls(floor, height + 2 * spacing, spacing, wall_layers, right=False)
+    pad = (wall_layers + 4) * spacing
+    cfg = _config(spacing=spacing, dt=time_step(soil, spacing, cfl=cfl), n_soil=len(soil_x),
+                 n_wall=len(wall_x), domain=(-pad, floor + pad, -pad, height + pad), **config)
+    state = _state(soil_x, wall_x, geostatic_stress(soil_x[:, 1], height, soil), soil, cfg,
+                   _no_body(dtype), dtype)
+    return Scene(cfg, state, _cast_soil(soil, dtype),
+                 {"kind": "column", "length": length, "height": height})
+
+
+def plate_test(soil: SPHSoil, *, plate_width=0.1, rate=0.05, max_sinkage=0.05, spacing=0.01,
+               bin_width=None, depth=None, settle=0.05, dtype=jnp.float64, wall_layers=3,
+               cfl=0.2, **config):
+    """Rigid strip plate of `plate_width` [m] pushed into the soil at `rate` [m/s] after a
+    settling time `settle` [s], to `max_sinkage` [m]. Bin 6 plate widths wide and 4 deep by
+    default (the stress bulb of a strip footing decays within ~2–3 widths)."""
+    bw = 6 * plate_width if bin_width is None else bin_width
+    dd = max(4 * plate_width, 3 * max_sinkage) if depth is None else depth
+    soil_x = _lattice(0.0, bw, 0.0, dd, spacing)
+    wall_x = _walls(bw, dd + 2 * spacing, spacing, wall_layers)
+    pad = (wall_layers + 4) * spacing
+    half_h = 2 * spacing
+    cfg_kwargs = dict(body="plate", body_size=(0.5 * plate_width, half_h), friction=0.0)
+    cfg_kwargs.update(config)
+    cfg = _config(spacing=spacing, dt=time_step(soil, spacing, cfl=cfl, speed=rate),
+                 n_soil=len(soil_x), n_wall=len(wall_x),
+                 domain=(-pad, bw + pad, -pad, dd + 2 * half_h + pad + max_sinkage),
+                 **cfg_kwargs)
+    z = jnp.zeros((), dtype)
+    body = Body(centre=jnp.array([0.5 * bw, dd + half_h], dtype), velocity=jnp.zeros(2, dtype),
+                omega=z, load=z, mass=z + 1.0, damping=z, slip=z, omega_target=z,
+                rate=z + rate, t_start=z + settle, t_ramp=z, force=jnp.zeros(2, dtype),
+                moment=z)
+    state = _state(soil_x, wall_x, geostatic_stress(soil_x[:, 1], dd, soil), soil, cfg, body,
+                   dtype)
+    duration = settle + max_sinkage / rate
+    return Scene(cfg, state, _cast_soil(soil, dtype),
+                 {"kind": "plate", "plate_width": plate_width, "surface": dd, "rate": rate,
+                  "settle": settle, "duration": duration, "half_height": half_h})
+
+
+def wheel_test(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0.2,
+               speed=0.5, spacing=0.02, travel=0.8, depth=0.4, settle=0.15, ramp=0.15,
+               dtype=jnp.float64, wall_layers=3, cfl=0.2, **config):
+    """Single-wheel test: rigid wheel of `radius` [m], `width` [m] under `load` [N] (vertical
+    motion free), ω ramped over `ramp` [s] after settling for `settle` [s], forward speed
+    v = r ω (1 − s) (eq. 2) with steady v = `speed` [m/s]; travels `travel` [m] at speed.
+    Bin: `depth` deep, long enough for the start, the travel and one radius to spare."""
+    x_start = radius + 0.1
+    length = x_start + travel + speed * ramp + radius + 0.1
+    soil_x = _lattice(0.0, length, 0.0, depth, spacing)
+    wall_x = _walls(length, depth + 2 * spacing, spacing, wall_layers)
+    pad = (wall_layers + 4) * spacing
+    omega_target = speed / (radius * (1.0 - slip))
+    cfg_kwargs = dict(body="wheel", body_size=(radius, 0.0), art_stress=0.3 if soil.c else 0.0)
+    cfg_kwargs.update(config)
+    cfg = _config(spacing=spacing, dt=time_step(soil, spacing, cfl=cfl,
+                                               speed=speed + omega_target * radius),
+                 n_soil=len(soil_x), n_wall=len(wall_x),
+                 domain=(-pad, length + pad, -pad, depth + 2 * radius + pad), **cfg_kwargs)
+    load_w = load / width
+    z = jnp.zeros((), dtype)
+    body = Body(centre=jnp.array([x_start, depth + radius + 0.5 * spacing], dtype),
+                velocity=jnp.zeros(2, dtype), omega=z, load=z + load_w,
+                mass=z + load_w / 9.81, damping=z + 40.0, slip=z + slip,
+                omega_target=z + omega_target, rate=z, t_start=z + settle, t_ramp=z + ramp,
+                force=jnp.zeros(2, dtype), moment=z)
+    state = _state(soil_x, wall_x, geostatic_stress(soil_x[:, 1], depth, soil), soil, cfg, body,
+                   dtype)
+    duration = settle + ramp + travel / speed
+    return Scene(cfg, state, _cast_soil(soil, dtype),
+                 {"kind": "wheel", "radius": radius, "width": width, "load": load, "slip": slip,
+                  "speed": speed, "surface": depth, "settle": settle, "ramp": ramp,
+                  "duration": duration})
+
+
+def _progress(done, total, t0, label):
+    frac = done / total
+    bar = "#" * int(30 * frac)
+    elapsed = time.perf_counter() - t0
+    eta = elapsed / frac - elapsed if frac > 0 else float("nan")
+    sys.stderr.write(f"\r{label} [{bar:<30}] {100 * frac:5.1f}%  {elapsed:6.1f} s  "
+                     f"eta {eta:6.1f} s")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = False,
+        soil: SPHSoil | None = None, keep_states: bool = False, checkpoint: bool = True):
+    """Advance `scene` by `duration` [s] in `frames` frames; returns (final state, series).
+
+    `series`: dict of per-frame arrays: t [s], centre (frames, 2) [m], velocity [m/s], omega
+    [rad/s], force (frames, 2) [N/m] and moment [N·m/m] on the body (per unit width), plus
+    `states` if `keep_states`. Raises `SPHError` naming the frame's step range and the cause
+    when a failure flag is raised. `soil` overrides the scene's (for derivatives)."""
+    cfg = scene.cfg
+    soil = scene.soil if soil is None else soil
+    per = cfg.rebuild_every
+    steps_total = max(per, int(round(duration / cfg.dt / per)) * per)
+    steps_frame = max(per, (steps_total // frames) // per * per)
+    n_frames = max(1, steps_total // steps_frame)
+    state = scene.state
+    rows = {k: [] for k in ("t", "centre", "velocity", "omega", "force", "moment")}
+    states = []
+    t0 = time.perf_counter()
+    for k in range(n_frames):
+        state = advance(state, soil, cfg, steps_frame, checkpoint)
+        flags = int(jax.device_get(jax.lax.stop_gradient(state.flags)))
+        if flags:
+            first = k * steps_frame
+            raise SPHError(f"SPH run stopped between steps {first} and {first + steps_frame} "
+                           f"(t ≤ {float(jax.lax.stop_gradient(state.t)):.4f} s): "
+                           f"{describe_flags(flags)}")
+        b = state.body
+        for key, val in (("t", state.t), ("centre", b.centre), ("velocity", b.velocity),
+                         ("omega", b.omega), ("force", b.force), ("moment", b.moment)):
+            rows[key].append(val)
+        if keep_states:
+            states.append(state)
+        if progress:
+            _progress(k + 1, n_frames, t0, scene.meta["kind"])
+    series = {k: jnp.stack(v) for k, v in rows.items()}
+    if keep_states:
+        series["states"] = states
+    return state, series
