@@ -151,3 +151,48 @@ def wheel_result(scene, series, states=(), *, threshold: float = 0.02) -> WheelR
     return WheelResult(mean["sinkage"], mean["drawbar_pull"], mean["torque"],
                        mean["vertical_force"], *angles, steady=steady,
                        steady_from_s=float(ws["t"][i0]), series=ws, profile=profile)
+
+
+def plate_curve(scene, series, *, min_sinkage: float | None = None) -> dict:
+    """Pressure–sinkage curve of a plate test and its Bekker fit p = k zⁿ (log–log least
+    squares, R² in log space). Sinkage [m] below the undisturbed surface, pressure [Pa] =
+    vertical force per unit width / plate width. Points below `min_sinkage` (default one
+    particle spacing: the plate is still seating) are left out of the fit."""
+    meta = scene.meta
+    centre = np.asarray(series["centre"], dtype=float)
+    force = np.asarray(series["force"], dtype=float)
+    sinkage = meta["surface"] - (centre[:, 1] - meta["half_height"])
+    pressure = force[:, 1] / meta["plate_width"]
+    zmin = scene.cfg.spacing if min_sinkage is None else min_sinkage
+    sel = (sinkage > zmin) & (pressure > 0)
+    k = n = r2 = math.nan
+    if sel.sum() >= 3:
+        lz, lp = np.log(sinkage[sel]), np.log(pressure[sel])
+        n, log_k = np.polyfit(lz, lp, 1)
+        pred = log_k + n * lz
+        r2 = 1.0 - np.sum((lp - pred) ** 2) / np.sum((lp - lp.mean()) ** 2)
+        k = math.exp(log_k)
+    return {"plate_width_m": meta["plate_width"], "k_Pa_per_m_n": float(k), "n": float(n),
+            "r2": float(r2), "max_sinkage_m": float(sinkage.max()), "sinkage": sinkage,
+            "pressure": pressure}
+
+
+def column_result(scene, state) -> dict:
+    """Runout L∞ [m] (front of the deposit: the farthest particle with a neighbour within
+    1.5 dx, plus dx/2), final height [m] at the wall, and (L∞ − L0)/L0 against the aspect
+    ratio a = H/L0 (Lube et al. 2005; Lajeunesse et al. 2005: λ·a with λ 1.2–1.8 for a < 1.8)."""
+    dx = scene.cfg.spacing
+    x = np.asarray(state.x[: scene.cfg.n_soil], dtype=float)
+    order = np.argsort(x[:, 0])[::-1]
+    front = math.nan
+    for i in order:
+        d2 = np.sum((x - x[i]) ** 2, axis=1)
+        d2[i] = np.inf
+        if d2.min() < (1.5 * dx) ** 2:
+            front = x[i, 0] + 0.5 * dx
+            break
+    near_wall = x[:, 0] < 2 * dx
+    height = float(x[near_wall, 1].max() + 0.5 * dx) if near_wall.any() else math.nan
+    l0, h0 = scene.meta["length"], scene.meta["height"]
+    return {"runout_m": float(front), "final_height_m": height, "L0_m": l0, "H_m": h0,
+            "aspect": h0 / l0, "relative_runout": float((front - l0) / l0)}

@@ -1,0 +1,191 @@
+"""Virtual test rig on the command line.
+
+    python -m diffterra.sph wheel --soil clay-w20 --load 5000 --slip 0.2 [--spacing M]
+                                  [--out DIR] [--json]
+    python -m diffterra.sph plate --soil clay-w20 [--plate-width M] [--max-sinkage M]
+                                  [--out DIR] [--json]
+    python -m diffterra.sph column [--spacing M] [--out DIR] [--json]
+
+SI units: m, N, N·m, Pa, s; angles in degrees. float64 unless --float32.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import sys
+import time
+
+import jax
+
+
+def _soil_names():
+    from ._material import SPH_SOILS
+
+    return sorted(SPH_SOILS)
+
+
+def _parser():
+    ap = argparse.ArgumentParser(prog="python -m diffterra.sph",
+                                 description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="scene", required=True)
+
+    def common(p, spacing):
+        p.add_argument("--soil", default="clay-w20", choices=_soil_names(),
+                       help="soil preset (paper Table 2/3 clays, or the collapse sand)")
+        p.add_argument("--spacing", type=float, default=spacing, help="particle spacing dx [m]")
+        p.add_argument("--out", help="directory for time series (CSV), profiles, snapshots")
+        p.add_argument("--json", action="store_true", help="print only a JSON summary")
+        p.add_argument("--float32", action="store_true", help="run in float32 (default float64)")
+        p.add_argument("--frames", type=int, default=40, help="output frames")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    w = sub.add_parser("wheel", help="single-wheel test: sinkage, traction, torque, angles")
+    common(w, 0.02)
+    w.add_argument("--load", type=float, default=5000.0, help="vertical load W [N]")
+    w.add_argument("--slip", type=float, default=0.2, help="slip ratio s (eq. 2) [-]")
+    w.add_argument("--radius", type=float, default=0.4154, help="wheel radius [m] (paper tire)")
+    w.add_argument("--width", type=float, default=0.285, help="wheel width [m] (paper tire)")
+    w.add_argument("--speed", type=float, default=0.5, help="steady forward speed [m/s]")
+    w.add_argument("--travel", type=float, default=0.8, help="travel at speed [m]")
+    w.add_argument("--depth", type=float, default=0.4, help="soil bin depth [m]")
+    p = sub.add_parser("plate", help="strip plate pushed in at constant rate: p(z)")
+    common(p, 0.01)
+    p.add_argument("--plate-width", type=float, default=0.1, help="plate width b [m]")
+    p.add_argument("--rate", type=float, default=0.05, help="penetration rate [m/s]")
+    p.add_argument("--max-sinkage", type=float, default=0.05, help="final sinkage [m]")
+    c = sub.add_parser("column", help="granular column collapse (validation)")
+    common(c, 0.005)
+    c.set_defaults(soil="dry-sand")
+    c.add_argument("--duration", type=float, default=0.6, help="simulated time [s]")
+    return ap
+
+
+def _fail(msg):
+    print(f"error: {msg}", file=sys.stderr)
+    return 2
+
+
+def _write_csv(path, header, rows):
+    tmp = path + ".tmp"
+    with open(tmp, "w", newline="") as f:
+        wr = csv.writer(f)
+        wr.writerow(header)
+        wr.writerows(rows)
+    os.replace(tmp, path)
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    if not args.float32:
+        jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp
+    import numpy as np
+
+    from . import _results, _scenes
+    from ._material import SPH_SOILS
+
+    dtype = jnp.float32 if args.float32 else jnp.float64
+    soil = SPH_SOILS[args.soil]
+    if not args.spacing > 0:
+        return _fail(f"--spacing must be positive [m], got {args.spacing}")
+    if args.out:
+        os.makedirs(args.out, exist_ok=True)
+    t0 = time.perf_counter()
+    try:
+        if args.scene == "wheel":
+            if not 0 <= args.slip < 1:
+                return _fail(f"--slip must be in [0, 1) for a driven wheel, got {args.slip}")
+            if not args.load > 0:
+                return _fail(f"--load must be positive [N], got {args.load}")
+            scene = _scenes.wheel_test(soil, radius=args.radius, width=args.width,
+                                       load=args.load, slip=args.slip, speed=args.speed,
+                                       spacing=args.spacing, travel=args.travel,
+                                       depth=args.depth, dtype=dtype)
+            state, series = _scenes.run(scene, scene.meta["duration"], frames=args.frames,
+                                        progress=not (args.quiet or args.json),
+                                        keep_states=True)
+            states = series.pop("states")
+            res = _results.wheel_result(scene, series, states[-max(3, len(states) // 5):])
+            out = res.summary()
+            out.update(particles=scene.cfg.n_soil, wall_particles=scene.cfg.n_wall,
+                       steps=int(state.steps), wall_s=time.perf_counter() - t0,
+                       steady_from_s=res.steady_from_s, spacing_m=args.spacing,
+                       soil=args.soil, load_N=args.load, slip=args.slip)
+            if args.out:
+                _write_wheel_outputs(args.out, scene, res, states)
+        elif args.scene == "plate":
+            scene = _scenes.plate_test(soil, plate_width=args.plate_width, rate=args.rate,
+                                       max_sinkage=args.max_sinkage, spacing=args.spacing,
+                                       dtype=dtype)
+            state, series = _scenes.run(scene, scene.meta["duration"], frames=args.frames,
+                                        progress=not (args.quiet or args.json))
+            curve = _results.plate_curve(scene, series)
+            out = {k: v for k, v in curve.items() if k not in ("sinkage", "pressure")}
+            out.update(particles=scene.cfg.n_soil, steps=int(state.steps),
+                       wall_s=time.perf_counter() - t0, soil=args.soil)
+            if args.out:
+                _write_csv(os.path.join(args.out, "plate.csv"), ["sinkage_m", "pressure_Pa"],
+                           zip(curve["sinkage"], curve["pressure"]))
+        else:
+            scene = _scenes.column_collapse(soil, spacing=args.spacing, dtype=dtype)
+            state, series = _scenes.run(scene, args.duration, frames=args.frames,
+                                        progress=not (args.quiet or args.json))
+            out = _results.column_result(scene, state)
+            out.update(particles=scene.cfg.n_soil, steps=int(state.steps),
+                       wall_s=time.perf_counter() - t0, soil=args.soil)
+            if args.out:
+                x = np.asarray(state.x[: scene.cfg.n_soil])
+                _write_csv(os.path.join(args.out, "final_positions.csv"), ["x_m", "z_m"], x)
+    except _scenes.SPHError as err:
+        return _fail(str(err))
+    out = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+           for k, v in out.items()}
+    if args.out:
+        with open(os.path.join(args.out, "result.json"), "w") as f:
+            json.dump(out, f, indent=2)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        for k, v in out.items():
+            print(f"{k:>18}: {v:.6g}" if isinstance(v, float) else f"{k:>18}: {v}")
+    return 0
+
+
+def _write_wheel_outputs(out_dir, scene, res, states):
+    import numpy as np
+
+    from .. import vision
+
+    ws = res.series
+    _write_csv(os.path.join(out_dir, "timeseries.csv"),
+               ["t_s", "x_m", "sinkage_m", "drawbar_pull_N", "vertical_force_N", "torque_Nm",
+                "omega_rad_s"],
+               zip(ws["t"], ws["x"], ws["sinkage"], ws["drawbar_pull"], ws["vertical_force"],
+                   ws["torque"], ws["omega"]))
+    if res.profile is not None:
+        p = res.profile
+        _write_csv(os.path.join(out_dir, "rim_profile.csv"),
+                   ["theta_deg", "sigma_n_Pa", "tau_Pa", "samples"],
+                   zip(p.theta_deg, p.sigma_n, p.tau, p.count))
+    snap = os.path.join(out_dir, "snapshots")
+    os.makedirs(snap, exist_ok=True)
+    ns = scene.cfg.n_soil
+    for k, s in enumerate(states[-3:]):
+        x = np.asarray(s.x[:ns], dtype=float)
+        sig = np.asarray(s.sigma[:ns], dtype=float)
+        centre = tuple(np.asarray(s.body.centre, dtype=float))
+        values = vision.stress_measure(sig, "radial", positions=x, wheel_centre=centre)
+        image, _ = vision.render_stress_image(x, values, centre, scene.meta["radius"],
+                                              scene.cfg.spacing)
+        vision.save_png(os.path.join(snap, f"frame_{k:02d}.png"), image)
+        np.savez_compressed(os.path.join(snap, f"frame_{k:02d}.npz"), positions=x, stress=sig,
+                            wheel_centre=np.asarray(centre), wheel_radius=scene.meta["radius"],
+                            spacing=scene.cfg.spacing)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
