@@ -30,14 +30,16 @@ class RimProfile:
 
 
 def rim_stress_profile(positions, stress, wheel_centre, wheel_radius, spacing, *,
-                       bins: int = 90, shell: float = 1.0, theta_range=(-90.0, 90.0)):
+                       bins: int = 90, shell: float = 0.75, theta_range=(-90.0, 90.0)):
     """Normal and shear stress of the soil next to the rim, binned by rim angle.
 
     **Arguments:**
     - `positions`: (N, 2) particle positions (x, z) [m]; `stress`: (N, 3+) (σxx, σzz, σxz, …)
       [Pa], tension positive.
     - `wheel_centre`: (x, z) [m]; `wheel_radius` [m]; `spacing`: particle spacing dx [m].
-    - `shell`: particles whose centre lies within `shell`·dx outside the rim are rim particles.
+    - `shell`: particles whose centre lies within `shell`·dx outside the rim are rim particles
+      (default 0.75: the first layer; the wheel contact acts below dx/2 and a lattice row
+      reaches 0.71·dx from the rim at 45°; benchmarks/bench_vision.py shows 0.6–1.0).
     - `bins` equal bins over `theta_range` [deg].
 
     With n the outward rim normal (from the centre into the soil) and t = (cos θ, sin θ)·… the

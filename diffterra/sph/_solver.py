@@ -362,39 +362,44 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
     is_wall = jnp.arange(n) >= ns
     soil_mask = ~is_wall
 
-    def gather(a, fill=0.0):
-        return _pad(a, fill)[nbr]
-
-    px, pz = x[:, 0], x[:, 1]
-    dx_ = px[:, None] - gather(px, 1e9)                # x_ij components (N, K)
-    dz_ = pz[:, None] - gather(pz, 1e9)
+    v = jnp.where(is_wall[:, None], 0.0, v)
+    rho = jnp.where(is_wall, rho0, rho)
+    px, pz, vx, vz = x[:, 0], x[:, 1], v[:, 0], v[:, 1]
+    inv_i = 1.0 / (rho * rho)
+    fields = [px, pz, rho, vx, vz, sigma[:, 0], sigma[:, 1], sigma[:, 2], sigma[:, 3]]
+    if cfg.art_stress > 0:
+        pxx, pzz, pxz = _positive_part(sigma[:, 0], sigma[:, 1], sigma[:, 2])
+        rfac = -cfg.art_stress * inv_i
+        rxx, rzz, rxz = rfac * pxx, rfac * pzz, rfac * pxz
+        fields += [rxx, rzz, rxz]
+    # one gather per field: separate (N, K) gathers run faster on CPU than one gather of a
+    # stacked (C, N + 1) table (measured)
+    fills = [1e9, 1e9, 1.0] + [0.0] * (len(fields) - 3)
+    nb = [_pad(f, fill)[nbr] for f, fill in zip(fields, fills)]
+    dx_ = px[:, None] - nb[0]                          # x_ij components (N, K)
+    dz_ = pz[:, None] - nb[1]
     r2 = dx_ * dx_ + dz_ * dz_
     valid = nbr < n
     w, fgrad = _kernel(r2, h)
     w = jnp.where(valid, w, 0.0)
     fgrad = jnp.where(valid, fgrad, 0.0) * cfg.grad_scale
     gx, gz = fgrad * dx_, fgrad * dz_                  # ∇_i W_ij (renormalised)
-    is_soil_j = nbr < ns
+    rj = nb[2]
 
-    # wall stress: extrapolated from the soil neighbours with the hydrostatic correction
-    wb = jnp.where(is_soil_j, w, 0.0)
+    # walls: stress extrapolated from the soil neighbours with the hydrostatic correction
+    # (Adami et al. 2012), used from the next step on (a lag of one step, dt ~ 1e-4 s)
+    wb = jnp.where(nbr < ns, w, 0.0)
     wsum = jnp.sum(wb, axis=1)
-    hyd = -gather(rho, 1.0) * grav * (-dz_)            # ρ_j g·(x_j − x_b), g = (0, −g)
-    comps = []
+    hyd = rj * grav * dz_                              # ρ_j g·(x_j − x_b), g = (0, −g)
+    wall_sigma = []
     for k in range(4):
-        sk = gather(sigma[:, k])
-        if k != 2:
-            sk = sk + hyd
+        sk = nb[5 + k] + (hyd if k != 2 else 0.0)
         ext = jnp.sum(wb * sk, axis=1) / jnp.maximum(wsum, 1e-30)
-        comps.append(jnp.where(is_wall, jnp.where(wsum > 0, ext, 0.0), sigma[:, k]))
-    sigma = jnp.stack(comps, axis=1)
-    rho = jnp.where(is_wall, rho0, rho)
-    v = jnp.where(is_wall[:, None], 0.0, v)
-    vx, vz = v[:, 0], v[:, 1]
+        wall_sigma.append(jnp.where(wsum > 0, ext, 0.0))
+    wall_sigma = jnp.stack(wall_sigma, axis=1)
 
-    rj = gather(rho, 1.0)
-    vxij = vx[:, None] - gather(vx)
-    vzij = vz[:, None] - gather(vz)
+    vxij = vx[:, None] - nb[3]
+    vzij = vz[:, None] - nb[4]
     # artificial viscosity (Monaghan)
     c_sound = jnp.sqrt(soil.E / rho0)
     vdotx = vxij * dx_ + vzij * dz_
@@ -403,19 +408,15 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
     pi = jnp.where(vdotx < 0,
                    (-cfg.visc_alpha * c_sound * mu + cfg.visc_beta * mu * mu) / rho_bar, 0.0)
     # momentum: (σ_i/ρ_i² + σ_j/ρ_j²) · ∇W (in-plane components)
-    inv_i = 1.0 / (rho * rho)
     inv_j = 1.0 / (rj * rj)
-    axx = (sigma[:, 0] * inv_i)[:, None] + gather(sigma[:, 0]) * inv_j - pi
-    azz = (sigma[:, 1] * inv_i)[:, None] + gather(sigma[:, 1]) * inv_j - pi
-    axz = (sigma[:, 2] * inv_i)[:, None] + gather(sigma[:, 2]) * inv_j
+    axx = (sigma[:, 0] * inv_i)[:, None] + nb[5] * inv_j - pi
+    azz = (sigma[:, 1] * inv_i)[:, None] + nb[6] * inv_j - pi
+    axz = (sigma[:, 2] * inv_i)[:, None] + nb[7] * inv_j
     if cfg.art_stress > 0:
-        pxx, pzz, pxz = _positive_part(sigma[:, 0], sigma[:, 1], sigma[:, 2])
-        rfac = -cfg.art_stress * inv_i
-        rxx, rzz, rxz = rfac * pxx, rfac * pzz, rfac * pxz
         fn_ = (w / kernel_value(cfg.spacing, h)) ** cfg.art_exponent
-        axx = axx + (rxx[:, None] + gather(rxx)) * fn_
-        azz = azz + (rzz[:, None] + gather(rzz)) * fn_
-        axz = axz + (rxz[:, None] + gather(rxz)) * fn_
+        axx = axx + (rxx[:, None] + nb[9]) * fn_
+        azz = azz + (rzz[:, None] + nb[10]) * fn_
+        axz = axz + (rxz[:, None] + nb[11]) * fn_
     acc_x = mass * jnp.sum(axx * gx + axz * gz, axis=1)
     acc_z = mass * jnp.sum(axz * gx + azz * gz, axis=1) - grav
     acc = jnp.stack([acc_x, acc_z], axis=1)
@@ -434,8 +435,8 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
     # continuity and stress rate from the *updated* velocity (symplectic Euler for the
     # velocity–stress pair: with the old velocity the elastic waves grow every step)
     nvx, nvz = new_v[:, 0], new_v[:, 1]
-    dvx = jnp.where(valid, gather(nvx) - nvx[:, None], 0.0)   # v_j − v_i
-    dvz = jnp.where(valid, gather(nvz) - nvz[:, None], 0.0)
+    dvx = jnp.where(valid, _pad(nvx)[nbr] - nvx[:, None], 0.0)   # v_j − v_i
+    dvz = jnp.where(valid, _pad(nvz)[nbr] - nvz[:, None], 0.0)
     drho = -mass * jnp.sum(dvx * gx + dvz * gz, axis=1)
     # velocity gradient L_ab = ∂v_a/∂x_b = Σ (m/ρ_j)(v_j − v_i)_a ∇W_b
     vgx, vgz = (mass / rj) * gx, (mass / rj) * gz
@@ -458,7 +459,7 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
         lam * tr,
     ], axis=1)
     new_sigma = return_map(sigma + dt * rate, dp.alpha_phi, dp.k_c)
-    new_sigma = jnp.where(soil_mask[:, None], new_sigma, sigma)
+    new_sigma = jnp.where(soil_mask[:, None], new_sigma, wall_sigma)
     new_x = jnp.where(soil_mask[:, None], x + dt * new_v, x)
     new_rho = jnp.where(soil_mask, rho + dt * drho, rho0)
 
