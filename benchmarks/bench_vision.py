@@ -188,8 +188,8 @@ def main(argv=None):
         "Reading the θr column: the rut surface meets the rim at a shallow angle (θr ≈ −5° to "
         "−13°), where one particle of vertical uncertainty is dx / (r sin|θr|) ≈ "
         f"{np.degrees(args.spacing / (P.PAPER_WHEEL.radius * np.sin(np.radians(9)))):.0f}° "
-        "for θr = −9°: both the image and the rim particles resolve θr only to that, so θr differences "
-        "there measure the particle size, not the image path.",
+        "for θr = −9°: both the image and the rim particles resolve θr only to that, so θr "
+        "differences there measure the particle size, not the image path.",
     ]
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     with open(args.out, "w") as f:

@@ -137,3 +137,123 @@ def test_forward_derivatives_match_finite_differences():
         assert np.isfinite(float(tangent))
         scale = abs(float(fd)) + 1e-3 * abs(float(value)) / x0
         assert abs(float(tangent) - float(fd)) <= 0.02 * scale, (name, float(tangent), float(fd))
+
+
+# ---------------------------------------------------------------------------------------------
+# CLI (tiny scene: contract keys and files; physics is checked by the slow tests below)
+
+JSON_KEYS = ("sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
+             "theta_m_deg", "theta_r_deg", "steady", "particles", "steps", "wall_s")
+
+
+def test_cli_wheel_json_and_outputs(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    proc = subprocess.run(
+        [sys.executable, "-m", "diffterra.sph", "wheel", "--soil", "clay-w20", "--load", "5000",
+         "--slip", "0.2", "--spacing", "0.04", "--travel", "0.05", "--depth", "0.2",
+         "--frames", "8", "--out", str(out), "--json"],
+        capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads(proc.stdout)
+    for key in JSON_KEYS:
+        assert key in res
+    assert res["particles"] > 0 and res["steps"] > 0 and res["wall_s"] > 0
+    assert isinstance(res["steady"], bool)
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert header == ["t_s", "x_m", "sinkage_m", "drawbar_pull_N", "vertical_force_N",
+                      "torque_Nm", "omega_rad_s"]
+    assert (out / "rim_profile.csv").exists() and (out / "result.json").exists()
+    snaps = sorted((out / "snapshots").glob("frame_*.png"))
+    assert snaps and all(p.with_suffix(".npz").exists() for p in snaps)
+    bad = subprocess.run([sys.executable, "-m", "diffterra.sph", "wheel", "--slip", "1.5"],
+                         capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "slip" in bad.stderr and "Traceback" not in bad.stderr
+
+
+# ---------------------------------------------------------------------------------------------
+# validation (slow)
+
+
+@pytest.mark.slow
+def test_column_collapse_runout_in_scaling_band_and_converges():
+    """Dry column L0 = 0.2 m, H = 0.1 m (a = 0.5): (L∞ − L0)/L0 = λ·a, λ 1.2–1.8 (Lube et
+    al. 2005, Lajeunesse et al. 2005), i.e. L∞ 0.32–0.38 m; final height ≈ H; the runout
+    changes less from dx = 5 → 2.5 mm than from 10 → 5 mm."""
+    from diffterra.sph._results import column_result
+
+    sand = sph.SPH_SOILS["dry-sand"]
+    runouts = {}
+    for dx in (0.01, 0.005, 0.0025):
+        sc = sph.column_collapse(sand, spacing=dx)
+        state, _ = sph.run(sc, 0.6, frames=3)
+        res = column_result(sc, state)
+        runouts[dx] = res["runout_m"]
+        if dx < 0.01:
+            assert 0.32 <= res["runout_m"] <= 0.38, res
+            assert abs(res["final_height_m"] - 0.1) <= 0.05 * 0.1, res
+    assert abs(runouts[0.0025] - runouts[0.005]) < abs(runouts[0.005] - runouts[0.01])
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="perfectly plastic Drucker–Prager (no hardening) gives a "
+                   "pressure that saturates at the bearing capacity after a few mm: n ≈ 0.14, "
+                   "R² ≈ 0.90 at b = 0.1 m (measured); a compaction-hardening model is needed")
+def test_plate_curve_follows_bekker_form():
+    from diffterra.sph._results import plate_curve
+
+    for width in (0.1, 0.2):
+        sc = sph.plate_test(CLAY, plate_width=width, spacing=0.01)
+        _, series = sph.run(sc, sc.meta["duration"], frames=30)
+        curve = plate_curve(sc, series)
+        assert curve["r2"] >= 0.98, curve["r2"]
+
+
+@pytest.fixture(scope="module")
+def wheel_matrix():
+    results = {}
+    for load in (5000.0, 7000.0):
+        for slip in (0.1, 0.4):
+            sc = sph.wheel_test(CLAY, load=load, slip=slip)
+            state, series = sph.run(sc, sc.meta["duration"], frames=40, keep_states=True)
+            states = series.pop("states")
+            results[(load, slip)] = sph.wheel_result(sc, series, states[-8:])
+    return results
+
+
+@pytest.mark.slow
+def test_wheel_physical_sanity(wheel_matrix):
+    """20 % clay: sinkage grows with load and with slip, drawbar pull grows with slip, the
+    vertical force balances the load within 5 % in the steady window."""
+    r = wheel_matrix
+    for slip in (0.1, 0.4):
+        assert r[(7000.0, slip)].sinkage_m > r[(5000.0, slip)].sinkage_m
+    for load in (5000.0, 7000.0):
+        assert r[(load, 0.4)].sinkage_m > r[(load, 0.1)].sinkage_m
+        assert r[(load, 0.4)].drawbar_pull_N > r[(load, 0.1)].drawbar_pull_N
+    for (load, _), res in r.items():
+        assert res.steady
+        assert abs(res.vertical_force_N - load) <= 0.05 * load
+
+
+@pytest.mark.slow
+def test_wheel_sinkage_jvp_matches_finite_differences():
+    """Forward-mode derivative of the sinkage through a whole (short) wheel rollout, ~2900
+    steps with neighbour rebuilds and contact, w.r.t. c and φ: finite and within 2 % of FD."""
+    sc = sph.wheel_test(CLAY, spacing=0.04, travel=0.05, depth=0.2)
+
+    def sinkage(value, name):
+        state, _ = sph.run(sc, sc.meta["duration"], frames=4,
+                           soil=sc.soil.replace(**{name: value}))
+        return sc.meta["surface"] - (state.body.centre[1] - sc.meta["radius"])
+
+    for name in ("c", "phi"):
+        x0 = float(getattr(CLAY, name))
+        _, tangent = jax.jvp(lambda v: sinkage(v, name), (jnp.asarray(x0),), (jnp.asarray(1.0),))
+        h = 1e-3 * x0
+        fd = (float(sinkage(x0 + h, name)) - float(sinkage(x0 - h, name))) / (2 * h)
+        assert np.isfinite(float(tangent))
+        assert abs(float(tangent) - fd) <= 0.02 * abs(fd), (name, float(tangent), fd)

@@ -47,12 +47,12 @@ def steady_window(sinkage, t, t_from, *, tolerance=5e-4, min_frames=4):
     return max(0, n - min_frames), False
 
 
-def rim_contact_profile(state, cfg, young, *, bins: int = 90) -> RimProfile:
+def rim_contact_profile(state, cfg, soil, *, bins: int = 90) -> RimProfile:
     """Normal and shear contact stress on the rim [Pa] binned by rim angle, from the penalty
     contact forces of the state (force per unit width over the bin's arc length r·Δθ);
     per-particle values are force / dx. θ from the downward vertical, positive ahead; τ is
     the shear on the rim along increasing θ (at the bottom: forward), i.e. positive when it
-    drives the wheel, as τ of eq. 3. `young` is the soil's E [Pa] (penalty stiffness)."""
+    drives the wheel, as τ of eq. 3. `soil`: the run's soil (penalty stiffness, mass)."""
     x = np.asarray(state.x[: cfg.n_soil], dtype=float)
     v = np.asarray(state.v[: cfg.n_soil], dtype=float)
     body = state.body
@@ -66,7 +66,8 @@ def rim_contact_profile(state, cfg, young, *, bins: int = 90) -> RimProfile:
     radius = cfg.body_size[0]
     theta = np.degrees(np.arctan2(rel[:, 0], -rel[:, 1]))
     # recompute the contact force as the solver does (elastic part; damping is transient)
-    k = cfg.contact_stiffness * float(young)
+    k = cfg.contact_stiffness * float(np.asarray(soil.E))
+    mass = float(np.asarray(soil.density)) * cfg.spacing**2
     fn = np.where(touching, k * pen, 0.0)
     omega = float(np.asarray(body.omega))
     v_point = np.asarray(body.velocity, dtype=float) + omega * np.stack([rel[:, 1], -rel[:, 0]],
@@ -76,7 +77,7 @@ def rim_contact_profile(state, cfg, young, *, bins: int = 90) -> RimProfile:
     vt = v_rel - vn[:, None] * normal
     tangent = np.stack([-normal[:, 1], normal[:, 0]], axis=1)   # direction of increasing θ
     vt_s = np.sum(vt * tangent, axis=1)
-    ft = -cfg.friction * fn * np.tanh(np.abs(vt_s) / cfg.slip_velocity) * np.sign(vt_s)
+    ft = -np.minimum(cfg.friction * fn, mass * np.abs(vt_s) / cfg.dt) * np.sign(vt_s)
     tau_p = -ft   # reaction on the rim
     edges = np.linspace(-90.0, 90.0, bins + 1)
     sel = touching & (theta > -90) & (theta < 90)
@@ -140,8 +141,7 @@ def wheel_result(scene, series, states=(), *, threshold: float = 0.02) -> WheelR
     profile = None
     angles = (math.nan, math.nan, math.nan)
     if states:
-        young = float(np.asarray(scene.soil.E))
-        profiles = [rim_contact_profile(s, scene.cfg, young) for s in states]
+        profiles = [rim_contact_profile(s, scene.cfg, scene.soil) for s in states]
         profile = RimProfile(
             profiles[0].theta_deg, np.mean([p.sigma_n for p in profiles], axis=0),
             np.mean([p.tau for p in profiles], axis=0), np.sum([p.count for p in profiles], 0),

@@ -190,7 +190,7 @@ def wheel_test(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0
     v = r ω (1 − s) (eq. 2) with steady v = `speed` [m/s]; travels `travel` [m] at speed.
     Bin: `depth` deep, long enough for the start, the travel and one radius to spare."""
     x_start = radius + 0.1
-    length = x_start + travel + speed * ramp + radius + 0.1
+    length = x_start + travel + speed * ramp + radius + 0.3  # room for the bow wave
     soil_x = _lattice(0.0, length, 0.0, depth, spacing)
     wall_x = _walls(length, depth + 2 * spacing, spacing, wall_layers)
     pad = (wall_layers + 4) * spacing

@@ -14,7 +14,7 @@ Int. J. Numer. Anal. Meth. Geomech. 32:1537–1570.
 - Walls: fixed dummy particles (`n_wall`, after the soil) whose stress is extrapolated from the
   soil next to them with the hydrostatic correction (Adami et al. 2012), velocity zero.
 - Rigid body (wheel: circle; plate: box) by a penalty contact on the signed distance, with
-  Coulomb friction regularised by tanh; forces per unit width (plane strain).
+  Coulomb friction capped at the sticking force; forces per unit width (plane strain).
 - Symplectic Euler in `lax.scan` (velocity kicked with σⁿ; stress, density and positions
   advanced with vⁿ⁺¹); neighbour list rebuilt every `rebuild_every` steps under
   `stop_gradient`, fixed capacity, overflow reported as a flag.
@@ -81,7 +81,6 @@ class Config:
     body_size: tuple[float, float] = (0.0, 0.0)   # wheel (r, 0); plate (half width, half height)
     contact_stiffness: float = 1.0     # penalty stiffness / E [-]
     friction: float = 0.4              # body–soil Coulomb friction coefficient
-    slip_velocity: float = 0.01        # tanh regularisation of friction [m/s]
     v_max: float = 20.0                # runaway velocity [m/s]
     settle_damping: float = 0.0        # velocity damping rate [1/s] of the soil while settling …
     settle_time: float = 0.0           # … for t < settle_time [s] (then off)
@@ -330,7 +329,11 @@ def _contact(x, v, mass, body: Body, soil: SPHSoil, cfg: Config, active):
     vt = v_rel - vn[:, None] * normal
     speed = _safe_sqrt(jnp.sum(vt * vt, axis=1))
     direction = vt / jnp.maximum(speed, 1e-12)[:, None]
-    ft = -(cfg.friction * fn * jnp.tanh(speed / cfg.slip_velocity))[:, None] * direction
+    # Coulomb friction, capped at the force that stops the relative sliding within one step
+    # (stick): an explicit regularisation (tanh(v/v0)) is stiff and makes the tangent
+    # (jvp) dynamics grow exponentially; the cap keeps the per-step amplification ≤ 1
+    ft_mag = jnp.minimum(cfg.friction * fn, mass * speed / cfg.dt)
+    ft = -ft_mag[:, None] * direction
     f = fn[:, None] * normal + ft
     force_on_body = -jnp.sum(f, axis=0)
     # moment about the centre of the forces on the body, taken at the surface points
