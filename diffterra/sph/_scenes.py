@@ -101,15 +101,14 @@ def _no_body(dtype):
                 force=jnp.zeros(2, dtype), moment=z)
 
 
-def _state(soil_x, wall_x, sigma_soil, soil: SPHSoil, cfg: Config, body: Body, dtype,
-           surface):
-    """Initial state; the walls start with the geostatic stress at their own depth (what the
-    solver's extrapolation gives at rest), so that the first steps see no spurious jump."""
+def _state(soil_x, wall_x, soil: SPHSoil, cfg: Config, body: Body, dtype, surface):
+    """Initial state at rest: geostatic stress below `surface` [m] in the soil and in the walls
+    (what the solver's extrapolation gives at rest: the first steps see no spurious jump)."""
     from ._solver import build_neighbours
 
-    x = jnp.asarray(np.concatenate([soil_x, wall_x]), dtype)
-    sigma = jnp.asarray(np.concatenate([sigma_soil, geostatic_stress(wall_x[:, 1], surface,
-                                                                     soil)]), dtype)
+    x_all = np.concatenate([soil_x, wall_x])
+    x = jnp.asarray(x_all, dtype)
+    sigma = jnp.asarray(geostatic_stress(x_all[:, 1], surface, soil), dtype)
     n = x.shape[0]
     nbr, _ = build_neighbours(x, cfg)
     return State(x=x, v=jnp.zeros_like(x), sigma=sigma,
@@ -130,8 +129,7 @@ def geostatic_bin(soil: SPHSoil, *, width=0.4, depth=0.3, spacing=0.01, dtype=jn
     pad = (wall_layers + 4) * spacing
     cfg = _config(spacing=spacing, dt=time_step(soil, spacing, cfl=cfl), n_soil=len(soil_x),
                  n_wall=len(wall_x), domain=(-pad, width + pad, -pad, depth + pad), **config)
-    state = _state(soil_x, wall_x, geostatic_stress(soil_x[:, 1], depth, soil), soil, cfg,
-                   _no_body(dtype), dtype, depth)
+    state = _state(soil_x, wall_x, soil, cfg, _no_body(dtype), dtype, depth)
     return Scene(cfg, state, _cast_soil(soil, dtype),
                  {"kind": "geostatic", "width": width, "depth": depth})
 
@@ -145,8 +143,7 @@ def column_collapse(soil: SPHSoil, *, length=0.2, height=0.1, floor=0.6, spacing
     pad = (wall_layers + 4) * spacing
     cfg = _config(spacing=spacing, dt=time_step(soil, spacing, cfl=cfl), n_soil=len(soil_x),
                  n_wall=len(wall_x), domain=(-pad, floor + pad, -pad, height + pad), **config)
-    state = _state(soil_x, wall_x, geostatic_stress(soil_x[:, 1], height, soil), soil, cfg,
-                   _no_body(dtype), dtype, height)
+    state = _state(soil_x, wall_x, soil, cfg, _no_body(dtype), dtype, height)
     return Scene(cfg, state, _cast_soil(soil, dtype),
                  {"kind": "column", "length": length, "height": height})
 
@@ -174,8 +171,7 @@ def plate_test(soil: SPHSoil, *, plate_width=0.1, rate=0.05, max_sinkage=0.05, s
                 omega=z, load=z, mass=z + 1.0, damping=z, slip=z, omega_target=z,
                 rate=z + rate, t_start=z + settle, t_ramp=z, force=jnp.zeros(2, dtype),
                 moment=z)
-    state = _state(soil_x, wall_x, geostatic_stress(soil_x[:, 1], dd, soil), soil, cfg, body,
-                   dtype, dd)
+    state = _state(soil_x, wall_x, soil, cfg, body, dtype, dd)
     duration = settle + max_sinkage / rate
     return Scene(cfg, state, _cast_soil(soil, dtype),
                  {"kind": "plate", "plate_width": plate_width, "surface": dd, "rate": rate,
@@ -208,8 +204,7 @@ def wheel_test(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0
                 mass=z + load_w / 9.81, damping=z + 40.0, slip=z + slip,
                 omega_target=z + omega_target, rate=z, t_start=z + settle, t_ramp=z + ramp,
                 force=jnp.zeros(2, dtype), moment=z)
-    state = _state(soil_x, wall_x, geostatic_stress(soil_x[:, 1], depth, soil), soil, cfg, body,
-                   dtype, depth)
+    state = _state(soil_x, wall_x, soil, cfg, body, dtype, depth)
     duration = settle + ramp + travel / speed
     return Scene(cfg, state, _cast_soil(soil, dtype),
                  {"kind": "wheel", "radius": radius, "width": width, "load": load, "slip": slip,
