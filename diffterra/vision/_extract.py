@@ -225,12 +225,15 @@ def contact_angles_from_image(image, settings: ExtractionSettings | None = None,
       the point of the circle in the direction of their centroid seen from O
       (`max_stress_rule="peak"`, default). `"centroid"` uses the whole red region: the rim
       stress falls off more slowly behind the peak than ahead of it, so that centroid sits
-      1–2° behind θm (measured by benchmarks/bench_vision.py); `"nearest"` (red pixels within
-      `red_band_px` of the region's closest approach to the rim) follows the particle layout
-      and scatters by a particle's angular size on particle renders.
+      behind θm (mean error 1.0° against 0.5° on the states of benchmarks/bench_vision.py);
+      `"nearest"` (red pixels within `red_band_px` of the region's closest approach to the
+      rim) follows the particle layout and scatters by a particle's angular size on particle
+      renders.
     - Contact band: pixels with r < d ≤ r + `rim_band_px` (d the distance to O) that belong to the
-      soil mask. A horizontal soil surface meeting the rim at angle θ is located to about
-      (1 + band·cos θ) px vertically, i.e. an angle error of that over r·|sin θ| (rad); the error
+      soil mask. The raw band pixel sits up to the band's width outside the rim, an angle error
+      of about band·cos θ/(r·|sin θ|) where the surface meets the rim at a shallow angle θ; the
+      refinement (`refine_px`) moves it onto the circle along the local free surface, leaving
+      about 2 px/(r·|sin θ|) (rad) from the pixel rows and the fitted radius; the error
       shrinks as 1/r with resolution (tested).
 
     Returns an :class:`ImageAngles`; invalid (with the reason) when there is no blue region, no
