@@ -52,6 +52,7 @@ def _parser():
     w.add_argument("--speed", type=float, default=0.5, help="steady forward speed [m/s]")
     w.add_argument("--travel", type=float, default=0.8, help="travel at speed [m]")
     w.add_argument("--depth", type=float, default=0.4, help="soil bin depth [m]")
+    w.add_argument("--cfl", type=float, default=0.2, help="time-step safety factor [-]")
     p = sub.add_parser("plate", help="strip plate pushed in at constant rate: p(z)")
     common(p, 0.01)
     p.add_argument("--plate-width", type=float, default=0.1, help="plate width b [m]")
@@ -104,7 +105,7 @@ def main(argv=None) -> int:
             scene = _scenes.wheel_test(soil, radius=args.radius, width=args.width,
                                        load=args.load, slip=args.slip, speed=args.speed,
                                        spacing=args.spacing, travel=args.travel,
-                                       depth=args.depth, dtype=dtype)
+                                       depth=args.depth, cfl=args.cfl, dtype=dtype)
             state, series = _scenes.run(scene, scene.meta["duration"], frames=args.frames,
                                         progress=not (args.quiet or args.json),
                                         keep_states=True)

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from ._rim import RimProfile, contact_angles_from_rim
-from ._solver import _body_sdf
+from ._solver import _body_sdf, _contact
 
 __all__ = ["WheelResult", "rim_contact_profile", "savgol", "steady_window", "wheel_result"]
 
@@ -53,32 +53,23 @@ def rim_contact_profile(state, cfg, soil, *, bins: int = 90) -> RimProfile:
     per-particle values are force / dx. θ from the downward vertical, positive ahead; τ is
     the shear on the rim along increasing θ (at the bottom: forward), i.e. positive when it
     drives the wheel, as τ of eq. 3. `soil`: the run's soil (penalty stiffness, mass)."""
-    x = np.asarray(state.x[: cfg.n_soil], dtype=float)
-    v = np.asarray(state.v[: cfg.n_soil], dtype=float)
-    body = state.body
     import jax.numpy as jnp
 
-    d, normal = (np.asarray(a) for a in _body_sdf(jnp.asarray(x), body, cfg))
-    centre = np.asarray(body.centre, dtype=float)
-    pen = np.maximum(0.5 * cfg.spacing - d, 0.0)
-    touching = pen > 0
-    rel = x - centre
+    body = state.body
+    x = state.x[: cfg.n_soil]
+    mass = soil.density * cfg.spacing**2
+    # the solver's own contact law (one place): per-particle force on the soil [N/m]
+    f, _, _ = _contact(x, state.v[: cfg.n_soil], mass, body, soil, cfg,
+                       jnp.ones(cfg.n_soil, bool))
+    _, normal = (np.asarray(a, dtype=float) for a in _body_sdf(x, body, cfg))
+    f = np.asarray(f, dtype=float)
+    rel = np.asarray(x, dtype=float) - np.asarray(body.centre, dtype=float)
     radius = cfg.body_size[0]
     theta = np.degrees(np.arctan2(rel[:, 0], -rel[:, 1]))
-    # recompute the contact force as the solver does (elastic part; damping is transient)
-    k = cfg.contact_stiffness * float(np.asarray(soil.E))
-    mass = float(np.asarray(soil.density)) * cfg.spacing**2
-    fn = np.where(touching, k * pen, 0.0)
-    omega = float(np.asarray(body.omega))
-    v_point = np.asarray(body.velocity, dtype=float) + omega * np.stack([rel[:, 1], -rel[:, 0]],
-                                                                        axis=1)
-    v_rel = v - v_point
-    vn = np.sum(v_rel * normal, axis=1)
-    vt = v_rel - vn[:, None] * normal
     tangent = np.stack([-normal[:, 1], normal[:, 0]], axis=1)   # direction of increasing θ
-    vt_s = np.sum(vt * tangent, axis=1)
-    ft = -np.minimum(cfg.friction * fn, mass * np.abs(vt_s) / cfg.dt) * np.sign(vt_s)
-    tau_p = -ft   # reaction on the rim
+    fn = np.sum(f * normal, axis=1)
+    tau_p = -np.sum(f * tangent, axis=1)   # reaction on the rim along +θ
+    touching = np.hypot(f[:, 0], f[:, 1]) > 0
     edges = np.linspace(-90.0, 90.0, bins + 1)
     sel = touching & (theta > -90) & (theta < 90)
     idx = np.clip(np.searchsorted(edges, theta[sel]) - 1, 0, bins - 1)

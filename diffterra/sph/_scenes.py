@@ -121,17 +121,24 @@ def _cast_soil(soil: SPHSoil, dtype):
     return jax.tree_util.tree_map(lambda a: jnp.asarray(a, dtype), soil)
 
 
+def _box_scene(soil, soil_x, wall_x, extent, surface, spacing, dtype, wall_layers, cfl, meta,
+               config):
+    """Scene of soil at rest in walls, no body: `extent` = (x_hi, z_hi) of the domain [m]."""
+    pad = (wall_layers + 4) * spacing
+    cfg = _config(spacing=spacing, dt=time_step(soil, spacing, cfl=cfl), n_soil=len(soil_x),
+                  n_wall=len(wall_x), domain=(-pad, extent[0] + pad, -pad, extent[1] + pad),
+                  **config)
+    state = _state(soil_x, wall_x, soil, cfg, _no_body(dtype), dtype, surface)
+    return Scene(cfg, state, _cast_soil(soil, dtype), meta)
+
+
 def geostatic_bin(soil: SPHSoil, *, width=0.4, depth=0.3, spacing=0.01, dtype=jnp.float64,
                   wall_layers=3, cfl=0.2, **config):
     """Soil at rest in a box (floor and two side walls), geostatic initial stress."""
     soil_x = _lattice(0.0, width, 0.0, depth, spacing)
     wall_x = _walls(width, depth + 2 * spacing, spacing, wall_layers)
-    pad = (wall_layers + 4) * spacing
-    cfg = _config(spacing=spacing, dt=time_step(soil, spacing, cfl=cfl), n_soil=len(soil_x),
-                 n_wall=len(wall_x), domain=(-pad, width + pad, -pad, depth + pad), **config)
-    state = _state(soil_x, wall_x, soil, cfg, _no_body(dtype), dtype, depth)
-    return Scene(cfg, state, _cast_soil(soil, dtype),
-                 {"kind": "geostatic", "width": width, "depth": depth})
+    return _box_scene(soil, soil_x, wall_x, (width, depth), depth, spacing, dtype, wall_layers,
+                      cfl, {"kind": "geostatic", "width": width, "depth": depth}, config)
 
 
 def column_collapse(soil: SPHSoil, *, length=0.2, height=0.1, floor=0.6, spacing=0.005,
@@ -140,12 +147,9 @@ def column_collapse(soil: SPHSoil, *, length=0.2, height=0.1, floor=0.6, spacing
     floor of length `floor` (no right wall). Geostatic initial stress."""
     soil_x = _lattice(0.0, length, 0.0, height, spacing)
     wall_x = _walls(floor, height + 2 * spacing, spacing, wall_layers, right=False)
-    pad = (wall_layers + 4) * spacing
-    cfg = _config(spacing=spacing, dt=time_step(soil, spacing, cfl=cfl), n_soil=len(soil_x),
-                 n_wall=len(wall_x), domain=(-pad, floor + pad, -pad, height + pad), **config)
-    state = _state(soil_x, wall_x, soil, cfg, _no_body(dtype), dtype, height)
-    return Scene(cfg, state, _cast_soil(soil, dtype),
-                 {"kind": "column", "length": length, "height": height})
+    return _box_scene(soil, soil_x, wall_x, (floor, height), height, spacing, dtype,
+                      wall_layers, cfl, {"kind": "column", "length": length, "height": height},
+                      config)
 
 
 def plate_test(soil: SPHSoil, *, plate_width=0.1, rate=0.05, max_sinkage=0.05, spacing=0.01,

@@ -35,8 +35,6 @@ import numpy as np
 from ..soil import plane_strain_drucker_prager
 from ._material import SPHSoil
 
-UNROLL = 1  # fori_loop unroll of the steps between rebuilds (measured: unrolling is slower)
-
 __all__ = ["FLAGS", "Body", "Config", "State", "advance", "build_neighbours", "describe_flags",
            "return_map", "step"]
 
@@ -82,8 +80,6 @@ class Config:
     contact_stiffness: float = 1.0     # penalty stiffness / E [-]
     friction: float = 0.4              # body–soil Coulomb friction coefficient
     v_max: float = 20.0                # runaway velocity [m/s]
-    settle_damping: float = 0.0        # velocity damping rate [1/s] of the soil while settling …
-    settle_time: float = 0.0           # … for t < settle_time [s] (then off)
 
     @property
     def h(self):
@@ -428,12 +424,7 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
     if cfg.body != "none":
         f_contact, force, moment = _contact(x, v, mass, body, soil, cfg, ~is_wall)
         acc = acc + f_contact / mass
-    if cfg.settle_damping > 0:
-        # settling: mass-proportional damping, off after settle_time (implicit in the rate)
-        rate_d = jnp.where(state.t < cfg.settle_time, cfg.settle_damping, 0.0)
-        new_v = (v + dt * acc) / (1.0 + dt * rate_d)
-    else:
-        new_v = v + dt * acc
+    new_v = v + dt * acc
     new_v = jnp.where(soil_mask[:, None], new_v, 0.0)
     # continuity and stress rate from the *updated* velocity (symplectic Euler for the
     # velocity–stress pair: with the old velocity the elastic waves grow every step)
@@ -518,7 +509,7 @@ def advance(state: State, soil: SPHSoil, cfg: Config, n_steps: int, checkpoint: 
 
     def chunk(s, _):
         s = _rebuild(s, cfg)
-        s = jax.lax.fori_loop(0, cfg.rebuild_every, lambda i, s: one(s), s, unroll=UNROLL)
+        s = jax.lax.fori_loop(0, cfg.rebuild_every, lambda i, s: one(s), s)
         return s, None
 
     state, _ = jax.lax.scan(chunk, state, None, length=n_steps // cfg.rebuild_every)
