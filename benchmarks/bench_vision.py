@@ -11,7 +11,13 @@ issue lands. For each state:
 Reported per configuration: mean |image − direct|, mean |image − truth|, mean |direct − truth|
 per angle [deg], frames rejected, time per image (extraction; rendering separately).
 
-    python benchmarks/bench_vision.py [--spacing 0.01] [--out benchmarks/results/vision.md]
+SPH section (`--sph`): the solver's single-wheel runs (`diffterra.sph.wheel_run`, cached in
+`--cache`, default `diffterra.sph.default_cache_dir()`); per snapshot of the steady window the
+direct angles from the rim contact forces (`contact_angles_from_rim`: "loaded", σn > 2 % of
+the peak, the solver's reported angles; and "touching", any contact force) against the image
+path on the default rendering of that snapshot; per run the mean over the snapshots.
+
+    python benchmarks/bench_vision.py [--spacing 0.01] [--sph] [--out benchmarks/results/vision.md]
 """
 
 from __future__ import annotations
@@ -85,6 +91,91 @@ def run_config(sts, measure, cmap, ppm, settings=None, levels=12):
             "radius_px": P.PAPER_WHEEL.radius * ppm}
 
 
+SPH_CONDITIONS = [("clay-w20", 5000.0, 0.1), ("clay-w20", 7000.0, 0.4), ("clay-w20", 5000.0, 0.4),
+                  ("clay-w20", 7000.0, 0.1), ("clay-w15", 5000.0, 0.2), ("clay-w15", 7000.0, 0.3)]
+
+
+def sph_section(cache):
+    """Markdown lines: image path vs direct extraction on SPH wheel snapshots."""
+    configs = [("default (paper's blue soil rule)", vision.ExtractionSettings()),
+               ("soil = any colour", vision.ExtractionSettings(soil_colour="any"))]
+    rows, frame_rows = [], []
+    per_config = {label: {"frame": {"loaded": [], "touching": []}, "run": [], "rejected": 0,
+                          "n": 0, "ms": [], "reasons": set()} for label, _ in configs}
+    for name, load, slip in SPH_CONDITIONS:
+        run = sph.wheel_run(name, load=load, slip=slip, cache_dir=cache, progress=True)
+        direct = {"loaded": [], "touching": []}
+        for k in range(len(run.snapshots)):
+            prof = run.profile(k)
+            direct["loaded"].append(sph.contact_angles_from_rim(prof))
+            direct["touching"].append(sph.contact_angles_from_rim(prof, threshold=0.0))
+        run_direct = np.array([run.summary[f"theta_{a}_deg"] for a in "fmr"])
+        images = []
+        for k, snap in enumerate(run.snapshots):
+            x, centre = snap["positions"], tuple(snap["wheel_centre"])
+            values = vision.stress_measure(snap["stress"], "radial", positions=x,
+                                           wheel_centre=centre)
+            image, _ = vision.render_stress_image(x, values, centre, run.radius, run.spacing)
+            images.append(image)
+        for label, settings in configs:
+            acc = per_config[label]
+            got = []
+            for k, image in enumerate(images):
+                t0 = time.perf_counter()
+                res = vision.contact_angles_from_image(image, settings)
+                acc["ms"].append(1e3 * (time.perf_counter() - t0))
+                acc["n"] += 1
+                if not res.valid:
+                    acc["rejected"] += 1
+                    acc["reasons"].add(res.reason.split(":")[0].split("(")[0].strip())
+                    continue
+                a = np.array([res.theta_f_deg, res.theta_m_deg, res.theta_r_deg])
+                got.append(a)
+                for kind in ("loaded", "touching"):
+                    acc["frame"][kind].append(a - np.array(direct[kind][k]))
+            mean_img = np.mean(got, axis=0) if got else np.full(3, np.nan)
+            acc["run"].append(mean_img - run_direct)
+            rows.append((name, load, slip, label, run_direct, mean_img, len(got),
+                         len(images), run.summary["sinkage_m"]))
+        frame_rows.append((name, load, slip, np.mean(direct["loaded"], axis=0),
+                           np.mean(direct["touching"], axis=0)))
+    out = ["", "## SPH wheel runs", "",
+           "`diffterra.sph.wheel_run` at the default resolution (dx = 20 mm, paper wheel, "
+           "0.5 m/s, 0.8 m travel), last 8 of 40 frames (the steady window); default rendering "
+           "(radial stress, kernel-interpolated field, jet, 12 levels, 500 px/m). Direct: "
+           "the rim contact forces, \"loaded\" = σn > 2 % of the peak (the run's reported "
+           "angles, from the frame-averaged profile), \"touching\" = any contact force "
+           "(per frame, averaged). Image: mean over the accepted frames. Angles θf / θm / θr "
+           "[deg].", "",
+           "| soil | load [N] | slip | sinkage [mm] | direct loaded | direct touching "
+           "(frame mean) | image, blue rule | image, any colour | accepted (blue / any) |",
+           "|---|---:|---:|---:|---|---|---|---|---|"]
+    by_cond = {}
+    for name, load, slip, label, run_direct, mean_img, ok, n, z in rows:
+        by_cond.setdefault((name, load, slip), {})[label] = (run_direct, mean_img, ok, n, z)
+    for (name, load, slip, _, touch), (key, d) in zip(frame_rows, by_cond.items()):
+        (rd, m_blue, ok_b, n, z), (_, m_any, ok_a, _, _) = (d[configs[0][0]],
+                                                              d[configs[1][0]])
+        out.append(f"| {name} | {load:.0f} | {slip:.1f} | {1e3 * z:.1f} | {fmt3(rd)} | "
+                   f"{fmt3(touch)} | {fmt3(m_blue)} | {fmt3(m_any)} | {ok_b}/{n} / {ok_a}/{n} |")
+    out += ["", "| image configuration | per frame: mean \\|image − loaded\\| | per frame: "
+            "mean \\|image − touching\\| | per run: mean \\|image mean − reported\\| | "
+            "max over runs | rejected | extract [ms] |", "|---|---|---|---|---|---|---|"]
+    for label, _ in configs:
+        acc = per_config[label]
+        f = {k: (np.mean(np.abs(v), axis=0) if v else np.full(3, np.nan))
+             for k, v in acc["frame"].items()}
+        runs = np.array(acc["run"])
+        okr = np.isfinite(runs).all(axis=1)
+        rej = f"{acc['rejected']}/{acc['n']}" + (
+            f" ({'; '.join(sorted(acc['reasons']))})" if acc["reasons"] else "")
+        out.append(f"| {label} | {fmt3(f['loaded'])} | {fmt3(f['touching'])} | "
+                   f"{fmt3(np.mean(np.abs(runs[okr]), axis=0)) if okr.any() else 'n/a'} | "
+                   f"{fmt3(np.max(np.abs(runs[okr]), axis=0)) if okr.any() else 'n/a'} | "
+                   f"{rej} | {np.median(acc['ms']):.1f} |")
+    return out
+
+
 def fmt3(a):
     return " / ".join(f"{x:.2f}" for x in a)
 
@@ -95,6 +186,9 @@ def main(argv=None):
     ap.add_argument("--shell", type=float, default=None,
                     help="rim particles: centre within shell·dx of the rim (default: "
                          "rim_stress_profile's)")
+    ap.add_argument("--sph", action="store_true",
+                    help="add the SPH wheel runs (about 3 min per run on 2 cores, cached)")
+    ap.add_argument("--cache", default=None, help="SPH run cache directory")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "vision.md"))
     args = ap.parse_args(argv)
 
@@ -191,6 +285,8 @@ def main(argv=None):
         "for θr = −9°: both the image and the rim particles resolve θr only to that, so θr "
         "differences there measure the particle size, not the image path.",
     ]
+    if args.sph:
+        lines += sph_section(args.cache or sph.default_cache_dir())
     os.makedirs(os.path.dirname(args.out), exist_ok=True)
     with open(args.out, "w") as f:
         f.write("\n".join(lines) + "\n")

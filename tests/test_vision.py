@@ -196,3 +196,37 @@ def test_direct_rim_extraction(wheel_state):
     assert tr < tm < tf
     # the profile's binned normal stress follows the model's rim stress where it is large
     assert np.nanmax(prof.sigma_n) > 0
+
+
+@pytest.mark.parametrize("style", ["kernel", "squares"])
+def test_render_places_free_surface_and_interpolates_a_linear_field(style):
+    """A lattice of soil particles (dx = 20 mm) filling z < 0.3 m whose value grows linearly
+    in x: the rendered soil ends at the surface z = 0.3 m (where the particles' cells end)
+    within one pixel, and the kernel field reproduces the linear value in the interior within
+    1 % of its range (a symmetric kernel on a uniform lattice is exact for linear fields)."""
+    dx, ppm = 0.02, 500.0
+    xs, zs = np.arange(dx / 2, 1.0, dx), np.arange(dx / 2, 0.3, dx)
+    gx, gz = np.meshgrid(xs, zs, indexing="ij")
+    pos = np.stack([gx.ravel(), gz.ravel()], 1)
+    values = 1e3 + 5e4 * pos[:, 0]
+    centre, radius = (0.5, 0.6), 0.2
+    # viridis: invertible (jet is flat pure blue between 0.11 and 0.125)
+    rs = vision.RenderSettings(pixels_per_metre=ppm, levels=0, style=style, margin_m=0.04,
+                               cmap="viridis")
+    img, tf = vision.render_stress_image(pos, values, centre, radius, dx, rs)
+    col = int(round((0.25 - tf["x0"]) * ppm))         # a column away from the wheel
+    soil_rows = np.flatnonzero(img[:, col, 3] > 0)
+    z_top = tf["z0"] - (soil_rows.min() - 0.5) / ppm   # upper edge of the top soil pixel
+    assert abs(z_top - 0.3) <= 1.0 / ppm
+    if style == "kernel":
+        # read the field back through the colour map (continuous) on an interior row
+        import matplotlib
+
+        row = int(round((tf["z0"] - 0.15) * ppm))
+        cols = np.arange(int(round((0.1 - tf["x0"]) * ppm)), int(round((0.9 - tf["x0"]) * ppm)))
+        lut = (matplotlib.colormaps["viridis"](np.linspace(0, 1, 1024))[:, :3] * 255)
+        rgb = img[row, cols, :3].astype(float)
+        level = np.argmin(((rgb[:, None, :] - lut[None]) ** 2).sum(-1), axis=1) / 1023
+        x_phys = tf["x0"] + cols / ppm
+        want = (1e3 + 5e4 * x_phys) / values.max()
+        assert np.max(np.abs(level - want)) <= 0.01 + 1 / 1023

@@ -10,7 +10,10 @@ CLI: `python -m diffterra.sph wheel|plate|column`.
 from ._material import SPH_SOILS as SPH_SOILS
 from ._material import SPHSoil as SPHSoil
 from ._results import WheelResult as WheelResult
+from ._results import contact_forces as contact_forces
+from ._results import mean_profile as mean_profile
 from ._results import rim_contact_profile as rim_contact_profile
+from ._results import rim_profile_from_forces as rim_profile_from_forces
 from ._results import savgol as savgol
 from ._results import steady_window as steady_window
 from ._results import wheel_result as wheel_result
@@ -18,6 +21,11 @@ from ._results import wheel_series as wheel_series
 from ._rim import RimProfile as RimProfile
 from ._rim import contact_angles_from_rim as contact_angles_from_rim
 from ._rim import rim_stress_profile as rim_stress_profile
+from ._runs import SOLVER_VERSION as SOLVER_VERSION
+from ._runs import WheelRun as WheelRun
+from ._runs import default_cache_dir as default_cache_dir
+from ._runs import plate_run as plate_run
+from ._runs import wheel_run as wheel_run
 from ._scenes import Scene as Scene
 from ._scenes import SPHError as SPHError
 from ._scenes import capacities as capacities

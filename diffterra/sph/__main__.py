@@ -53,6 +53,8 @@ def _parser():
     w.add_argument("--travel", type=float, default=0.8, help="travel at speed [m]")
     w.add_argument("--depth", type=float, default=0.4, help="soil bin depth [m]")
     w.add_argument("--cfl", type=float, default=0.2, help="time-step safety factor [-]")
+    w.add_argument("--cache", metavar="DIR",
+                   help="cache finished runs in DIR by their parameters (a re-run loads them)")
     p = sub.add_parser("plate", help="strip plate pushed in at constant rate: p(z)")
     common(p, 0.01)
     p.add_argument("--plate-width", type=float, default=0.1, help="plate width b [m]")
@@ -86,7 +88,7 @@ def main(argv=None) -> int:
     import jax.numpy as jnp
     import numpy as np
 
-    from . import _results, _scenes
+    from . import _results, _runs, _scenes
     from ._material import SPH_SOILS
 
     dtype = jnp.float32 if args.float32 else jnp.float64
@@ -102,22 +104,17 @@ def main(argv=None) -> int:
                 return _fail(f"--slip must be in [0, 1) for a driven wheel, got {args.slip}")
             if not args.load > 0:
                 return _fail(f"--load must be positive [N], got {args.load}")
-            scene = _scenes.wheel_test(soil, radius=args.radius, width=args.width,
-                                       load=args.load, slip=args.slip, speed=args.speed,
-                                       spacing=args.spacing, travel=args.travel,
-                                       depth=args.depth, cfl=args.cfl, dtype=dtype)
-            state, series = _scenes.run(scene, scene.meta["duration"], frames=args.frames,
-                                        progress=not (args.quiet or args.json),
-                                        keep_states=True)
-            states = series.pop("states")
-            res = _results.wheel_result(scene, series, states[-max(3, len(states) // 5):])
-            out = res.summary()
-            out.update(particles=scene.cfg.n_soil, wall_particles=scene.cfg.n_wall,
-                       steps=int(state.steps), wall_s=time.perf_counter() - t0,
-                       steady_from_s=res.steady_from_s, spacing_m=args.spacing,
-                       soil=args.soil, load_N=args.load, slip=args.slip)
+            run = _runs.wheel_run(args.soil, load=args.load, slip=args.slip,
+                                  spacing=args.spacing, speed=args.speed, travel=args.travel,
+                                  depth=args.depth, cfl=args.cfl, radius=args.radius,
+                                  width=args.width, frames=args.frames,
+                                  float32=args.float32, cache_dir=args.cache,
+                                  progress=not (args.quiet or args.json))
+            out = dict(run.summary)
+            out.update(wall_s=time.perf_counter() - t0, spacing_m=args.spacing,
+                       soil=args.soil, load_N=args.load, slip=args.slip, cached=run.cached)
             if args.out:
-                _write_wheel_outputs(args.out, scene, res, states)
+                _write_wheel_outputs(args.out, run)
         elif args.scene == "plate":
             scene = _scenes.plate_test(soil, plate_width=args.plate_width, rate=args.rate,
                                        max_sinkage=args.max_sinkage, spacing=args.spacing,
@@ -156,36 +153,31 @@ def main(argv=None) -> int:
     return 0
 
 
-def _write_wheel_outputs(out_dir, scene, res, states):
+def _write_wheel_outputs(out_dir, run):
     import numpy as np
 
     from .. import vision
 
-    ws = res.series
+    ws = run.series
     _write_csv(os.path.join(out_dir, "timeseries.csv"),
                ["t_s", "x_m", "sinkage_m", "drawbar_pull_N", "vertical_force_N", "torque_Nm",
                 "omega_rad_s"],
                zip(ws["t"], ws["x"], ws["sinkage"], ws["drawbar_pull"], ws["vertical_force"],
                    ws["torque"], ws["omega"]))
-    if res.profile is not None:
-        p = res.profile
-        _write_csv(os.path.join(out_dir, "rim_profile.csv"),
-                   ["theta_deg", "sigma_n_Pa", "tau_Pa", "samples"],
-                   zip(p.theta_deg, p.sigma_n, p.tau, p.count))
+    p = run.profile()
+    _write_csv(os.path.join(out_dir, "rim_profile.csv"),
+               ["theta_deg", "sigma_n_Pa", "tau_Pa", "samples"],
+               zip(p.theta_deg, p.sigma_n, p.tau, p.count))
     snap = os.path.join(out_dir, "snapshots")
     os.makedirs(snap, exist_ok=True)
-    ns = scene.cfg.n_soil
-    for k, s in enumerate(states[-3:]):
-        x = np.asarray(s.x[:ns], dtype=float)
-        sig = np.asarray(s.sigma[:ns], dtype=float)
-        centre = tuple(np.asarray(s.body.centre, dtype=float))
+    for k, s in enumerate(run.snapshots[-3:]):
+        x, sig, centre = s["positions"], s["stress"], tuple(s["wheel_centre"])
         values = vision.stress_measure(sig, "radial", positions=x, wheel_centre=centre)
-        image, _ = vision.render_stress_image(x, values, centre, scene.meta["radius"],
-                                              scene.cfg.spacing)
+        image, _ = vision.render_stress_image(x, values, centre, run.radius, run.spacing)
         vision.save_png(os.path.join(snap, f"frame_{k:02d}.png"), image)
         np.savez_compressed(os.path.join(snap, f"frame_{k:02d}.npz"), positions=x, stress=sig,
-                            wheel_centre=np.asarray(centre), wheel_radius=scene.meta["radius"],
-                            spacing=scene.cfg.spacing)
+                            contact_force=s["contact_force"], wheel_centre=np.asarray(centre),
+                            wheel_radius=run.radius, spacing=run.spacing, t=s["t"])
 
 
 if __name__ == "__main__":

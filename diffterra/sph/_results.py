@@ -9,9 +9,10 @@ import math
 import numpy as np
 
 from ._rim import RimProfile, contact_angles_from_rim
-from ._solver import _body_sdf, _contact
+from ._solver import _contact
 
-__all__ = ["WheelResult", "rim_contact_profile", "savgol", "steady_window", "wheel_result"]
+__all__ = ["WheelResult", "contact_forces", "mean_profile", "rim_contact_profile",
+           "rim_profile_from_forces", "savgol", "steady_window", "wheel_result"]
 
 
 def savgol(y, window: int = 7, order: int = 2):
@@ -47,24 +48,29 @@ def steady_window(sinkage, t, t_from, *, tolerance=5e-4, min_frames=4):
     return max(0, n - min_frames), False
 
 
-def rim_contact_profile(state, cfg, soil, *, bins: int = 90) -> RimProfile:
-    """Normal and shear contact stress on the rim [Pa] binned by rim angle, from the penalty
-    contact forces of the state (force per unit width over the bin's arc length r·Δθ);
-    per-particle values are force / dx. θ from the downward vertical, positive ahead; τ is
-    the shear on the rim along increasing θ (at the bottom: forward), i.e. positive when it
-    drives the wheel, as τ of eq. 3. `soil`: the run's soil (penalty stiffness, mass)."""
+def contact_forces(state, cfg, soil) -> np.ndarray:
+    """Penalty contact force on each soil particle [N/m] (force per unit width) of a wheel
+    state, from the solver's own contact law (one place)."""
     import jax.numpy as jnp
 
-    body = state.body
     x = state.x[: cfg.n_soil]
     mass = soil.density * cfg.spacing**2
-    # the solver's own contact law (one place): per-particle force on the soil [N/m]
-    f, _, _ = _contact(x, state.v[: cfg.n_soil], mass, body, soil, cfg,
+    f, _, _ = _contact(x, state.v[: cfg.n_soil], mass, state.body, soil, cfg,
                        jnp.ones(cfg.n_soil, bool))
-    _, normal = (np.asarray(a, dtype=float) for a in _body_sdf(x, body, cfg))
-    f = np.asarray(f, dtype=float)
-    rel = np.asarray(x, dtype=float) - np.asarray(body.centre, dtype=float)
-    radius = cfg.body_size[0]
+    return np.asarray(f, dtype=float)
+
+
+def rim_profile_from_forces(positions, forces, wheel_centre, wheel_radius, spacing, *,
+                            bins: int = 90) -> RimProfile:
+    """Normal and shear contact stress on the rim [Pa] binned by rim angle, from per-particle
+    contact forces `forces` (N, 2) [N/m] on the soil at `positions` (N, 2) [m] (force per unit
+    width over the bin's arc length r·Δθ); per-particle values are force / dx. θ from the
+    downward vertical, positive ahead; τ is the shear on the rim along increasing θ (at the
+    bottom: forward), i.e. positive when it drives the wheel, as τ of eq. 3."""
+    x = np.asarray(positions, dtype=float)
+    f = np.asarray(forces, dtype=float)
+    rel = x - np.asarray(wheel_centre, dtype=float)
+    normal = rel / np.maximum(np.hypot(rel[:, 0], rel[:, 1]), 1e-12)[:, None]
     theta = np.degrees(np.arctan2(rel[:, 0], -rel[:, 1]))
     tangent = np.stack([-normal[:, 1], normal[:, 0]], axis=1)   # direction of increasing θ
     fn = np.sum(f * normal, axis=1)
@@ -73,12 +79,29 @@ def rim_contact_profile(state, cfg, soil, *, bins: int = 90) -> RimProfile:
     edges = np.linspace(-90.0, 90.0, bins + 1)
     sel = touching & (theta > -90) & (theta < 90)
     idx = np.clip(np.searchsorted(edges, theta[sel]) - 1, 0, bins - 1)
-    arc = radius * math.radians(edges[1] - edges[0])
+    arc = wheel_radius * math.radians(edges[1] - edges[0])
     sum_n = np.bincount(idx, weights=fn[sel], minlength=bins)
     sum_t = np.bincount(idx, weights=tau_p[sel], minlength=bins)
     count = np.bincount(idx, minlength=bins)
     return RimProfile(0.5 * (edges[1:] + edges[:-1]), sum_n / arc, sum_t / arc, count,
-                      theta[sel], fn[sel] / cfg.spacing)
+                      theta[sel], fn[sel] / spacing)
+
+
+def rim_contact_profile(state, cfg, soil, *, bins: int = 90) -> RimProfile:
+    """`rim_profile_from_forces` of a wheel state's contact forces (`contact_forces`)."""
+    return rim_profile_from_forces(np.asarray(state.x[: cfg.n_soil], dtype=float),
+                                   contact_forces(state, cfg, soil),
+                                   np.asarray(state.body.centre, dtype=float),
+                                   cfg.body_size[0], cfg.spacing, bins=bins)
+
+
+def mean_profile(profiles) -> RimProfile:
+    """Frame-averaged rim profile (bin means; all frames' rim particles pooled)."""
+    return RimProfile(
+        profiles[0].theta_deg, np.mean([p.sigma_n for p in profiles], axis=0),
+        np.mean([p.tau for p in profiles], axis=0), np.sum([p.count for p in profiles], 0),
+        np.concatenate([p.particle_theta_deg for p in profiles]),
+        np.concatenate([p.particle_sigma_n for p in profiles]))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,12 +155,8 @@ def wheel_result(scene, series, states=(), *, threshold: float = 0.02) -> WheelR
     profile = None
     angles = (math.nan, math.nan, math.nan)
     if states:
-        profiles = [rim_contact_profile(s, scene.cfg, scene.soil) for s in states]
-        profile = RimProfile(
-            profiles[0].theta_deg, np.mean([p.sigma_n for p in profiles], axis=0),
-            np.mean([p.tau for p in profiles], axis=0), np.sum([p.count for p in profiles], 0),
-            np.concatenate([p.particle_theta_deg for p in profiles]),
-            np.concatenate([p.particle_sigma_n for p in profiles]))
+        profile = mean_profile([rim_contact_profile(s, scene.cfg, scene.soil)
+                                for s in states])
         angles = contact_angles_from_rim(profile, threshold=threshold)
     return WheelResult(mean["sinkage"], mean["drawbar_pull"], mean["torque"],
                        mean["vertical_force"], *angles, steady=steady,

@@ -107,10 +107,11 @@ class Body:
 
     centre (2,) [m]; velocity (2,) [m/s]; omega [rad/s] (positive: rolling forward, +x);
     load [N/m] vertical load per unit width (wheel; vertical motion free), mass [kg/m],
-    damping [1/s] (vertical velocity damping rate), slip [-] and omega_target [rad/s] (wheel,
-    eq. 2: v = r ω (1 − s)), rate [m/s] (plate: downward speed), t_start [s] (drive starts),
-    t_ramp [s] (ω ramp), force (2,) [N/m] and moment [N·m/m] on the body from the soil
-    (moment positive counter-clockwise: the torque a motor supplies to keep a forward ω).
+    damping [1/s] (vertical velocity damping rate while settling, t < t_start), slip [-] and
+    omega_target [rad/s] (wheel, eq. 2: v = r ω (1 − s)), rate [m/s] (plate: downward speed),
+    t_start [s] (drive starts), t_ramp [s] (ω ramp), force (2,) [N/m] and moment [N·m/m] on
+    the body from the soil (moment positive counter-clockwise: the torque a motor supplies to
+    keep a forward ω).
     """
 
     centre: object
@@ -460,7 +461,10 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
     t = state.t + dt
     if cfg.body == "wheel":
         vx_b, omega = _body_kinematics(body, cfg, t)
-        az = (force[1] - body.load) / body.mass - body.damping * body.velocity[1]
+        # vertical damping only while the wheel settles (t < t_start): afterwards the wheel
+        # is free under its load W (a dashpot would carry part of W while the wheel sinks)
+        damping = jnp.where(t < body.t_start, body.damping, 0.0)
+        az = (force[1] - body.load) / body.mass - damping * body.velocity[1]
         vz_b = body.velocity[1] + dt * az
         new_body = dataclasses.replace(
             body, velocity=jnp.stack([vx_b, vz_b]), omega=omega,

@@ -1,9 +1,13 @@
 """Stress-contour images of a particle state, in the visual language of the paper's figures.
 
-Soil particles are rasterised as squares of the particle spacing, coloured by a stress measure
-on a blue-to-red Matplotlib colour map (banded like an FE post-processor's contour plot), the
-wheel is a grey disk drawn on top, the background is transparent. Physical coordinates: x
-forward [m], z up [m]; image: x right, y down, `pixels_per_metre` pixels per metre.
+The soil is drawn as a continuous field, the way an FE/SPH post-processor draws a contour
+plot: particle values interpolated to the pixels by a Shepard-normalised Wendland C2 kernel
+(h = 1.3 dx, the solver's), soil where the kernel-smoothed particle density is at least half
+that of the undisturbed lattice (which puts a free surface dx/2 outside the outermost particle
+centres, where the particles' volumes end). `style="squares"` draws each particle as a dx × dx
+square instead. Colours: a stress measure on a blue-to-red Matplotlib colour map (banded like a
+contour plot), the wheel a grey disk drawn on top, the background transparent. Physical
+coordinates: x forward [m], z up [m]; image: x right, y down, `pixels_per_metre` pixels per metre.
 """
 
 from __future__ import annotations
@@ -23,7 +27,9 @@ class RenderSettings:
     """Options of :func:`render_stress_image`.
 
     `vmin`/`vmax` [Pa] bound the colour scale (default: 0 and the field's maximum); `levels`
-    bands (0 = continuous). `grey` is the wheel's RGB grey level (S = 0, V = grey).
+    bands (0 = continuous). `grey` is the wheel's RGB grey level (S = 0, V = grey). `style`:
+    "kernel" (interpolated field, default) or "squares" (one dx × dx square per particle);
+    `h_ratio`: kernel smoothing length / dx.
     """
 
     pixels_per_metre: float = 500.0
@@ -33,8 +39,12 @@ class RenderSettings:
     vmax: float | None = None
     grey: int = 128
     margin_m: float = 0.02
+    style: str = "kernel"
+    h_ratio: float = 1.3
 
     def __post_init__(self):
+        if self.style not in ("kernel", "squares"):
+            raise ValueError(f"style must be 'kernel' or 'squares', got {self.style!r}")
         if not self.pixels_per_metre > 0:
             raise ValueError(f"pixels_per_metre must be positive, got {self.pixels_per_metre}")
         if self.levels < 0:
@@ -113,23 +123,12 @@ def render_stress_image(positions, values, wheel_centre, wheel_radius, spacing,
         raise ValueError(f"{width}×{height} px image: lower pixels_per_metre")
     x0, z0 = x_lo + 0.5 / ppm, z_hi - 0.5 / ppm
 
-    # rasterise: pixel centres inside a particle's dx × dx square take its value (mean if shared)
-    half = 0.5 * spacing * ppm
     px, py = (positions[:, 0] - x0) * ppm, (z0 - positions[:, 1]) * ppm
-    total = np.zeros(width * height)
-    count = np.zeros(width * height)
-    reach = int(math.ceil(half))
-    base_x, base_y = np.round(px).astype(int), np.round(py).astype(int)
-    for dy in range(-reach, reach + 1):
-        for dx in range(-reach, reach + 1):
-            ix, iy = base_x + dx, base_y + dy
-            keep = ((np.abs(ix - px) <= half) & (np.abs(iy - py) <= half)
-                    & (ix >= 0) & (ix < width) & (iy >= 0) & (iy < height))
-            flat = iy[keep] * width + ix[keep]
-            total += np.bincount(flat, weights=values[keep], minlength=width * height)
-            count += np.bincount(flat, minlength=width * height)
-    soil = count > 0
-    field = np.where(soil, total / np.maximum(count, 1), 0.0)
+    if settings.style == "kernel":
+        field, soil = _kernel_field(px, py, values, spacing * ppm, settings.h_ratio, width,
+                                    height)
+    else:
+        field, soil = _square_field(px, py, values, spacing * ppm, width, height)
 
     vmin = 0.0 if settings.vmin is None else settings.vmin
     vmax = (field[soil].max() if soil.any() else 1.0) if settings.vmax is None else settings.vmax
@@ -145,6 +144,54 @@ def render_stress_image(positions, values, wheel_centre, wheel_radius, spacing,
     wheel = np.hypot(cols - (xc - x0) * ppm, rows - (z0 - zc) * ppm) <= wheel_radius * ppm
     rgba[wheel] = (settings.grey, settings.grey, settings.grey, 255)
     return rgba, {"pixels_per_metre": ppm, "x0": x0, "z0": z0}
+
+
+def _square_field(px, py, values, dx_px, width, height):
+    """Pixel centres inside a particle's dx × dx square take its value (mean if shared)."""
+    half = 0.5 * dx_px
+    total = np.zeros(width * height)
+    count = np.zeros(width * height)
+    reach = int(math.ceil(half))
+    base_x, base_y = np.round(px).astype(int), np.round(py).astype(int)
+    for dy in range(-reach, reach + 1):
+        for dx in range(-reach, reach + 1):
+            ix, iy = base_x + dx, base_y + dy
+            keep = ((np.abs(ix - px) <= half) & (np.abs(iy - py) <= half)
+                    & (ix >= 0) & (ix < width) & (iy >= 0) & (iy < height))
+            flat = iy[keep] * width + ix[keep]
+            total += np.bincount(flat, weights=values[keep], minlength=width * height)
+            count += np.bincount(flat, minlength=width * height)
+    soil = count > 0
+    return np.where(soil, total / np.maximum(count, 1), 0.0), soil
+
+
+def _kernel_field(px, py, values, dx_px, h_ratio, width, height):
+    """Shepard interpolation Σ W v / Σ W with a Wendland C2 kernel (support 2h), particles
+    splatted bilinearly to the pixel grid and convolved with the kernel (cv2.filter2D);
+    soil where Σ W · (dx in px)² ≥ 1/2 (half the lattice's density)."""
+    import cv2
+
+    h = h_ratio * dx_px
+    reach = int(math.ceil(2 * h))
+    g = np.arange(-reach, reach + 1, dtype=float)
+    q = np.hypot(g[:, None], g[None, :]) / h
+    kern = np.where(q < 2, (1 - 0.5 * q) ** 4 * (2 * q + 1), 0.0)
+    kern /= kern.sum()          # Σ over pixels = 1: a uniform density ρ smooths to ρ
+    w = np.zeros((height, width))
+    wv = np.zeros((height, width))
+    ix, iy = np.floor(px).astype(int), np.floor(py).astype(int)
+    fx, fy = px - ix, py - iy
+    for ox, oy, wt in ((0, 0, (1 - fx) * (1 - fy)), (1, 0, fx * (1 - fy)),
+                       (0, 1, (1 - fx) * fy), (1, 1, fx * fy)):
+        jx, jy = ix + ox, iy + oy
+        keep = (jx >= 0) & (jx < width) & (jy >= 0) & (jy < height)
+        np.add.at(w, (jy[keep], jx[keep]), wt[keep])
+        np.add.at(wv, (jy[keep], jx[keep]), wt[keep] * values[keep])
+    border = cv2.BORDER_CONSTANT
+    dens = cv2.filter2D(w, cv2.CV_64F, kern, borderType=border)
+    num = cv2.filter2D(wv, cv2.CV_64F, kern, borderType=border)
+    soil = dens * dx_px * dx_px >= 0.5
+    return np.where(soil, num / np.maximum(dens, 1e-300), 0.0), soil
 
 
 def save_png(path, image) -> None:

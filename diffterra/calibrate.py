@@ -1,0 +1,532 @@
+"""Virtual calibration, end to end: lab parameters → SPH tests → angles and traction →
+inversion → held-out prediction.
+
+    python -m diffterra.calibrate --soil clay-w20 [--quick] [--out DIR] [--cache DIR]
+
+1. Lab parameters (c, φ, E, ν, density; `diffterra.sph.SPH_SOILS`) → Drucker–Prager
+   (`diffterra.soil`: the solver's plane-strain match and the paper's Table 2 form).
+2. Virtual bevameter: SPH strip-plate tests at two widths → kc, kφ, n (Bekker's regression).
+3. Virtual single-wheel tests on the paper's grid (slip 0.1–0.4 × load 5000/7000 N): steady
+   sinkage, drawbar pull, torque; θf, θm, θr read directly from the rim contact forces and
+   through the paper's image path (`diffterra.vision`) on the snapshots of the steady window.
+4. Inversion: the paper's linear fit (eqs. 29–30 + plates) and the joint least-squares fit
+   (`inverse.fit`), each with the direct and with the image angles.
+5. Prediction at held-out conditions (fresh SPH runs not used in any fit): Bekker–Wong with
+   each parameter set against SPH; relative drawbar-pull, torque and sinkage errors.
+6. Report: `report.md` with plots, `results.json`, the observations as CSV (the format of
+   `python -m diffterra.invert --data`).
+
+SPH runs are cached on disk by their parameters (`--cache`, default
+`diffterra.sph.default_cache_dir()`), so an interrupted or repeated calibration skips the runs
+already done. SI units throughout (m, N, N·m, Pa); angles in degrees in files and tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+__all__ = ["Plan", "calibrate", "main", "plan_for"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """What a calibration runs (static). Spacings [m], loads [N], slips [-], widths [m]."""
+
+    soil: str = "clay-w20"
+    wheel_spacing: float = 0.02
+    wheel_speed: float = 0.5
+    wheel_travel: float = 0.8
+    wheel_frames: int = 40
+    wheel_snapshots: int = 8
+    loads: tuple = (5000.0, 7000.0)
+    slips: tuple = (0.1, 0.2, 0.3, 0.4)
+    heldout: tuple = ((6000.0, 0.08), (5000.0, 0.25), (7000.0, 0.15), (6000.0, 0.35))
+    plate_widths: tuple = (0.1, 0.2)
+    plate_cells: int = 10          # particles across the plate: dx = width / plate_cells
+    plate_rate: float = 0.1
+    plate_max_sinkage: float = 0.05
+    image: bool = True
+    quick: bool = False
+
+
+def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True) -> Plan:
+    """The default plan, or the coarse `quick` one (dx 40 mm wheels, 5 particles per plate
+    width, shorter travel, two held-out runs): a few minutes on 2 cores, for CI."""
+    if not quick:
+        return Plan(soil=soil, image=image)
+    return Plan(soil=soil, wheel_spacing=0.04, wheel_speed=0.5, wheel_travel=0.5,
+                wheel_frames=20, wheel_snapshots=5, heldout=((6000.0, 0.08), (6000.0, 0.25)),
+                plate_cells=5, plate_max_sinkage=0.04, image=image, quick=True)
+
+
+# ---------------------------------------------------------------------------------------------
+# stages
+
+
+def _lab(soil_name):
+    from . import soil as dsoil
+    from .sph import SPH_SOILS
+
+    sp = SPH_SOILS[soil_name]
+    ps = dsoil.plane_strain_drucker_prager(float(sp.c), float(sp.phi))
+    ab = dsoil.abaqus_drucker_prager(float(sp.c), float(sp.phi))
+    return {"E_Pa": float(sp.E), "poisson": float(sp.poisson), "density_kg_m3": float(sp.density),
+            "c_Pa": float(sp.c), "phi_deg": math.degrees(float(sp.phi)),
+            "plane_strain_dp": {k: float(v) for k, v in dataclasses.asdict(ps).items()},
+            "abaqus_dp": {k: float(v) for k, v in dataclasses.asdict(ab).items()}}
+
+
+def _bevameter(plan, cache, bar):
+    from inverse import PlateCurves, plate_regression
+
+    from . import sph
+
+    runs = []
+    for b in plan.plate_widths:
+        runs.append(sph.plate_run(plan.soil, plate_width=b, spacing=b / plan.plate_cells,
+                                  rate=plan.plate_rate, max_sinkage=plan.plate_max_sinkage,
+                                  cache_dir=cache))
+        bar()
+    widths, z, p = [], [], []
+    for b, r in zip(plan.plate_widths, runs):
+        # points past one particle spacing (the plate is still seating before) with p > 0
+        sel = (r["sinkage"] > b / plan.plate_cells) & (r["pressure"] > 0)
+        widths += [b] * int(sel.sum())
+        z += list(r["sinkage"][sel])
+        p += list(r["pressure"][sel])
+    plates = PlateCurves.create(widths, z, p, source="SPH plate tests")
+    kc, kphi, n, r2, warnings = plate_regression(plates)
+    return plates, {"kc": kc, "kphi": kphi, "n": n, "r2_min": r2, "warnings": warnings,
+                    "runs": [{k: r[k] for k in ("plate_width_m", "k_Pa_per_m_n", "n", "r2",
+                                                "particles", "steps", "wall_s", "cached")}
+                             for r in runs]}
+
+
+def _image_angles(run):
+    """Mean image-path angles [deg] over the accepted snapshots and the count accepted."""
+    from . import vision
+
+    settings = vision.ExtractionSettings(soil_colour="any")
+    got = []
+    for snap in run.snapshots:
+        x, centre = snap["positions"], tuple(snap["wheel_centre"])
+        values = vision.stress_measure(snap["stress"], "radial", positions=x,
+                                       wheel_centre=centre)
+        image, _ = vision.render_stress_image(x, values, centre, run.radius, run.spacing)
+        res = vision.contact_angles_from_image(image, settings)
+        if res.valid:
+            got.append((res.theta_f_deg, res.theta_m_deg, res.theta_r_deg))
+    mean = np.mean(got, axis=0) if got else np.full(3, np.nan)
+    return tuple(float(a) for a in mean), len(got)
+
+
+def _wheel_rows(plan, conditions, cache, bar, image):
+    from . import sph
+
+    rows = []
+    for load, slip in conditions:
+        run = sph.wheel_run(plan.soil, load=load, slip=slip, spacing=plan.wheel_spacing,
+                            speed=plan.wheel_speed, travel=plan.wheel_travel,
+                            frames=plan.wheel_frames, snapshots=plan.wheel_snapshots,
+                            cache_dir=cache)
+        s = run.summary
+        row = {"load_N": load, "slip": slip, **{k: s[k] for k in (
+            "sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
+            "theta_m_deg", "theta_r_deg", "steady", "particles", "steps", "wall_s")},
+            "cached": run.cached}
+        if image:
+            t0 = time.perf_counter()
+            (tf, tm, tr), ok = _image_angles(run)
+            row.update(image_theta_f_deg=tf, image_theta_m_deg=tm, image_theta_r_deg=tr,
+                       image_frames=ok, image_of=len(run.snapshots),
+                       image_s=time.perf_counter() - t0)
+        rows.append(row)
+        bar()
+    return rows
+
+
+def _observations(rows, angles="direct"):
+    from inverse import Observations
+
+    from .presets import PAPER_WHEEL
+
+    pre = "" if angles == "direct" else "image_"
+    col = lambda k: np.array([r[k] for r in rows], float)  # noqa: E731
+    rad = lambda k: np.radians(col(pre + k))  # noqa: E731
+    return Observations.create(
+        col("load_N"), col("slip"), wheel=PAPER_WHEEL, sinkage=col("sinkage_m"),
+        drawbar_pull=col("drawbar_pull_N"), torque=col("torque_Nm"),
+        theta_f=rad("theta_f_deg"), theta_m=rad("theta_m_deg"), theta_r=rad("theta_r_deg"),
+        group=[f"{r['load_N']:.0f} N" for r in rows], source=f"SPH wheel runs ({angles} angles)")
+
+
+def _start(soil_name):
+    """Start of the joint fit and the fixed parameters: the paper's Table 3 soil (c, φ from
+    the lab, as in the SPH soil; K from Table 3) and Table 4's angles at 5000 N."""
+    from . import presets
+
+    return presets.soil(soil_name), presets.paper_angles(soil_name, 5000.0)
+
+
+def _linear_model(lin, soil0):
+    import diffterra as dt
+
+    p = lin.params
+    soil = dt.Soil(kc=p["kc"], kphi=p["kphi"], n=p["n"], c=soil0.c, phi=soil0.phi, K=soil0.K)
+    return soil, dt.ContactAngles(a0=p["a0"], a1=p["a1"], b0=p["b0"], b1=p["b1"])
+
+
+def _fits(obs, plates, soil_name):
+    import inverse
+
+    soil0, angles0 = _start(soil_name)
+    out = {}
+    lin = inverse.linear_fit(obs, plates)
+    out["linear"] = {"model": _linear_model(lin, soil0), "params": lin.params,
+                     "r2": lin.r2, "warnings": lin.warnings}
+    res = inverse.fit(obs, plates, soil=soil0, angles=angles0)
+    out["joint"] = {"model": (res.soil, res.angles),
+                    "params": {k: res.params[k] for k in res.free},
+                    "stderr": {k: res.stderr[k] for k in res.free},
+                    "converged": bool(res.converged), "cost": float(res.cost),
+                    "reduced_chi2": float(res.reduced_chi2), "warnings": res.warnings}
+    return out
+
+
+def _predict(model, rows):
+    import diffterra as dt
+
+    from .presets import PAPER_WHEEL
+
+    soil, angles = model
+    out = []
+    for r in rows:
+        try:
+            sol = dt.solve(PAPER_WHEEL, soil, angles, r["load_N"], r["slip"], throw=False)
+            ok = bool(np.asarray(sol.converged))
+            pred = {"sinkage_m": float(sol.sinkage), "drawbar_pull_N": float(sol.drawbar_pull),
+                    "torque_Nm": float(sol.torque)} if ok else None
+        except ValueError:      # parameters outside the model's domain (e.g. kc/b + kφ ≤ 0)
+            pred = None
+        out.append(pred)
+    return out
+
+
+def _errors(preds, rows):
+    """Relative errors |model − SPH| / |SPH| per held-out row and quantity (NaN: no solution)."""
+    errs = {}
+    for q in ("drawbar_pull_N", "torque_Nm", "sinkage_m"):
+        errs[q] = [abs(p[q] - r[q]) / abs(r[q]) if p is not None else math.nan
+                   for p, r in zip(preds, rows)]
+    return errs
+
+
+# ---------------------------------------------------------------------------------------------
+# pipeline
+
+
+def _progress(total):
+    done = [0]
+    t0 = time.perf_counter()
+
+    def bar(label="SPH runs"):
+        done[0] += 1
+        frac = done[0] / total
+        el = time.perf_counter() - t0
+        sys.stderr.write(f"\r{label} [{'#' * int(30 * frac):<30}] {done[0]}/{total}  "
+                         f"{el:6.0f} s" + ("\n" if done[0] == total else ""))
+        sys.stderr.flush()
+
+    return bar
+
+
+def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True) -> dict:
+    """Run the pipeline; returns a JSON-ready dict (stages, fits, held-out errors, timings)
+    plus the `Observations` / `PlateCurves` under the keys "_obs" and "_plates"."""
+    import jax
+
+    if not jax.config.jax_enable_x64:
+        jax.config.update("jax_enable_x64", True)
+    from . import sph
+
+    cache = cache_dir or sph.default_cache_dir()
+    n_runs = len(plan.plate_widths) + len(plan.loads) * len(plan.slips) + len(plan.heldout)
+    bar = _progress(n_runs) if progress else (lambda *a: None)
+    timing = {}
+    t = time.perf_counter()
+    lab = _lab(plan.soil)
+    timing["lab"] = time.perf_counter() - t
+    t = time.perf_counter()
+    plates, bev = _bevameter(plan, cache, bar)
+    timing["bevameter"] = time.perf_counter() - t
+    t = time.perf_counter()
+    grid = [(load, slip) for load in plan.loads for slip in plan.slips]
+    rows = _wheel_rows(plan, grid, cache, bar, plan.image)
+    timing["wheel_tests"] = time.perf_counter() - t
+    timing["image_path"] = float(sum(r.get("image_s", 0.0) for r in rows))
+    t = time.perf_counter()
+    heldout = _wheel_rows(plan, plan.heldout, cache, bar, False)
+    timing["heldout_tests"] = time.perf_counter() - t
+
+    t = time.perf_counter()
+    obs = {"direct": _observations(rows, "direct")}
+    if plan.image:
+        obs["image"] = _observations(rows, "image")
+    fits = {angles: _fits(o, plates, plan.soil) for angles, o in obs.items()}
+    timing["inversion"] = time.perf_counter() - t
+    t = time.perf_counter()
+    predictions, errors = {}, {}
+    for angles, by_method in fits.items():
+        for method, f in by_method.items():
+            key = f"{method}/{angles}"
+            predictions[key] = _predict(f["model"], heldout)
+            errors[key] = _errors(predictions[key], heldout)
+    timing["prediction"] = time.perf_counter() - t
+    angle_error = None
+    if plan.image:
+        d = np.array([[r[f"image_theta_{a}_deg"] - r[f"theta_{a}_deg"] for a in "fmr"]
+                      for r in rows])
+        angle_error = {f"theta_{a}_deg": float(np.nanmean(np.abs(d[:, i])))
+                       for i, a in enumerate("fmr")}
+        angle_error["frames_rejected"] = int(sum(r["image_of"] - r["image_frames"] for r in rows))
+        angle_error["frames"] = int(sum(r["image_of"] for r in rows))
+
+    def clean(f):
+        return {k: v for k, v in f.items() if k != "model"}
+
+    return {"plan": dataclasses.asdict(plan), "lab": lab, "bevameter": bev, "wheel": rows,
+            "heldout": heldout,
+            "fits": {a: {m: clean(f) for m, f in by.items()} for a, by in fits.items()},
+            "predictions": predictions, "errors": errors,
+            "summary": {k: {q: float(np.nanmean(v)) for q, v in e.items()}
+                        for k, e in errors.items()},
+            "image_vs_direct": angle_error, "timing_s": timing, "_obs": obs,
+            "_plates": plates, "_models": {a: {m: f["model"] for m, f in by.items()}
+                                           for a, by in fits.items()}}
+
+
+# ---------------------------------------------------------------------------------------------
+# outputs
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items() if not str(k).startswith("_")}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return None if not math.isfinite(float(x)) else float(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def _fmt(x, digits=3):
+    return "n/a" if x is None or not math.isfinite(float(x)) else f"{float(x):.{digits}g}"
+
+
+def _plots(result, out_dir):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import diffterra as dt
+
+    from .presets import PAPER_WHEEL
+
+    rows, held = result["wheel"], result["heldout"]
+    models = result["_models"]
+    slips = np.linspace(0.05, 0.45, 41)
+    files = []
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    for ax, q, label in zip(axes, ("drawbar_pull_N", "torque_Nm", "sinkage_m"),
+                            ("drawbar pull [N]", "torque [N·m]", "sinkage [m]")):
+        for load, colour in zip(sorted({r["load_N"] for r in rows + held}), "bgrcmy"):
+            sel = [r for r in rows if r["load_N"] == load]
+            ax.plot([r["slip"] for r in sel], [r[q] for r in sel], "o", color=colour,
+                    label=f"SPH {load:.0f} N (fit)")
+            hsel = [r for r in held if r["load_N"] == load]
+            ax.plot([r["slip"] for r in hsel], [r[q] for r in hsel], "s", mfc="none",
+                    color=colour, label=f"SPH {load:.0f} N (held out)")
+            for (name, style) in (("joint", "-"), ("linear", "--")):
+                soil, angles = models["direct"][name]
+                try:
+                    sol = dt.solve(PAPER_WHEEL, soil, angles, load, slips, throw=False)
+                    key = {"drawbar_pull_N": "drawbar_pull", "torque_Nm": "torque",
+                           "sinkage_m": "sinkage"}[q]
+                    y = np.where(np.asarray(sol.converged), np.asarray(getattr(sol, key)), np.nan)
+                    ax.plot(slips, y, style, color=colour, lw=1,
+                            label=f"{name} fit {load:.0f} N")
+                except ValueError:
+                    pass
+        ax.set_xlabel("slip [-]")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=6)
+    fig.suptitle("Traction–slip: SPH (points) and Bekker–Wong with the fitted parameters "
+                 "(lines: joint —, linear – –; direct angles)")
+    fig.tight_layout()
+    files.append("traction_slip.png")
+    fig.savefig(os.path.join(out_dir, files[-1]), dpi=120)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    for ax, a in zip(axes, "fmr"):
+        ax.plot([r["slip"] for r in rows], [r[f"theta_{a}_deg"] for r in rows], "o",
+                label="direct")
+        if result["plan"]["image"]:
+            ax.plot([r["slip"] for r in rows], [r[f"image_theta_{a}_deg"] for r in rows], "x",
+                    label="image path")
+        ax.set_xlabel("slip [-]")
+        ax.set_ylabel(f"θ{a} [deg]")
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    fig.suptitle("Contact angles of the SPH runs: direct (rim contact forces) and image path")
+    fig.tight_layout()
+    files.append("angles.png")
+    fig.savefig(os.path.join(out_dir, files[-1]), dpi=120)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    keys = list(result["errors"])
+    x = np.arange(len(keys))
+    for i, (q, label) in enumerate((("drawbar_pull_N", "drawbar pull"), ("torque_Nm", "torque"),
+                                    ("sinkage_m", "sinkage"))):
+        vals = [100 * np.nanmean(result["errors"][k][q]) for k in keys]
+        ax.bar(x + (i - 1) * 0.25, vals, 0.25, label=label)
+    ax.set_xticks(x, keys, rotation=15)
+    ax.set_ylabel("mean relative error at held-out conditions [%]")
+    ax.legend()
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    files.append("errors.png")
+    fig.savefig(os.path.join(out_dir, files[-1]), dpi=120)
+    plt.close(fig)
+    return files
+
+
+def _report(result, plots):
+    plan, bev = result["plan"], result["bevameter"]
+    lines = [f"# Virtual calibration: {plan['soil']}{' (quick)' if plan['quick'] else ''}", "",
+             "Generated by `python -m diffterra.calibrate --soil "
+             f"{plan['soil']}{' --quick' if plan['quick'] else ''}` "
+             f"on {time.strftime('%Y-%m-%d')}. SI units; angles in degrees.", "",
+             "## 1. Lab parameters → Drucker–Prager", "",
+             "| E [Pa] | ν | ρ [kg/m³] | c [Pa] | φ [deg] |", "|---:|---:|---:|---:|---:|",
+             "| {E_Pa:.4g} | {poisson:.3g} | {density_kg_m3:.4g} | {c_Pa:.4g} | {phi_deg:.3g} |"
+             .format(**result["lab"]), "",
+             f"Plane-strain DP (solver): {result['lab']['plane_strain_dp']}; Abaqus form "
+             f"(paper Table 2): {result['lab']['abaqus_dp']}.", "",
+             "## 2. Virtual bevameter (SPH strip plates)", "",
+             "| plate width [m] | particles | k [Pa/mⁿ] | n | R² (log–log) | wall [s] |",
+             "|---:|---:|---:|---:|---:|---:|"]
+    for r in bev["runs"]:
+        lines.append(f"| {r['plate_width_m']:g} | {r['particles']} | {_fmt(r['k_Pa_per_m_n'])} "
+                     f"| {_fmt(r['n'])} | {_fmt(r['r2'])} | {r['wall_s']:.0f} |")
+    lines += ["", f"Bekker regression over both widths: kc = {_fmt(bev['kc'])} Pa/m^(n−1)·… "
+              f"(N/m^(n+1)), kφ = {_fmt(bev['kphi'])} N/m^(n+2), n = {_fmt(bev['n'])}, "
+              f"smallest R² {_fmt(bev['r2_min'])}.", "",
+              "## 3. Virtual single-wheel tests", "",
+              "| load [N] | slip | sinkage [mm] | drawbar pull [N] | torque [N·m] | Fz [N] | "
+              "θf / θm / θr direct | θf / θm / θr image | steady |",
+              "|---:|---:|---:|---:|---:|---:|---|---|---|"]
+    for r in result["wheel"] + result["heldout"]:
+        img = " / ".join(_fmt(r.get(f"image_theta_{a}_deg"), 3) for a in "fmr") \
+            if "image_theta_f_deg" in r else "—"
+        held = " (held out)" if r in result["heldout"] else ""
+        lines.append(f"| {r['load_N']:.0f}{held} | {r['slip']:g} | {1e3 * r['sinkage_m']:.1f} "
+                     f"| {r['drawbar_pull_N']:.0f} | {r['torque_Nm']:.0f} | "
+                     f"{r['vertical_force_N']:.0f} | "
+                     + " / ".join(_fmt(r[f"theta_{a}_deg"], 3) for a in "fmr")
+                     + f" | {img} | {'yes' if r['steady'] else 'no'} |")
+    if result["image_vs_direct"]:
+        e = result["image_vs_direct"]
+        lines += ["", f"Image path against direct extraction (mean |Δ| over the runs): θf "
+                  f"{e['theta_f_deg']:.2f}°, θm {e['theta_m_deg']:.2f}°, θr "
+                  f"{e['theta_r_deg']:.2f}°; frames rejected {e['frames_rejected']}/"
+                  f"{e['frames']}."]
+    lines += ["", "## 4. Inversion", "", "| angles | method | a0 | a1 | b0 | kc | kφ | n | notes |",
+              "|---|---|---:|---:|---:|---:|---:|---:|---|"]
+    for angles, by in result["fits"].items():
+        for method, f in by.items():
+            p = f["params"]
+            se = f.get("stderr", {})
+            cell = lambda k: _fmt(p.get(k)) + (f" ± {_fmt(se[k], 2)}" if k in se else "")  # noqa
+            note = "; ".join(f.get("warnings", []))[:200]
+            lines.append(f"| {angles} | {method} | " + " | ".join(cell(k) for k in (
+                "a0", "a1", "b0", "kc", "kphi", "n")) + f" | {note} |")
+    lines += ["", "## 5. Held-out prediction (Bekker–Wong with each parameter set vs fresh SPH "
+              "runs)", "", "Mean relative error |model − SPH| / |SPH| over "
+              + ", ".join(f"{r['load_N']:.0f} N / s = {r['slip']:g}" for r in result["heldout"])
+              + ":", "", "| parameter set | drawbar pull | torque | sinkage |",
+              "|---|---:|---:|---:|"]
+    for k, s in result["summary"].items():
+        lines.append(f"| {k} | " + " | ".join(
+            "n/a" if not math.isfinite(s[q]) else f"{100 * s[q]:.1f} %"
+            for q in ("drawbar_pull_N", "torque_Nm", "sinkage_m")) + " |")
+    lines += ["", "## Timing [s]", "", "| stage | wall |", "|---|---:|"]
+    lines += [f"| {k} | {v:.1f} |" for k, v in result["timing_s"].items()]
+    lines += ["", "(SPH stages include loading cached runs; per-run SPH wall times are in "
+              "results.json.)", ""]
+    lines += [f"![{p}]({p})" for p in plots]
+    return "\n".join(lines) + "\n"
+
+
+def write_outputs(result, out_dir):
+    """report.md, results.json, observations_{direct,image}.csv, heldout.csv, plates.csv, PNGs."""
+    import inverse
+
+    os.makedirs(out_dir, exist_ok=True)
+    for angles, obs in result["_obs"].items():
+        inverse.write_observations(os.path.join(out_dir, f"observations_{angles}.csv"), obs)
+    inverse.write_plates(os.path.join(out_dir, "plates.csv"), result["_plates"])
+    held = _observations(result["heldout"], "direct")
+    inverse.write_observations(os.path.join(out_dir, "heldout.csv"), held)
+    plots = _plots(result, out_dir)
+    with open(os.path.join(out_dir, "results.json"), "w") as f:
+        json.dump(_jsonable(result), f, indent=1)
+    with open(os.path.join(out_dir, "report.md"), "w") as f:
+        f.write(_report(result, plots))
+
+
+def main(argv=None) -> int:
+    from .sph import SPH_SOILS
+
+    ap = argparse.ArgumentParser(prog="python -m diffterra.calibrate",
+                                 description=__doc__.splitlines()[0])
+    ap.add_argument("--soil", default="clay-w20",
+                    choices=sorted(k for k in SPH_SOILS if k.startswith("clay")),
+                    help="lab soil (paper Table 2/3 clays)")
+    ap.add_argument("--quick", action="store_true",
+                    help="coarse version (dx 40 mm wheels): a few minutes on 2 cores")
+    ap.add_argument("--out", default="calibration", help="output directory (report.md, ...)")
+    ap.add_argument("--cache", help="SPH run cache (default: diffterra.sph.default_cache_dir())")
+    ap.add_argument("--no-image", action="store_true", help="skip the image path")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = ap.parse_args(argv)
+    plan = plan_for(args.soil, quick=args.quick, image=not args.no_image)
+    t0 = time.perf_counter()
+    result = calibrate(plan, cache_dir=args.cache, progress=not args.quiet)
+    write_outputs(result, args.out)
+    s = result["summary"]
+    print(f"wrote {os.path.join(args.out, 'report.md')} ({time.perf_counter() - t0:.0f} s)")
+    for k, v in s.items():
+        print(f"  held-out mean relative error, {k:16s}: drawbar pull "
+              f"{100 * v['drawbar_pull_N']:.1f} %, torque {100 * v['torque_Nm']:.1f} %, "
+              f"sinkage {100 * v['sinkage_m']:.1f} %")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

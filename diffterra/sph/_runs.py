@@ -1,0 +1,216 @@
+"""Single-wheel runs as plain data, cached on disk by their parameters.
+
+`wheel_run(...)` builds the `wheel_test` scene, runs it, and returns a `WheelRun`: the
+steady-state summary (the CLI's JSON keys), the per-frame time series and snapshots of the
+last frames (particle positions, stresses and contact forces, wheel centre) from which the rim
+profile, the direct contact angles and the stress images are made. With `cache_dir` a run is
+stored as one `.npz` named by a hash of everything that determines it (scene parameters, soil
+values, dtype, `SOLVER_VERSION`), so a re-run with the same parameters loads it instead.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import time
+
+import numpy as np
+
+from ._material import SPH_SOILS, SPHSoil
+
+__all__ = ["SOLVER_VERSION", "WheelRun", "default_cache_dir", "plate_run", "wheel_run"]
+
+# bump when the solver's physics or the scene set-up changes: cached runs then miss
+SOLVER_VERSION = "2026-12-13b"  # b: no vertical damping after settling
+
+_SERIES = ("t", "x", "sinkage", "drawbar_pull", "vertical_force", "torque", "omega")
+
+
+@dataclasses.dataclass(frozen=True)
+class WheelRun:
+    """A finished single-wheel run (SI units, angles in degrees, forces for the wheel width).
+
+    `summary`: sinkage_m, drawbar_pull_N, torque_Nm, vertical_force_N, theta_f_deg,
+    theta_m_deg, theta_r_deg, steady, steady_from_s, particles, steps, wall_s (of the run
+    itself, also when loaded from the cache). `series`: per-frame arrays (`wheel_series`).
+    `snapshots`: the last frames, each a dict with `positions` (N, 2) [m], `stress` (N, 4)
+    [Pa] (σxx, σzz, σxz, σyy), `contact_force` (N, 2) [N/m] on the soil, `wheel_centre` (2,)
+    [m], `t` [s]. `params`: what the run was made from; `cached`: loaded from disk.
+    """
+
+    summary: dict
+    series: dict
+    snapshots: list
+    params: dict
+    radius: float
+    spacing: float
+    cached: bool = False
+
+    def profile(self, k: int | None = None):
+        """Rim contact profile of snapshot `k`, or the mean over all snapshots (None)."""
+        from ._results import mean_profile, rim_profile_from_forces
+
+        snaps = self.snapshots if k is None else [self.snapshots[k]]
+        return mean_profile([rim_profile_from_forces(s["positions"], s["contact_force"],
+                                                     s["wheel_centre"], self.radius,
+                                                     self.spacing) for s in snaps])
+
+
+def default_cache_dir() -> str:
+    """`$DIFFTERRA_CACHE/sph`, else `~/.cache/diffterra/sph`."""
+    root = os.environ.get("DIFFTERRA_CACHE") or os.path.join(
+        os.path.expanduser("~"), ".cache", "diffterra")
+    return os.path.join(root, "sph")
+
+
+def _soil_of(soil) -> tuple[str, SPHSoil]:
+    if isinstance(soil, str):
+        if soil not in SPH_SOILS:
+            raise ValueError(f"unknown SPH soil {soil!r}: use one of {sorted(SPH_SOILS)}")
+        return soil, SPH_SOILS[soil]
+    return "custom", soil
+
+
+def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
+              spacing: float = 0.02, speed: float = 0.5, travel: float = 0.8,
+              depth: float = 0.4, cfl: float = 0.2, radius: float = 0.4154,
+              width: float = 0.285, frames: int = 40, snapshots: int = 8,
+              float32: bool = False, cache_dir: str | None = None,
+              progress: bool = False) -> WheelRun:
+    """Run (or load from `cache_dir`) one single-wheel test; see `wheel_test` for the scene.
+
+    `soil`: a preset name of `SPH_SOILS` or an `SPHSoil`; `load` [N], `slip` [-] (eq. 2),
+    `spacing` dx [m], `speed` [m/s], `travel` [m], `depth` [m], `cfl` [-], `radius`, `width`
+    [m]; `frames` output frames, of which the last `snapshots` are kept (and averaged for the
+    contact angles). float64 unless `float32`.
+    """
+    name, sp = _soil_of(soil)
+    params = dict(soil=name, soil_values={f.name: float(getattr(sp, f.name))
+                                          for f in dataclasses.fields(sp)},
+                  load=float(load), slip=float(slip), spacing=float(spacing),
+                  speed=float(speed), travel=float(travel), depth=float(depth),
+                  cfl=float(cfl), radius=float(radius), width=float(width),
+                  frames=int(frames), snapshots=int(snapshots), float32=bool(float32),
+                  version=SOLVER_VERSION)
+    key = hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:16]
+    path = None
+    if cache_dir is not None:
+        path = os.path.join(cache_dir, f"wheel-{key}.npz")
+        if os.path.exists(path):
+            return _load(path, params)
+
+    import jax
+    import jax.numpy as jnp
+
+    from . import _results, _scenes
+
+    if not float32 and not jax.config.jax_enable_x64:
+        raise RuntimeError("float64 SPH runs need jax_enable_x64 (jax.config.update("
+                           "'jax_enable_x64', True)) before any JAX array is made, or "
+                           "float32=True")
+    if not 0 <= slip < 1:
+        raise ValueError(f"slip must be in [0, 1) for a driven wheel, got {slip}")
+    if not load > 0:
+        raise ValueError(f"load must be positive [N], got {load}")
+    t0 = time.perf_counter()
+    scene = _scenes.wheel_test(sp, radius=radius, width=width, load=load, slip=slip,
+                               speed=speed, spacing=spacing, travel=travel, depth=depth,
+                               cfl=cfl, dtype=jnp.float32 if float32 else jnp.float64)
+    state, series = _scenes.run(scene, scene.meta["duration"], frames=frames,
+                                progress=progress, keep_states=True)
+    states = series.pop("states")[-max(1, snapshots):]
+    res = _results.wheel_result(scene, series, states)
+    ns = scene.cfg.n_soil
+    snaps = [{"positions": np.asarray(s.x[:ns], dtype=float),
+              "stress": np.asarray(s.sigma[:ns], dtype=float),
+              "contact_force": _results.contact_forces(s, scene.cfg, scene.soil),
+              "wheel_centre": np.asarray(s.body.centre, dtype=float),
+              "t": float(s.t)} for s in states]
+    summary = res.summary()
+    summary.update(steady_from_s=res.steady_from_s, particles=ns,
+                   wall_particles=scene.cfg.n_wall, steps=int(state.steps),
+                   wall_s=time.perf_counter() - t0)
+    run = WheelRun(summary, {k: np.asarray(res.series[k]) for k in _SERIES}, snaps, params,
+                   float(radius), float(spacing))
+    if path is not None:
+        _save(path, run)
+    return run
+
+
+def _save(path, run: WheelRun):
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    arrays = {f"series_{k}": v for k, v in run.series.items()}
+    for i, s in enumerate(run.snapshots):
+        for k, v in s.items():
+            arrays[f"snap{i}_{k}"] = np.asarray(v)
+    meta = {"summary": run.summary, "params": run.params, "radius": run.radius,
+            "spacing": run.spacing, "snapshots": len(run.snapshots)}
+    tmp = path + ".tmp.npz"
+    np.savez_compressed(tmp, meta=np.asarray(json.dumps(meta)), **arrays)
+    os.replace(tmp, path)   # a run interrupted while writing leaves no half file
+
+
+def _load(path, params) -> WheelRun:
+    with np.load(path) as z:
+        meta = json.loads(str(z["meta"]))
+        series = {k: z[f"series_{k}"] for k in _SERIES}
+        snaps = []
+        for i in range(meta["snapshots"]):
+            snap = {k: z[f"snap{i}_{k}"] for k in ("positions", "stress", "contact_force",
+                                                    "wheel_centre")}
+            snap["t"] = float(z[f"snap{i}_t"])
+            snaps.append(snap)
+    summary = {k: (math.nan if v is None else v) for k, v in meta["summary"].items()}
+    return WheelRun(summary, series, snaps, params, meta["radius"], meta["spacing"],
+                    cached=True)
+
+
+def plate_run(soil="clay-w20", *, plate_width: float = 0.1, spacing: float = 0.01,
+              rate: float = 0.05, max_sinkage: float = 0.05, cfl: float = 0.2,
+              frames: int = 30, float32: bool = False, cache_dir: str | None = None,
+              progress: bool = False) -> dict:
+    """Run (or load from `cache_dir`) one strip-plate test (`plate_test`): returns the
+    pressure–sinkage curve `sinkage` [m], `pressure` [Pa] per frame, its Bekker fit (k, n, R²,
+    `plate_curve`), `particles`, `steps`, `wall_s`, `params` and `cached`."""
+    name, sp = _soil_of(soil)
+    params = dict(kind="plate", soil=name,
+                  soil_values={f.name: float(getattr(sp, f.name)) for f in dataclasses.fields(sp)},
+                  plate_width=float(plate_width), spacing=float(spacing), rate=float(rate),
+                  max_sinkage=float(max_sinkage), cfl=float(cfl), frames=int(frames),
+                  float32=bool(float32), version=SOLVER_VERSION)
+    key = hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:16]
+    path = None if cache_dir is None else os.path.join(cache_dir, f"plate-{key}.npz")
+    if path is not None and os.path.exists(path):
+        with np.load(path) as z:
+            out = json.loads(str(z["meta"]))
+            out.update(sinkage=z["sinkage"], pressure=z["pressure"], cached=True)
+        return out
+
+    import jax
+    import jax.numpy as jnp
+
+    from . import _results, _scenes
+
+    if not float32 and not jax.config.jax_enable_x64:
+        raise RuntimeError("float64 SPH runs need jax_enable_x64, or float32=True")
+    t0 = time.perf_counter()
+    scene = _scenes.plate_test(sp, plate_width=plate_width, rate=rate, max_sinkage=max_sinkage,
+                               spacing=spacing, cfl=cfl,
+                               dtype=jnp.float32 if float32 else jnp.float64)
+    state, series = _scenes.run(scene, scene.meta["duration"], frames=frames,
+                                progress=progress)
+    curve = _results.plate_curve(scene, series)
+    meta = {k: v for k, v in curve.items() if k not in ("sinkage", "pressure")}
+    meta.update(particles=scene.cfg.n_soil, steps=int(state.steps),
+                wall_s=time.perf_counter() - t0, params=params)
+    if path is not None:
+        os.makedirs(cache_dir, exist_ok=True)
+        tmp = path + ".tmp.npz"
+        np.savez_compressed(tmp, meta=np.asarray(json.dumps(meta)), sinkage=curve["sinkage"],
+                            pressure=curve["pressure"])
+        os.replace(tmp, path)
+    return dict(meta, sinkage=np.asarray(curve["sinkage"]),
+                pressure=np.asarray(curve["pressure"]), cached=False)
