@@ -7,8 +7,10 @@ Rows, one run, this machine:
   implementation), at the smallest size, as the in-run baseline;
 - jvp of a short plate run w.r.t. (c, φ, E) against the forward run (time ratio) and its
   error against central finite differences;
-- `--wheel`: one single-wheel run at the default resolution (`python -m diffterra.sph wheel`
-  settings), wall time and the steady result;
+- `--wheel`: the time to a steady single-wheel result (20 % clay, 5000 N, slip 0.2) at the
+  default settings (`python -m diffterra.sph wheel`: dx 20 mm, 0.5 m/s, CFL 0.2, float64,
+  0.8 m travel) and with each cheaper setting, with the change of sinkage, drawbar pull and
+  torque against the default run (the error that goes with each speed-up);
 - peak resident memory of the process.
 
     python benchmarks/bench_sph.py [--quick] [--wheel] [--out benchmarks/results/sph.md]
@@ -93,10 +95,21 @@ def jvp_cost(steps=200):
     return t_fwd, rows
 
 
+WHEEL_SETTINGS = [
+    ("default (dx 20 mm, 0.5 m/s, CFL 0.2, float64, 0.8 m)", {}),
+    ("float32", {"float32": True}),
+    ("CFL 0.3", {"cfl": 0.3}),
+    ("travel 0.5 m", {"travel": 0.5}),
+    ("dx 25 mm", {"spacing": 0.025}),
+    ("float32, CFL 0.3, travel 0.5 m", {"float32": True, "cfl": 0.3, "travel": 0.5}),
+]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="sizes up to ~8k particles only")
-    ap.add_argument("--wheel", action="store_true", help="also time one default wheel run")
+    ap.add_argument("--wheel", action="store_true",
+                    help="also time wheel runs at the default and cheaper settings (~15 min)")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "sph.md"))
     args = ap.parse_args(argv)
 
@@ -119,16 +132,14 @@ def main(argv=None):
     t_fwd, jvps = jvp_cost()
     for name, ratio, d, fd in jvps:
         print(f"jvp d/d{name}: {ratio:.2f}x forward; jvp {d:.5e} FD {fd:.5e}")
-    wheel = None
+    wheel = []
     if args.wheel:
-        t0 = time.perf_counter()
-        sc = sph.wheel_test(CLAY)
-        state, series = sph.run(sc, sc.meta["duration"], frames=40, keep_states=True)
-        states = series.pop("states")
-        res = sph.wheel_result(sc, series, states[-8:])
-        wheel = (time.perf_counter() - t0, sc.cfg.n, int(state.steps), res)
-        print(f"wheel: {wheel[0]:.1f} s, {wheel[1]} particles, {wheel[2]} steps, "
-              f"{res.summary()}")
+        for label, kw in WHEEL_SETTINGS:
+            run = sph.wheel_run("clay-w20", load=5000.0, slip=0.2, **kw)
+            wheel.append((label, kw, run.summary))
+            print(f"wheel {label}: {run.summary['wall_s']:.0f} s, "
+                  f"z {1e3 * run.summary['sinkage_m']:.1f} mm, "
+                  f"DP {run.summary['drawbar_pull_N']:.0f} N, steady {run.summary['steady']}")
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
     lines = ["# SPH solver benchmark", "",
@@ -152,14 +163,23 @@ def main(argv=None):
     for name, ratio, d, fd in jvps:
         lines.append(f"| {name} | {ratio:.2f} | {d:.5e} | {fd:.5e} |")
     if wheel:
-        wall, n, steps, res = wheel
-        s = res.summary()
-        lines += ["", f"Single-wheel run at the default resolution (dx = 20 mm, 20 % clay, "
-                  f"5000 N, slip 0.2): {wall:.0f} s wall, {n} particles, {steps} steps; "
-                  f"sinkage {1e3 * s['sinkage_m']:.1f} mm, drawbar pull "
-                  f"{s['drawbar_pull_N']:.0f} N, torque {s['torque_Nm']:.0f} N·m, vertical "
-                  f"force {s['vertical_force_N']:.0f} N, θf/θm/θr {s['theta_f_deg']:.1f}/"
-                  f"{s['theta_m_deg']:.1f}/{s['theta_r_deg']:.1f}°, steady {s['steady']}."]
+        ref = wheel[0][2]
+        lines += ["", "Time to a steady single-wheel result (`diffterra.sph.wheel_run`, 20 % clay, "
+                  "5000 N, slip 0.2, paper wheel; wall time includes compilation). Δ: change "
+                  "against the default run, relative (drawbar pull: against |default|).", "",
+                  "| settings | particles | steps | wall [s] | sinkage [mm] | drawbar pull [N] | "
+                  "torque [N·m] | θf / θm / θr [deg] | Δ sinkage | Δ pull | Δ torque | "
+                  "steady |", "|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|---|"]
+        for label, _, s_ in wheel:
+            rel = {k: (s_[k] - ref[k]) / abs(ref[k]) for k in ("sinkage_m", "drawbar_pull_N",
+                                                               "torque_Nm")}
+            lines.append(
+                f"| {label} | {s_['particles']} | {s_['steps']} | {s_['wall_s']:.0f} | "
+                f"{1e3 * s_['sinkage_m']:.1f} | {s_['drawbar_pull_N']:.0f} | "
+                f"{s_['torque_Nm']:.0f} | {s_['theta_f_deg']:.1f} / {s_['theta_m_deg']:.1f} / "
+                f"{s_['theta_r_deg']:.1f} | {100 * rel['sinkage_m']:+.1f} % | "
+                f"{100 * rel['drawbar_pull_N']:+.1f} % | {100 * rel['torque_Nm']:+.1f} % | "
+                f"{s_['steady']} |")
     lines += ["", f"Peak resident memory of the benchmark process: {peak_mb:.0f} MB.", "",
               "Targets (issue): ≥ 1e6 particle-steps/s float32 on 2 cores; a steady wheel "
               "result in ≤ 60 s on CPU; ≥ 1e8 on an H100 (no GPU in this run)."]

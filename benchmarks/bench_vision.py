@@ -91,8 +91,9 @@ def run_config(sts, measure, cmap, ppm, settings=None, levels=12):
             "radius_px": P.PAPER_WHEEL.radius * ppm}
 
 
-SPH_CONDITIONS = [("clay-w20", 5000.0, 0.1), ("clay-w20", 7000.0, 0.4), ("clay-w20", 5000.0, 0.4),
-                  ("clay-w20", 7000.0, 0.1), ("clay-w15", 5000.0, 0.2), ("clay-w15", 7000.0, 0.3)]
+# the paper's grid on the 20 % clay: the runs of `python -m diffterra.calibrate` (same cache)
+SPH_CONDITIONS = [("clay-w20", load, slip) for load in (5000.0, 7000.0)
+                  for slip in (0.1, 0.2, 0.3, 0.4)]
 
 
 def sph_section(cache):

@@ -50,7 +50,7 @@ class Plan:
     slips: tuple = (0.1, 0.2, 0.3, 0.4)
     heldout: tuple = ((6000.0, 0.08), (5000.0, 0.25), (7000.0, 0.15), (6000.0, 0.35))
     plate_widths: tuple = (0.1, 0.2)
-    plate_cells: int = 10          # particles across the plate: dx = width / plate_cells
+    plate_spacing: float = 0.01
     plate_rate: float = 0.1
     plate_max_sinkage: float = 0.05
     image: bool = True
@@ -58,13 +58,13 @@ class Plan:
 
 
 def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True) -> Plan:
-    """The default plan, or the coarse `quick` one (dx 40 mm wheels, 5 particles per plate
-    width, shorter travel, two held-out runs): a few minutes on 2 cores, for CI."""
+    """The default plan, or the coarse `quick` one (dx 40 mm wheels, 20 mm plates, shorter
+    travel, two held-out runs): a few minutes on 2 cores, for CI."""
     if not quick:
         return Plan(soil=soil, image=image)
     return Plan(soil=soil, wheel_spacing=0.04, wheel_speed=0.5, wheel_travel=0.5,
                 wheel_frames=20, wheel_snapshots=5, heldout=((6000.0, 0.08), (6000.0, 0.25)),
-                plate_cells=5, plate_max_sinkage=0.04, image=image, quick=True)
+                plate_spacing=0.02, plate_max_sinkage=0.04, image=image, quick=True)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -91,14 +91,14 @@ def _bevameter(plan, cache, bar):
 
     runs = []
     for b in plan.plate_widths:
-        runs.append(sph.plate_run(plan.soil, plate_width=b, spacing=b / plan.plate_cells,
+        runs.append(sph.plate_run(plan.soil, plate_width=b, spacing=plan.plate_spacing,
                                   rate=plan.plate_rate, max_sinkage=plan.plate_max_sinkage,
                                   cache_dir=cache))
         bar()
     widths, z, p = [], [], []
     for b, r in zip(plan.plate_widths, runs):
         # points past one particle spacing (the plate is still seating before) with p > 0
-        sel = (r["sinkage"] > b / plan.plate_cells) & (r["pressure"] > 0)
+        sel = (r["sinkage"] > plan.plate_spacing) & (r["pressure"] > 0)
         widths += [b] * int(sel.sum())
         z += list(r["sinkage"][sel])
         p += list(r["pressure"][sel])
@@ -168,12 +168,31 @@ def _observations(rows, angles="direct"):
         group=[f"{r['load_N']:.0f} N" for r in rows], source=f"SPH wheel runs ({angles} angles)")
 
 
-def _start(soil_name):
-    """Start of the joint fit and the fixed parameters: the paper's Table 3 soil (c, φ from
-    the lab, as in the SPH soil; K from Table 3) and Table 4's angles at 5000 N."""
-    from . import presets
+def _start(soil_name, lin=None):
+    """Fixed parameters and the start of the joint fit. Fixed: c, φ from the lab (the SPH
+    soil's), K from the paper's Table 3 (no lab test gives it). Start: the linear fit's
+    a0, a1, b0 and plate kc, kφ, n where they are usable (inside the Wong–Reece ranges,
+    kc/b + kφ > 0 at the wheel width), otherwise the paper's Tables 3 and 4 (5000 N)."""
+    import diffterra as dt
 
-    return presets.soil(soil_name), presets.paper_angles(soil_name, 5000.0)
+    from . import presets
+    from .sph import SPH_SOILS
+
+    paper, angles = presets.soil(soil_name), presets.paper_angles(soil_name, 5000.0)
+    lab = SPH_SOILS[soil_name]
+    soil = dt.Soil(kc=paper.kc, kphi=paper.kphi, n=paper.n, c=float(lab.c), phi=float(lab.phi),
+                   K=paper.K)
+    if lin is not None:
+        p = lin.params
+        if all(math.isfinite(p[k]) for k in ("a0", "a1", "b0")):
+            a0 = min(max(p["a0"], 0.05), 0.9)
+            a1 = min(max(p["a1"], 0.02), 0.95 - a0)
+            angles = dt.ContactAngles(a0=a0, a1=a1, b0=min(max(p["b0"], -0.9), 0.0), b1=0.0)
+        k_wheel = p["kc"] / presets.PAPER_WHEEL.width + p["kphi"]
+        if all(math.isfinite(p[k]) for k in ("kc", "kphi", "n")) and k_wheel > 0 and p["n"] > 0:
+            soil = dt.Soil(kc=p["kc"], kphi=p["kphi"], n=p["n"], c=soil.c, phi=soil.phi,
+                           K=soil.K)
+    return soil, angles
 
 
 def _linear_model(lin, soil0):
@@ -187,11 +206,12 @@ def _linear_model(lin, soil0):
 def _fits(obs, plates, soil_name):
     import inverse
 
-    soil0, angles0 = _start(soil_name)
     out = {}
     lin = inverse.linear_fit(obs, plates)
-    out["linear"] = {"model": _linear_model(lin, soil0), "params": lin.params,
+    fixed, _ = _start(soil_name)
+    out["linear"] = {"model": _linear_model(lin, fixed), "params": lin.params,
                      "r2": lin.r2, "warnings": lin.warnings}
+    soil0, angles0 = _start(soil_name, lin)
     res = inverse.fit(obs, plates, soil=soil0, angles=angles0)
     out["joint"] = {"model": (res.soil, res.angles),
                     "params": {k: res.params[k] for k in res.free},

@@ -70,6 +70,30 @@ def test_return_map_derivatives_finite_at_isotropic_stress():
     assert np.isfinite(float(g))
 
 
+def test_compaction_cap_identity_inside_and_log_linear_hardening():
+    """Inside the cap: unchanged. Isotropic compression in small increments through the cap:
+    the pressure follows p = p_c0 exp(εv_p / λ*) with εv_p = ε − (p − p_c0)/K (explicit
+    hardening: error O(increment)), and the deviator is never touched."""
+    bulk, lam, pc0 = 5e6, 0.05, 20e3
+    sig = jnp.array([-5e3, -8e3, 1e3, -6e3])
+    out, pc = _solver.cap_return(sig, jnp.asarray(pc0), bulk, lam)
+    np.testing.assert_array_equal(np.asarray(out), np.asarray(sig))
+    assert float(pc) == pc0
+    dev = jnp.array([2e3, -1e3, 1.5e3, -1e3])           # traceless (xx, zz, xz, yy)
+    s, pc, eps = -pc0 * jnp.array([1.0, 1.0, 0.0, 1.0]) + dev, jnp.asarray(pc0), 0.0
+    d_eps = 2e-5
+    for _ in range(3000):
+        s = s - bulk * d_eps * jnp.array([1.0, 1.0, 0.0, 1.0])   # ΔI1/3 = −K Δεv
+        eps += d_eps
+        s, pc = _solver.cap_return(s, pc, bulk, lam)
+    p = -float(s[0] + s[1] + s[3]) / 3
+    dev_out = np.asarray(s) - np.array([-p, -p, 0.0, -p])
+    np.testing.assert_allclose(dev_out, np.asarray(dev), atol=1e-6)
+    eps_p = eps - (p - pc0) / bulk
+    assert p == pytest.approx(pc0 * np.exp(eps_p / lam), rel=1e-2)
+    assert p > 2 * pc0                                   # it hardened
+
+
 def test_neighbour_list_matches_brute_force_and_flags_overflow():
     sc = sph.geostatic_bin(CLAY, width=0.12, depth=0.08, spacing=0.01)
     cfg = sc.cfg
@@ -212,9 +236,11 @@ def test_column_collapse_runout_in_scaling_band_and_converges(collapse_runs):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="perfectly plastic Drucker–Prager (no hardening) gives a "
-                   "pressure that saturates at the bearing capacity after a few mm: n ≈ 0.14, "
-                   "R² ≈ 0.90 at b = 0.1 m (measured); a compaction-hardening model is needed")
+@pytest.mark.xfail(strict=True, reason="perfectly plastic Drucker–Prager (the paper's soil, no "
+                   "hardening): the pressure saturates at the bearing capacity after a few mm "
+                   "(n ≈ 0.14, R² ≈ 0.90 at b = 0.1 m, measured; the plateau is Prandtl's, see "
+                   "the bearing-capacity test); with the optional compaction cap the Bekker "
+                   "form holds (next test)")
 def test_plate_curve_follows_bekker_form():
     from diffterra.sph._results import plate_curve
 
@@ -223,6 +249,68 @@ def test_plate_curve_follows_bekker_form():
         _, series = sph.run(sc, sc.meta["duration"], frames=30)
         curve = plate_curve(sc, series)
         assert curve["r2"] >= 0.98, curve["r2"]
+
+
+@pytest.mark.slow
+def test_plate_curve_with_compaction_cap_follows_bekker_form():
+    """20 % clay with the compaction cap (p_c0 = 10 kPa, λ* = 0.05: assumed values, not the
+    paper's): strip plates of 0.1 and 0.2 m (10 particles across each) to 50 mm follow
+    p = k zⁿ with R² ≥ 0.98 (log–log), and the two widths give kc, kφ, n (Bekker's
+    regression) with kc/b + kφ > 0 at both widths and 0 < n < 1."""
+    from diffterra.sph._results import plate_curve
+    from inverse import PlateCurves, plate_regression
+
+    soil = CLAY.replace(cap_pressure=10e3, compression_index=0.05)
+    widths, zs, ps = [], [], []
+    for width in (0.1, 0.2):
+        sc = sph.plate_test(soil, plate_width=width, spacing=width / 10, rate=0.1,
+                            max_sinkage=0.05)
+        assert sc.cfg.cap
+        _, series = sph.run(sc, sc.meta["duration"], frames=25)
+        curve = plate_curve(sc, series)
+        assert curve["r2"] >= 0.98, (width, curve["r2"])
+        sel = (curve["sinkage"] > width / 10) & (curve["pressure"] > 0)
+        widths += [width] * int(sel.sum())
+        zs += list(curve["sinkage"][sel])
+        ps += list(curve["pressure"][sel])
+    kc, kphi, n, r2, _ = plate_regression(PlateCurves.create(widths, zs, ps))
+    assert 0 < n < 1 and r2 >= 0.98
+    assert kc / 0.1 + kphi > 0 and kc / 0.2 + kphi > 0
+
+
+def _bearing_pressure(soil, width=0.1, spacing=0.01):
+    """Mean plate pressure [Pa] over sinkage 0.05–0.1 × width (the plateau after yield)."""
+    from diffterra.sph._results import plate_curve
+
+    sc = sph.plate_test(soil, plate_width=width, spacing=spacing, rate=0.1,
+                        max_sinkage=0.12 * width, art_stress=0.3)
+    _, series = sph.run(sc, sc.meta["duration"], frames=30)
+    curve = plate_curve(sc, series)
+    z, p = curve["sinkage"], curve["pressure"]
+    sel = (z >= 0.05 * width) & (z <= 0.1 * width)
+    assert sel.sum() >= 5
+    return float(p[sel].mean())
+
+
+@pytest.mark.slow
+def test_strip_plate_reaches_prandtl_bearing_capacity():
+    """Smooth rigid strip on undrained clay (φ = 0, c = 10 kPa, associated since ψ = φ):
+    Prandtl's (2 + π) c = 51.4 kPa within 4 % (10 particles across the plate); and on the
+    20 % clay (c 4.1 kPa, φ 17.5°, ψ = 0) Prandtl–Terzaghi c·Nc + ½ γ B Nγ (Nc 12.7, Nγ
+    1.9–3.8 between the Meyerhof and Vesić forms: 53.8–55.6 kPa) within 7 % (non-associated
+    flow lowers it)."""
+    import math
+
+    tresca = sph.SPHSoil(E=3.3e6, poisson=0.43, density=1850.0, c=10e3, phi=0.0)
+    assert abs(_bearing_pressure(tresca) / ((2 + math.pi) * 10e3) - 1) <= 0.04
+    phi = float(CLAY.phi)
+    nq = math.exp(math.pi * math.tan(phi)) * math.tan(math.pi / 4 + phi / 2) ** 2
+    nc = (nq - 1) / math.tan(phi)
+    gamma_b = float(CLAY.density) * 9.81 * 0.1
+    low = float(CLAY.c) * nc + 0.5 * gamma_b * 1.5 * (nq - 1) * math.tan(phi)
+    high = float(CLAY.c) * nc + 0.5 * gamma_b * 2 * (nq + 1) * math.tan(phi)
+    p = _bearing_pressure(CLAY)
+    assert 0.93 * low <= p <= 1.07 * high, (p, low, high)
 
 
 @pytest.fixture(scope="module")

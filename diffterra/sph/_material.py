@@ -35,6 +35,12 @@ class SPHSoil:
     """Elasto-plastic soil for the SPH solver (all fields traced: differentiable).
 
     E [Pa], poisson [-], density [kg/m³], c [Pa] cohesion, phi [rad] friction angle.
+
+    Optional compaction cap (off unless `cap_pressure` > 0; the paper's soil has none):
+    `cap_pressure` p_c0 [Pa], the mean pressure up to which the soil is elastic in isotropic
+    compression (preconsolidation); beyond it the soil compacts plastically and hardens as
+    p_c = p_c0 · exp(εv_p / λ*), `compression_index` λ* [-] (plastic volumetric strain per
+    e-fold of pressure: Cam-clay's λ/(1 + e)). See `_solver.cap_return`.
     """
 
     E: object
@@ -42,6 +48,8 @@ class SPHSoil:
     density: object
     c: object
     phi: object
+    cap_pressure: object = 0.0
+    compression_index: object = 0.05
 
     def replace(self, **changes) -> SPHSoil:
         return dataclasses.replace(self, **changes)

@@ -24,7 +24,7 @@ from ._material import SPH_SOILS, SPHSoil
 __all__ = ["SOLVER_VERSION", "WheelRun", "default_cache_dir", "plate_run", "wheel_run"]
 
 # bump when the solver's physics or the scene set-up changes: cached runs then miss
-SOLVER_VERSION = "2026-12-13b"  # b: no vertical damping after settling
+SOLVER_VERSION = "2026-12-13c"  # b: no vertical damping after settling; c: longer bin
 
 _SERIES = ("t", "x", "sinkage", "drawbar_pull", "vertical_force", "torque", "omega")
 
@@ -35,7 +35,9 @@ class WheelRun:
 
     `summary`: sinkage_m, drawbar_pull_N, torque_Nm, vertical_force_N, theta_f_deg,
     theta_m_deg, theta_r_deg, steady, steady_from_s, particles, steps, wall_s (of the run
-    itself, also when loaded from the cache). `series`: per-frame arrays (`wheel_series`).
+    itself, also when loaded from the cache), end_wall_displacement_m (largest displacement
+    of the soil within r/2 of the far wall: should stay well below dx, else the bin is short).
+    `series`: per-frame arrays (`wheel_series`).
     `snapshots`: the last frames, each a dict with `positions` (N, 2) [m], `stress` (N, 4)
     [Pa] (σxx, σzz, σxz, σyy), `contact_force` (N, 2) [N/m] on the soil, `wheel_centre` (2,)
     [m], `t` [s]. `params`: what the run was made from; `cached`: loaded from disk.
@@ -66,6 +68,14 @@ def default_cache_dir() -> str:
     return os.path.join(root, "sph")
 
 
+def _soil_values(sp: SPHSoil) -> dict:
+    values = {f.name: float(getattr(sp, f.name)) for f in dataclasses.fields(sp)}
+    if not values["cap_pressure"] > 0:      # no cap: the fields are unused
+        values.pop("cap_pressure")
+        values.pop("compression_index")
+    return values
+
+
 def _soil_of(soil) -> tuple[str, SPHSoil]:
     if isinstance(soil, str):
         if soil not in SPH_SOILS:
@@ -88,8 +98,7 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     contact angles). float64 unless `float32`.
     """
     name, sp = _soil_of(soil)
-    params = dict(soil=name, soil_values={f.name: float(getattr(sp, f.name))
-                                          for f in dataclasses.fields(sp)},
+    params = dict(soil=name, soil_values=_soil_values(sp),
                   load=float(load), slip=float(slip), spacing=float(spacing),
                   speed=float(speed), travel=float(travel), depth=float(depth),
                   cfl=float(cfl), radius=float(radius), width=float(width),
@@ -130,6 +139,10 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
               "wheel_centre": np.asarray(s.body.centre, dtype=float),
               "t": float(s.t)} for s in states]
     summary = res.summary()
+    # trust check: soil next to the end wall should not have been pushed by the bow wave
+    x0, x1 = np.asarray(scene.state.x[:ns], float), np.asarray(state.x[:ns], float)
+    far = x0[:, 0] > x0[:, 0].max() - 0.5 * radius
+    summary["end_wall_displacement_m"] = float(np.abs(x1[far] - x0[far]).max())
     summary.update(steady_from_s=res.steady_from_s, particles=ns,
                    wall_particles=scene.cfg.n_wall, steps=int(state.steps),
                    wall_s=time.perf_counter() - t0)
@@ -177,7 +190,7 @@ def plate_run(soil="clay-w20", *, plate_width: float = 0.1, spacing: float = 0.0
     `plate_curve`), `particles`, `steps`, `wall_s`, `params` and `cached`."""
     name, sp = _soil_of(soil)
     params = dict(kind="plate", soil=name,
-                  soil_values={f.name: float(getattr(sp, f.name)) for f in dataclasses.fields(sp)},
+                  soil_values=_soil_values(sp),
                   plate_width=float(plate_width), spacing=float(spacing), rate=float(rate),
                   max_sinkage=float(max_sinkage), cfl=float(cfl), frames=int(frames),
                   float32=bool(float32), version=SOLVER_VERSION)

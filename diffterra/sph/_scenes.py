@@ -57,8 +57,10 @@ def capacities(h_ratio=1.3, skin=0.3):
     return int(math.ceil(1.3 * count)), int(math.ceil(2 * reach * reach))
 
 
-def _config(**kwargs):
+def _config(soil=None, **kwargs):
     h_ratio, skin = kwargs.get("h_ratio", 1.3), kwargs.get("skin", 0.3)
+    if soil is not None:
+        kwargs.setdefault("cap", float(soil.cap_pressure) > 0)
     cap, cell = capacities(h_ratio, skin)
     kwargs.setdefault("capacity", cap)
     kwargs.setdefault("cell_capacity", cell)
@@ -111,10 +113,14 @@ def _state(soil_x, wall_x, soil: SPHSoil, cfg: Config, body: Body, dtype, surfac
     sigma = jnp.asarray(geostatic_stress(x_all[:, 1], surface, soil), dtype)
     n = x.shape[0]
     nbr, _ = build_neighbours(x, cfg)
+    # the cap starts at the preconsolidation pressure, or at the geostatic pressure where
+    # that is higher (the soil at rest is on or inside its cap)
+    p0 = -(sigma[:, 0] + sigma[:, 1] + sigma[:, 3]) / 3.0
+    p_cap = jnp.maximum(jnp.asarray(float(soil.cap_pressure), dtype), p0)
     return State(x=x, v=jnp.zeros_like(x), sigma=sigma,
                  rho=jnp.full((n,), float(soil.density), dtype), nbr=nbr, x_ref=x,
                  t=jnp.zeros((), dtype), steps=jnp.zeros((), jnp.int32),
-                 flags=jnp.zeros((), jnp.int32), body=body)
+                 flags=jnp.zeros((), jnp.int32), body=body, p_cap=p_cap)
 
 
 def _cast_soil(soil: SPHSoil, dtype):
@@ -125,7 +131,7 @@ def _box_scene(soil, soil_x, wall_x, extent, surface, spacing, dtype, wall_layer
                config):
     """Scene of soil at rest in walls, no body: `extent` = (x_hi, z_hi) of the domain [m]."""
     pad = (wall_layers + 4) * spacing
-    cfg = _config(spacing=spacing, dt=time_step(soil, spacing, cfl=cfl), n_soil=len(soil_x),
+    cfg = _config(soil, spacing=spacing, dt=time_step(soil, spacing, cfl=cfl), n_soil=len(soil_x),
                   n_wall=len(wall_x), domain=(-pad, extent[0] + pad, -pad, extent[1] + pad),
                   **config)
     state = _state(soil_x, wall_x, soil, cfg, _no_body(dtype), dtype, surface)
@@ -166,7 +172,7 @@ def plate_test(soil: SPHSoil, *, plate_width=0.1, rate=0.05, max_sinkage=0.05, s
     half_h = 2 * spacing
     cfg_kwargs = dict(body="plate", body_size=(0.5 * plate_width, half_h), friction=0.0)
     cfg_kwargs.update(config)
-    cfg = _config(spacing=spacing, dt=time_step(soil, spacing, cfl=cfl, speed=rate),
+    cfg = _config(soil, spacing=spacing, dt=time_step(soil, spacing, cfl=cfl, speed=rate),
                  n_soil=len(soil_x), n_wall=len(wall_x),
                  domain=(-pad, bw + pad, -pad, dd + 2 * half_h + pad + max_sinkage),
                  **cfg_kwargs)
@@ -190,15 +196,20 @@ def wheel_test(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0
     v = r ω (1 − s) (eq. 2) with steady v = `speed` [m/s]; travels `travel` [m] at speed.
     Bin: `depth` deep, long enough for the start, the travel and one radius to spare."""
     x_start = radius + 0.1
-    length = x_start + travel + speed * ramp + radius + 0.3  # room for the bow wave
+    # room ahead for the bow wave: with plane-strain sinkage of 60–170 mm the heap reaches
+    # about 1.5 r ahead of the centre; 0.3 m past the rim let it touch the end wall
+    length = x_start + travel + speed * ramp + 2.5 * radius
     soil_x = _lattice(0.0, length, 0.0, depth, spacing)
     wall_x = _walls(length, depth + 2 * spacing, spacing, wall_layers)
     pad = (wall_layers + 4) * spacing
     omega_target = speed / (radius * (1.0 - slip))
     cfg_kwargs = dict(body="wheel", body_size=(radius, 0.0), art_stress=0.3 if soil.c else 0.0)
     cfg_kwargs.update(config)
-    cfg = _config(spacing=spacing, dt=time_step(soil, spacing, cfl=cfl,
-                                               speed=speed + omega_target * radius),
+    # the time step covers rim speeds up to slip 0.5 (and the actual one above), so that the
+    # runs of a slip sweep share one Config and one compilation
+    rim_speed = speed / (1.0 - max(slip, 0.5))
+    cfg = _config(soil, spacing=spacing, dt=time_step(soil, spacing, cfl=cfl,
+                                                     speed=speed + rim_speed),
                  n_soil=len(soil_x), n_wall=len(wall_x),
                  domain=(-pad, length + pad, -pad, depth + 2 * radius + pad), **cfg_kwargs)
     load_w = load / width

@@ -80,6 +80,7 @@ class Config:
     contact_stiffness: float = 1.0     # penalty stiffness / E [-]
     friction: float = 0.4              # body–soil Coulomb friction coefficient
     v_max: float = 20.0                # runaway velocity [m/s]
+    cap: bool = False                  # compaction cap (SPHSoil.cap_pressure > 0)
 
     @property
     def h(self):
@@ -134,7 +135,8 @@ class Body:
 class State:
     """Particle state: x (N, 2) [m], v (N, 2) [m/s], sigma (N, 4) (σxx, σzz, σxz, σyy) [Pa]
     tension positive, rho (N,) [kg/m³]; soil first, then walls. nbr (N, K) neighbour indices
-    (N = none), x_ref positions at the last rebuild; t [s]; flags (int, see FLAGS); body."""
+    (N = none), x_ref positions at the last rebuild; t [s]; flags (int, see FLAGS); body;
+    p_cap (N,) [Pa] the compaction cap's current pressure (used when `Config.cap`)."""
 
     x: object
     v: object
@@ -146,6 +148,7 @@ class State:
     steps: object
     flags: object
     body: Body
+    p_cap: object = None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -259,6 +262,23 @@ def return_map(sigma, alpha_phi, k_c):
     over = sq > limit
     scale = jnp.where(over, limit / jnp.where(over, sq, 1.0), 1.0)
     return jnp.stack([p + scale * dxx, p + scale * dzz, scale * sxz, p + scale * dyy], axis=-1)
+
+
+def cap_return(sigma, p_cap, bulk, compression_index):
+    """Compaction cap p ≤ p_c (p = −I1/3, compression positive), with volumetric hardening.
+
+    Where the trial pressure exceeds the cap, the hydrostatic part returns to p_c (the
+    deviator is kept; the cone return follows), the difference is plastic compaction
+    Δεv_p = (p − p_c)/K, and the cap hardens as p_c ← p_c · exp(Δεv_p / λ*) (explicit: the
+    hardened cap applies from the next step). Returns (sigma, p_cap). Closed form and
+    branch-free; the identity where p ≤ p_c.
+    """
+    i1 = sigma[..., 0] + sigma[..., 1] + sigma[..., 3]
+    p = -i1 / 3.0
+    excess = jnp.maximum(p - p_cap, 0.0)
+    shift = jnp.stack([excess, excess, jnp.zeros_like(excess), excess], axis=-1)
+    hardening = jnp.exp(excess / (bulk * compression_index))
+    return sigma + shift, p_cap * hardening
 
 
 def _positive_part(sxx, szz, sxz):
@@ -453,7 +473,11 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
         2 * shear * exz + wxz * (szz - sxx),
         lam * tr,
     ], axis=1)
-    new_sigma = return_map(sigma + dt * rate, dp.alpha_phi, dp.k_c)
+    trial = sigma + dt * rate
+    p_cap = state.p_cap
+    if cfg.cap:
+        trial, p_cap = cap_return(trial, state.p_cap, bulk, soil.compression_index)
+    new_sigma = return_map(trial, dp.alpha_phi, dp.k_c)
     new_sigma = jnp.where(soil_mask[:, None], new_sigma, wall_sigma)
     new_x = jnp.where(soil_mask[:, None], x + dt * new_v, x)
     new_rho = jnp.where(soil_mask, rho + dt * drho, rho0)
@@ -490,7 +514,7 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
     moved = jnp.max(jnp.sum((jax.lax.stop_gradient(new_x) - state.x_ref) ** 2, axis=1))
     flags = flags | jnp.where(moved > (0.5 * cfg.skin * cfg.spacing) ** 2, 16, 0)
     return dataclasses.replace(state, x=new_x, v=new_v, sigma=new_sigma, rho=new_rho, t=t,
-                               steps=state.steps + 1, flags=flags, body=new_body)
+                               steps=state.steps + 1, flags=flags, body=new_body, p_cap=p_cap)
 
 
 def _rebuild(state: State, cfg: Config) -> State:

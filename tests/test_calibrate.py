@@ -1,0 +1,86 @@
+"""End-to-end virtual calibration (`python -m diffterra.calibrate --quick`): physical
+consistency of the SPH observations, fitted parameters inside the Wong–Reece ranges, the joint
+fit's held-out error no worse than the linear fit's, outputs readable by the invert CLI."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    from diffterra import calibrate
+
+    out = tmp_path_factory.mktemp("calibration")
+    cache = tmp_path_factory.mktemp("sph-cache")
+    plan = calibrate.plan_for("clay-w20", quick=True)
+    result = calibrate.calibrate(plan, cache_dir=str(cache), progress=False)
+    calibrate.write_outputs(result, str(out))
+    return result, out, plan, cache
+
+
+def _by(rows, load):
+    sel = sorted((r for r in rows if r["load_N"] == load), key=lambda r: r["slip"])
+    return sel
+
+
+def test_quick_observations_are_physically_consistent(quick):
+    """Sinkage grows with load at every slip and with slip at every load; the torque grows
+    with slip; the drawbar pull grows from the lowest to the highest slip; the vertical force
+    balances the load within 10 % (coarse dx = 40 mm, short travel)."""
+    result, _, plan, _ = quick
+    rows = result["wheel"]
+    for slip in plan.slips:
+        z = {r["load_N"]: r["sinkage_m"] for r in rows if r["slip"] == slip}
+        assert z[7000.0] > z[5000.0], (slip, z)
+    for load in plan.loads:
+        sel = _by(rows, load)
+        assert all(b["sinkage_m"] > a["sinkage_m"] for a, b in zip(sel, sel[1:])), sel
+        assert all(b["torque_Nm"] > a["torque_Nm"] for a, b in zip(sel, sel[1:])), sel
+        assert sel[-1]["drawbar_pull_N"] > sel[0]["drawbar_pull_N"]
+        for r in sel:
+            assert abs(r["vertical_force_N"] - load) <= 0.10 * load, r
+
+
+def test_quick_fits_inside_wong_reece_ranges_and_joint_not_worse(quick):
+    """The ranges of `inverse` (paper, after eq. 30): 0 ≤ a0, 0 ≤ a1, a0 + a1 ≤ 1,
+    −1 < b0 < 1; n > 0 and kc/b + kφ > 0 at the wheel width. The linear fit's θm/θf line and
+    mean θr/θf come from the SPH angles directly: exit behind the vertical (b0 < 0). The
+    joint fit's held-out drawbar-pull error is no larger than the linear fit's."""
+    result, _, _, _ = quick
+    for angles, by in result["fits"].items():
+        p = by["joint"]["params"]
+        assert p["a0"] >= 0 and p["a1"] >= 0 and p["a0"] + p["a1"] <= 1 + 1e-9, (angles, p)
+        assert -1 < p["b0"] < 1, (angles, p)
+        assert p["n"] > 0 and p["kc"] / 0.285 + p["kphi"] > 0, (angles, p)
+        lin = by["linear"]["params"]
+        assert 0 < lin["a0"] < 1 and -1 < lin["b0"] < 0, (angles, lin)
+    s = result["summary"]
+    for angles in result["fits"]:
+        joint, linear = s[f"joint/{angles}"], s[f"linear/{angles}"]
+        assert math.isfinite(joint["drawbar_pull_N"])
+        # a linear-fit set without a solution at a held-out point counts as worse
+        if math.isfinite(linear["drawbar_pull_N"]):
+            assert joint["drawbar_pull_N"] <= linear["drawbar_pull_N"], s
+
+
+def test_quick_outputs_and_cache(quick):
+    """report.md, results.json, CSVs that `inverse.read_observations` reads back; a second
+    run of the plan loads every SPH run from the cache."""
+    import inverse
+    from diffterra import calibrate
+
+    result, out, plan, cache = quick
+    for name in ("report.md", "results.json", "observations_direct.csv", "plates.csv",
+                 "heldout.csv", "traction_slip.png", "angles.png", "errors.png"):
+        assert (out / name).exists(), name
+    obs = inverse.read_observations(out / "observations_direct.csv")
+    np.testing.assert_allclose(obs.sinkage, [r["sinkage_m"] for r in result["wheel"]],
+                               rtol=1e-9)
+    res = json.loads((out / "results.json").read_text())
+    assert set(res["summary"]) == set(result["summary"])
+    again = calibrate.calibrate(plan, cache_dir=str(cache), progress=False)
+    assert all(r["cached"] for r in again["wheel"] + again["heldout"])
+    assert [r["sinkage_m"] for r in again["wheel"]] == [r["sinkage_m"] for r in result["wheel"]]
