@@ -99,8 +99,6 @@ WHEEL_SETTINGS = [
     ("default (dx 20 mm, 0.5 m/s, CFL 0.2, float64, 0.8 m)", {}),
     ("float32", {"float32": True}),
     ("CFL 0.3", {"cfl": 0.3}),
-    ("travel 0.5 m", {"travel": 0.5}),
-    ("dx 25 mm", {"spacing": 0.025}),
     ("float32, CFL 0.3, travel 0.5 m", {"float32": True, "cfl": 0.3, "travel": 0.5}),
 ]
 
@@ -109,7 +107,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="sizes up to ~8k particles only")
     ap.add_argument("--wheel", action="store_true",
-                    help="also time wheel runs at the default and cheaper settings (~15 min)")
+                    help="also time wheel runs at the default and cheaper settings (~10 min)")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "sph.md"))
     args = ap.parse_args(argv)
 

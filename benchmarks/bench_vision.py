@@ -111,13 +111,7 @@ def sph_section(cache):
             direct["loaded"].append(sph.contact_angles_from_rim(prof))
             direct["touching"].append(sph.contact_angles_from_rim(prof, threshold=0.0))
         run_direct = np.array([run.summary[f"theta_{a}_deg"] for a in "fmr"])
-        images = []
-        for k, snap in enumerate(run.snapshots):
-            x, centre = snap["positions"], tuple(snap["wheel_centre"])
-            values = vision.stress_measure(snap["stress"], "radial", positions=x,
-                                           wheel_centre=centre)
-            image, _ = vision.render_stress_image(x, values, centre, run.radius, run.spacing)
-            images.append(image)
+        images = [run.image(k) for k in range(len(run.snapshots))]
         for label, settings in configs:
             acc = per_config[label]
             got = []

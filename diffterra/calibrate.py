@@ -111,19 +111,13 @@ def _bevameter(plan, cache, bar):
 
 
 def _image_angles(run):
-    """Mean image-path angles [deg] over the accepted snapshots and the count accepted."""
+    """Mean image-path angles [deg] over the accepted snapshots and the count accepted. Soil
+    by any colour: on contour renders of the SPH field the loaded soil at the rim is not
+    blue, and the paper's blue rule rejects nearly every frame (benchmarks/results/vision.md)."""
     from . import vision
 
-    settings = vision.ExtractionSettings(soil_colour="any")
-    got = []
-    for snap in run.snapshots:
-        x, centre = snap["positions"], tuple(snap["wheel_centre"])
-        values = vision.stress_measure(snap["stress"], "radial", positions=x,
-                                       wheel_centre=centre)
-        image, _ = vision.render_stress_image(x, values, centre, run.radius, run.spacing)
-        res = vision.contact_angles_from_image(image, settings)
-        if res.valid:
-            got.append((res.theta_f_deg, res.theta_m_deg, res.theta_r_deg))
+    got = [(r.theta_f_deg, r.theta_m_deg, r.theta_r_deg)
+           for r in run.image_angles(vision.ExtractionSettings(soil_colour="any")) if r.valid]
     mean = np.mean(got, axis=0) if got else np.full(3, np.nan)
     return tuple(float(a) for a in mean), len(got)
 

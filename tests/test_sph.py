@@ -166,6 +166,27 @@ def test_forward_derivatives_match_finite_differences():
 # ---------------------------------------------------------------------------------------------
 # CLI (tiny scene: contract keys and files; physics is checked by the slow tests below)
 
+def test_wheel_run_cache_round_trip(tmp_path):
+    """A run is stored under its parameters: the same call loads it (same numbers and
+    snapshots, angles recomputed by the current rule equal the stored ones), another load
+    misses (a second file); a snapshot renders as an RGBA image."""
+    kw = dict(load=5000.0, slip=0.2, spacing=0.05, travel=0.05, depth=0.2, frames=4,
+              snapshots=2, cache_dir=str(tmp_path))
+    first = sph.wheel_run("clay-w20", **kw)
+    again = sph.wheel_run("clay-w20", **kw)
+    assert not first.cached and again.cached
+    for key in ("sinkage_m", "drawbar_pull_N", "torque_Nm", "theta_f_deg", "steady"):
+        assert again.summary[key] == first.summary[key] or (
+            np.isnan(again.summary[key]) and np.isnan(first.summary[key])), key
+    np.testing.assert_array_equal(again.snapshots[-1]["stress"], first.snapshots[-1]["stress"])
+    np.testing.assert_array_equal(again.series["sinkage"], first.series["sinkage"])
+    assert len(list(tmp_path.glob("wheel-*.npz"))) == 1
+    other = sph.wheel_run("clay-w20", **{**kw, "load": 4000.0})
+    assert not other.cached and len(list(tmp_path.glob("wheel-*.npz"))) == 2
+    img = first.image(0)
+    assert img.shape[2] == 4 and img.dtype == np.uint8
+
+
 JSON_KEYS = ("sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
              "theta_m_deg", "theta_r_deg", "steady", "particles", "steps", "wall_s")
 

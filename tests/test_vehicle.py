@@ -190,7 +190,7 @@ trajectory = jax.jit(lambda knots: V.simulate_drive(CAR, SOIL, ANGLES,
                                                     V.torque_profile(knots, STEPS), dt=DT))
 
 
-@pytest.mark.slow  # its own compile (~1 min); the gradient check below stays in the default
+@pytest.mark.slow  # its own compile (~1 min)
 def test_drive_from_rest_through_slip_zero_and_spin_is_finite():
     # ramp up, cut (the wheels skid, slip < 0, while coasting), then far too much torque
     knots = jnp.array([0.0, 2500.0, 0.0, 0.0, 2e4, 2e4])
@@ -205,6 +205,8 @@ def test_drive_from_rest_through_slip_zero_and_spin_is_finite():
     assert all(bool(jnp.all(jnp.isfinite(g))) for g in grads)
 
 
+@pytest.mark.slow  # ~100 s of compilation: the default suite keeps the warm-start, axle-load
+#                    and climb tests for this part (the quick calibration needs the room)
 def test_drive_gradients_against_finite_differences():
     """From a moving start, where no clamp (ω ≥ 0, v ≥ 0) switches within the
     finite-difference steps."""

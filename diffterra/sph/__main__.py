@@ -170,14 +170,14 @@ def _write_wheel_outputs(out_dir, run):
                zip(p.theta_deg, p.sigma_n, p.tau, p.count))
     snap = os.path.join(out_dir, "snapshots")
     os.makedirs(snap, exist_ok=True)
-    for k, s in enumerate(run.snapshots[-3:]):
-        x, sig, centre = s["positions"], s["stress"], tuple(s["wheel_centre"])
-        values = vision.stress_measure(sig, "radial", positions=x, wheel_centre=centre)
-        image, _ = vision.render_stress_image(x, values, centre, run.radius, run.spacing)
-        vision.save_png(os.path.join(snap, f"frame_{k:02d}.png"), image)
-        np.savez_compressed(os.path.join(snap, f"frame_{k:02d}.npz"), positions=x, stress=sig,
-                            contact_force=s["contact_force"], wheel_centre=np.asarray(centre),
-                            wheel_radius=run.radius, spacing=run.spacing, t=s["t"])
+    n = len(run.snapshots)
+    for k in range(max(0, n - 3), n):
+        s, name = run.snapshots[k], f"frame_{k - max(0, n - 3):02d}"
+        vision.save_png(os.path.join(snap, name + ".png"), run.image(k))
+        np.savez_compressed(os.path.join(snap, name + ".npz"), positions=s["positions"],
+                            stress=s["stress"], contact_force=s["contact_force"],
+                            wheel_centre=s["wheel_centre"], wheel_radius=run.radius,
+                            spacing=run.spacing, t=s["t"])
 
 
 if __name__ == "__main__":

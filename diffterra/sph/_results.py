@@ -11,8 +11,9 @@ import numpy as np
 from ._rim import RimProfile, contact_angles_from_rim
 from ._solver import _contact
 
-__all__ = ["WheelResult", "contact_forces", "mean_profile", "rim_contact_profile",
-           "rim_profile_from_forces", "savgol", "steady_window", "wheel_result"]
+__all__ = ["WheelResult", "contact_forces", "frame_mean_angles", "mean_profile",
+           "rim_contact_profile", "rim_profile_from_forces", "savgol", "steady_window",
+           "wheel_result"]
 
 
 def savgol(y, window: int = 7, order: int = 2):
@@ -143,10 +144,21 @@ def wheel_series(series, meta):
     }
 
 
+def frame_mean_angles(profiles, *, threshold: float = 0.02):
+    """(θf, θm, θr) [deg]: `contact_angles_from_rim` of each frame's rim profile, averaged over
+    the frames (as the paper averages its per-frame angles over the steady window; the
+    extreme particle of a pooled profile would be the extreme over all frames instead)."""
+    per = np.array([contact_angles_from_rim(p, threshold=threshold) for p in profiles], float)
+    ok = np.isfinite(per)
+    return tuple(float(per[ok[:, k], k].mean()) if ok[:, k].any() else math.nan
+                 for k in range(3))
+
+
 def wheel_result(scene, series, states=(), *, threshold: float = 0.02) -> WheelResult:
     """Steady-state means (over the steady window, after the ω ramp) of sinkage, drawbar pull,
-    torque, vertical force; contact angles from the rim contact stresses averaged over the
-    `states` given (the last frames), θf/θr at `threshold` of the peak normal stress."""
+    torque, vertical force; contact angles from the rim contact stresses of each of the
+    `states` given (the last frames), averaged (`frame_mean_angles`), θf/θr at `threshold` of
+    the peak normal stress."""
     meta = scene.meta
     ws = wheel_series(series, meta)
     i0, steady = steady_window(ws["sinkage"], ws["t"], meta["settle"] + meta["ramp"])
@@ -155,9 +167,9 @@ def wheel_result(scene, series, states=(), *, threshold: float = 0.02) -> WheelR
     profile = None
     angles = (math.nan, math.nan, math.nan)
     if states:
-        profile = mean_profile([rim_contact_profile(s, scene.cfg, scene.soil)
-                                for s in states])
-        angles = contact_angles_from_rim(profile, threshold=threshold)
+        profiles = [rim_contact_profile(s, scene.cfg, scene.soil) for s in states]
+        profile = mean_profile(profiles)
+        angles = frame_mean_angles(profiles, threshold=threshold)
     return WheelResult(mean["sinkage"], mean["drawbar_pull"], mean["torque"],
                        mean["vertical_force"], *angles, steady=steady,
                        steady_from_s=float(ws["t"][i0]), series=ws, profile=profile)

@@ -51,6 +51,37 @@ class WheelRun:
     spacing: float
     cached: bool = False
 
+    def angles(self, *, threshold: float = 0.02):
+        """(θf, θm, θr) [deg] of the snapshots, per frame and averaged (`frame_mean_angles`)."""
+        from ._results import frame_mean_angles, rim_profile_from_forces
+
+        return frame_mean_angles([rim_profile_from_forces(s["positions"], s["contact_force"],
+                                                          s["wheel_centre"], self.radius,
+                                                          self.spacing)
+                                  for s in self.snapshots], threshold=threshold)
+
+    def image(self, k: int, settings=None):
+        """Stress-contour image (RGBA uint8) of snapshot `k` in the paper's visual language:
+        radial stress σrr, `diffterra.vision.render_stress_image` with `settings`
+        (`RenderSettings`, default 500 px/m, jet, 12 levels)."""
+        from .. import vision
+
+        snap = self.snapshots[k]
+        x, centre = snap["positions"], tuple(snap["wheel_centre"])
+        values = vision.stress_measure(snap["stress"], "radial", positions=x,
+                                       wheel_centre=centre)
+        image, _ = vision.render_stress_image(x, values, centre, self.radius, self.spacing,
+                                              settings)
+        return image
+
+    def image_angles(self, settings=None, render=None) -> list:
+        """The image path on every snapshot: `contact_angles_from_image(self.image(k, render),
+        settings)` per frame (`ImageAngles`, invalid frames included with their reason)."""
+        from .. import vision
+
+        return [vision.contact_angles_from_image(self.image(k, render), settings)
+                for k in range(len(self.snapshots))]
+
     def profile(self, k: int | None = None):
         """Rim contact profile of snapshot `k`, or the mean over all snapshots (None)."""
         from ._results import mean_profile, rim_profile_from_forces
@@ -66,6 +97,22 @@ def default_cache_dir() -> str:
     root = os.environ.get("DIFFTERRA_CACHE") or os.path.join(
         os.path.expanduser("~"), ".cache", "diffterra")
     return os.path.join(root, "sph")
+
+
+def _cache_path(cache_dir, kind, params):
+    """`cache_dir/kind-<hash of params>.npz`, or None without a cache."""
+    if cache_dir is None:
+        return None
+    key = hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:16]
+    return os.path.join(cache_dir, f"{kind}-{key}.npz")
+
+
+def _write_npz(path, meta, arrays):
+    """Write atomically (temporary name, then rename): an interrupted run leaves no half file."""
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    tmp = path + ".tmp.npz"
+    np.savez_compressed(tmp, meta=np.asarray(json.dumps(meta)), **arrays)
+    os.replace(tmp, path)
 
 
 def _soil_values(sp: SPHSoil) -> dict:
@@ -104,12 +151,9 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
                   cfl=float(cfl), radius=float(radius), width=float(width),
                   frames=int(frames), snapshots=int(snapshots), float32=bool(float32),
                   version=SOLVER_VERSION)
-    key = hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:16]
-    path = None
-    if cache_dir is not None:
-        path = os.path.join(cache_dir, f"wheel-{key}.npz")
-        if os.path.exists(path):
-            return _load(path, params)
+    path = _cache_path(cache_dir, "wheel", params)
+    if path is not None and os.path.exists(path):
+        return _load(path, params)
 
     import jax
     import jax.numpy as jnp
@@ -154,16 +198,13 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
 
 
 def _save(path, run: WheelRun):
-    os.makedirs(os.path.dirname(path), exist_ok=True)
     arrays = {f"series_{k}": v for k, v in run.series.items()}
     for i, s in enumerate(run.snapshots):
         for k, v in s.items():
             arrays[f"snap{i}_{k}"] = np.asarray(v)
     meta = {"summary": run.summary, "params": run.params, "radius": run.radius,
             "spacing": run.spacing, "snapshots": len(run.snapshots)}
-    tmp = path + ".tmp.npz"
-    np.savez_compressed(tmp, meta=np.asarray(json.dumps(meta)), **arrays)
-    os.replace(tmp, path)   # a run interrupted while writing leaves no half file
+    _write_npz(path, meta, arrays)
 
 
 def _load(path, params) -> WheelRun:
@@ -177,8 +218,11 @@ def _load(path, params) -> WheelRun:
             snap["t"] = float(z[f"snap{i}_t"])
             snaps.append(snap)
     summary = {k: (math.nan if v is None else v) for k, v in meta["summary"].items()}
-    return WheelRun(summary, series, snaps, params, meta["radius"], meta["spacing"],
-                    cached=True)
+    run = WheelRun(summary, series, snaps, params, meta["radius"], meta["spacing"],
+                   cached=True)
+    # post-processing is not part of the cached physics: the angles follow the current rule
+    summary.update(zip(("theta_f_deg", "theta_m_deg", "theta_r_deg"), run.angles()))
+    return run
 
 
 def plate_run(soil="clay-w20", *, plate_width: float = 0.1, spacing: float = 0.01,
@@ -194,8 +238,7 @@ def plate_run(soil="clay-w20", *, plate_width: float = 0.1, spacing: float = 0.0
                   plate_width=float(plate_width), spacing=float(spacing), rate=float(rate),
                   max_sinkage=float(max_sinkage), cfl=float(cfl), frames=int(frames),
                   float32=bool(float32), version=SOLVER_VERSION)
-    key = hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:16]
-    path = None if cache_dir is None else os.path.join(cache_dir, f"plate-{key}.npz")
+    path = _cache_path(cache_dir, "plate", params)
     if path is not None and os.path.exists(path):
         with np.load(path) as z:
             out = json.loads(str(z["meta"]))
@@ -220,10 +263,6 @@ def plate_run(soil="clay-w20", *, plate_width: float = 0.1, spacing: float = 0.0
     meta.update(particles=scene.cfg.n_soil, steps=int(state.steps),
                 wall_s=time.perf_counter() - t0, params=params)
     if path is not None:
-        os.makedirs(cache_dir, exist_ok=True)
-        tmp = path + ".tmp.npz"
-        np.savez_compressed(tmp, meta=np.asarray(json.dumps(meta)), sinkage=curve["sinkage"],
-                            pressure=curve["pressure"])
-        os.replace(tmp, path)
+        _write_npz(path, meta, {"sinkage": curve["sinkage"], "pressure": curve["pressure"]})
     return dict(meta, sinkage=np.asarray(curve["sinkage"]),
                 pressure=np.asarray(curve["pressure"]), cached=False)
