@@ -44,6 +44,7 @@ class Plan:
     wheel_spacing: float = 0.02
     wheel_speed: float = 0.5
     wheel_travel: float = 0.8
+    cfl: float = 0.2               # time-step safety factor of every SPH run
     wheel_frames: int = 40
     wheel_snapshots: int = 8
     loads: tuple = (5000.0, 7000.0)
@@ -58,11 +59,11 @@ class Plan:
 
 
 def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True) -> Plan:
-    """The default plan, or the coarse `quick` one (dx 40 mm wheels, 20 mm plates, shorter
-    travel, two held-out runs): a few minutes on 2 cores, for CI."""
+    """The default plan, or the coarse `quick` one (dx 40 mm wheels, 20 mm plates, 0.3 m of
+    travel, CFL 0.3, two held-out runs): about 2.5 minutes on 2 cores, for CI."""
     if not quick:
         return Plan(soil=soil, image=image)
-    return Plan(soil=soil, wheel_spacing=0.04, wheel_speed=0.5, wheel_travel=0.5,
+    return Plan(soil=soil, wheel_spacing=0.04, wheel_speed=0.5, wheel_travel=0.3, cfl=0.3,
                 wheel_frames=20, wheel_snapshots=5, heldout=((6000.0, 0.08), (6000.0, 0.25)),
                 plate_spacing=0.02, plate_max_sinkage=0.04, image=image, quick=True)
 
@@ -93,6 +94,7 @@ def _bevameter(plan, cache, bar):
     for b in plan.plate_widths:
         runs.append(sph.plate_run(plan.soil, plate_width=b, spacing=plan.plate_spacing,
                                   rate=plan.plate_rate, max_sinkage=plan.plate_max_sinkage,
+                                  cfl=plan.cfl,
                                   cache_dir=cache))
         bar()
     widths, z, p = [], [], []
@@ -128,7 +130,7 @@ def _wheel_rows(plan, conditions, cache, bar, image):
     rows = []
     for load, slip in conditions:
         run = sph.wheel_run(plan.soil, load=load, slip=slip, spacing=plan.wheel_spacing,
-                            speed=plan.wheel_speed, travel=plan.wheel_travel,
+                            speed=plan.wheel_speed, travel=plan.wheel_travel, cfl=plan.cfl,
                             frames=plan.wheel_frames, snapshots=plan.wheel_snapshots,
                             cache_dir=cache)
         s = run.summary
@@ -289,6 +291,10 @@ def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True
     t = time.perf_counter()
     heldout = _wheel_rows(plan, plan.heldout, cache, bar, False)
     timing["heldout_tests"] = time.perf_counter() - t
+    # the SPH runs' own wall times (also when this call loaded them from the cache)
+    timing["sph_compute_plates"] = float(sum(r["wall_s"] for r in bev["runs"]))
+    timing["sph_compute_wheel_grid"] = float(sum(r["wall_s"] for r in rows))
+    timing["sph_compute_heldout"] = float(sum(r["wall_s"] for r in heldout))
 
     t = time.perf_counter()
     obs = {"direct": _observations(rows, "direct")}
@@ -491,7 +497,8 @@ def _report(result, plots):
             for q in ("drawbar_pull_N", "torque_Nm", "sinkage_m")) + " |")
     lines += ["", "## Timing [s]", "", "| stage | wall |", "|---|---:|"]
     lines += [f"| {k} | {v:.1f} |" for k, v in result["timing_s"].items()]
-    lines += ["", "(SPH stages include loading cached runs; per-run SPH wall times are in "
+    lines += ["", "(The stage rows are this call's wall time, where cached SPH runs only load; "
+              "sph_compute_* are the SPH runs' own wall times, summed; per run in "
               "results.json.)", ""]
     lines += [f"![{p}]({p})" for p in plots]
     return "\n".join(lines) + "\n"

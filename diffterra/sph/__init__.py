@@ -3,7 +3,9 @@
 Scenes: `geostatic_bin`, `column_collapse`, `plate_test`, `wheel_test`; `run` advances a
 scene frame by frame (`lax.scan` inside each frame) and raises `SPHError` on blow-up.
 Post-processing: `wheel_result` (steady state, rim contact stresses, contact angles),
-`rim_stress_profile` / `contact_angles_from_rim` (from particle stresses). SI units.
+`rim_stress_profile` / `contact_angles_from_rim` (from particle stresses). Runs as data,
+cached on disk by their parameters: `wheel_run` (→ `WheelRun`: summary, series, snapshots,
+images), `plate_run`. SI units.
 CLI: `python -m diffterra.sph wheel|plate|column`.
 """
 
