@@ -347,10 +347,11 @@ def wheel_matrix():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured (python -m diffterra.sph wheel --load L --slip "
-                   "S --json): the orderings hold (sinkage 58/81/98/122 mm for 5000 N 0.1/0.4, "
-                   "7000 N 0.1/0.4; pull grows with slip) but only 5000 N / 0.1 is steady after "
-                   "0.8 m; the others still sink, Fz 5–11 % below the load; open in the SPH issue")
+@pytest.mark.xfail(strict=True, reason="measured (python -m diffterra.calibrate --soil clay-w20, "
+                   "report.md): the orderings hold (sinkage 60/93/137/180 mm for 5000 N 0.1/0.4, "
+                   "7000 N 0.1/0.4; pull grows with slip; Fz within 0.1–5.5 % of W) but only "
+                   "5000 N / 0.4 of these is steady after 0.8 m: in plane strain the isochoric "
+                   "soil's bow wave grows with travel; open in the SPH issue")
 def test_wheel_physical_sanity(wheel_matrix):
     """20 % clay: sinkage grows with load and with slip, drawbar pull grows with slip, the
     vertical force balances the load within 5 % in the steady window."""
