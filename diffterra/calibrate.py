@@ -134,9 +134,10 @@ def _wheel_rows(plan, conditions, cache, bar, image):
                             frames=plan.wheel_frames, snapshots=plan.wheel_snapshots,
                             cache_dir=cache)
         s = run.summary
-        row = {"load_N": load, "slip": slip, **{k: s[k] for k in (
+        row = {"load_N": load, "slip": slip, **{k: s.get(k, math.nan) for k in (
             "sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
-            "theta_m_deg", "theta_r_deg", "steady", "particles", "steps", "wall_s")},
+            "theta_m_deg", "theta_r_deg", "steady", "particles", "steps", "wall_s",
+            "end_wall_displacement_m")},
             "cached": run.cached}
         if image:
             t0 = time.perf_counter()
@@ -459,8 +460,8 @@ def _report(result, plots):
               f"smallest R² {_fmt(bev['r2_min'])}.", "",
               "## 3. Virtual single-wheel tests", "",
               "| load [N] | slip | sinkage [mm] | drawbar pull [N] | torque [N·m] | Fz [N] | "
-              "θf / θm / θr direct | θf / θm / θr image | steady |",
-              "|---:|---:|---:|---:|---:|---:|---|---|---|"]
+              "θf / θm / θr direct | θf / θm / θr image | steady | end wall moved [mm] |",
+              "|---:|---:|---:|---:|---:|---:|---|---|---|---:|"]
     for r in result["wheel"] + result["heldout"]:
         img = " / ".join(_fmt(r.get(f"image_theta_{a}_deg"), 3) for a in "fmr") \
             if "image_theta_f_deg" in r else "—"
@@ -469,14 +470,18 @@ def _report(result, plots):
                      f"| {r['drawbar_pull_N']:.0f} | {r['torque_Nm']:.0f} | "
                      f"{r['vertical_force_N']:.0f} | "
                      + " / ".join(_fmt(r[f"theta_{a}_deg"], 3) for a in "fmr")
-                     + f" | {img} | {'yes' if r['steady'] else 'no'} |")
+                     + f" | {img} | {'yes' if r['steady'] else 'no'} | "
+                     f"{1e3 * r['end_wall_displacement_m']:.1f} |")
     if result["image_vs_direct"]:
         e = result["image_vs_direct"]
         lines += ["", f"Image path against direct extraction (mean |Δ| over the runs): θf "
                   f"{e['theta_f_deg']:.2f}°, θm {e['theta_m_deg']:.2f}°, θr "
                   f"{e['theta_r_deg']:.2f}°; frames rejected {e['frames_rejected']}/"
                   f"{e['frames']}."]
-    lines += ["", "## 4. Inversion", "", "| angles | method | a0 | a1 | b0 | kc | kφ | n | notes |",
+    lines += ["", "End wall moved: the largest displacement of the soil within r/2 of the bin's "
+              "far wall; well below dx (20 mm at the default) means the bow wave did not reach "
+              "it.",
+              "", "## 4. Inversion", "", "| angles | method | a0 | a1 | b0 | kc | kφ | n | notes |",
               "|---|---|---:|---:|---:|---:|---:|---:|---|"]
     for angles, by in result["fits"].items():
         for method, f in by.items():
