@@ -455,8 +455,8 @@ def _report(result, plots):
     for r in bev["runs"]:
         lines.append(f"| {r['plate_width_m']:g} | {r['particles']} | {_fmt(r['k_Pa_per_m_n'])} "
                      f"| {_fmt(r['n'])} | {_fmt(r['r2'])} | {r['wall_s']:.0f} |")
-    lines += ["", f"Bekker regression over both widths: kc = {_fmt(bev['kc'])} Pa/m^(n−1)·… "
-              f"(N/m^(n+1)), kφ = {_fmt(bev['kphi'])} N/m^(n+2), n = {_fmt(bev['n'])}, "
+    lines += ["", f"Bekker regression over both widths: kc = {_fmt(bev['kc'])} N/m^(n+1), "
+              f"kφ = {_fmt(bev['kphi'])} N/m^(n+2), n = {_fmt(bev['n'])}, "
               f"smallest R² {_fmt(bev['r2_min'])}.", "",
               "## 3. Virtual single-wheel tests", "",
               "| load [N] | slip | sinkage [mm] | drawbar pull [N] | torque [N·m] | Fz [N] | "
