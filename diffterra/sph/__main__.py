@@ -100,10 +100,6 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     try:
         if args.scene == "wheel":
-            if not 0 <= args.slip < 1:
-                return _fail(f"--slip must be in [0, 1) for a driven wheel, got {args.slip}")
-            if not args.load > 0:
-                return _fail(f"--load must be positive [N], got {args.load}")
             run = _runs.wheel_run(args.soil, load=args.load, slip=args.slip,
                                   spacing=args.spacing, speed=args.speed, travel=args.travel,
                                   depth=args.depth, cfl=args.cfl, radius=args.radius,
@@ -116,15 +112,13 @@ def main(argv=None) -> int:
             if args.out:
                 _write_wheel_outputs(args.out, run)
         elif args.scene == "plate":
-            scene = _scenes.plate_test(soil, plate_width=args.plate_width, rate=args.rate,
-                                       max_sinkage=args.max_sinkage, spacing=args.spacing,
-                                       dtype=dtype)
-            state, series = _scenes.run(scene, scene.meta["duration"], frames=args.frames,
-                                        progress=not (args.quiet or args.json))
-            curve = _results.plate_curve(scene, series)
-            out = {k: v for k, v in curve.items() if k not in ("sinkage", "pressure")}
-            out.update(particles=scene.cfg.n_soil, steps=int(state.steps),
-                       wall_s=time.perf_counter() - t0, soil=args.soil)
+            curve = _runs.plate_run(args.soil, plate_width=args.plate_width, rate=args.rate,
+                                    max_sinkage=args.max_sinkage, spacing=args.spacing,
+                                    frames=args.frames, float32=args.float32,
+                                    progress=not (args.quiet or args.json))
+            out = {k: v for k, v in curve.items()
+                   if k not in ("sinkage", "pressure", "params", "cached")}
+            out.update(wall_s=time.perf_counter() - t0, soil=args.soil)
             if args.out:
                 _write_csv(os.path.join(args.out, "plate.csv"), ["sinkage_m", "pressure_Pa"],
                            zip(curve["sinkage"], curve["pressure"]))
@@ -138,7 +132,7 @@ def main(argv=None) -> int:
             if args.out:
                 x = np.asarray(state.x[: scene.cfg.n_soil])
                 _write_csv(os.path.join(args.out, "final_positions.csv"), ["x_m", "z_m"], x)
-    except _scenes.SPHError as err:
+    except (_scenes.SPHError, ValueError) as err:   # ValueError: bad --load, --slip, …
         return _fail(str(err))
     out = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
            for k, v in out.items()}
