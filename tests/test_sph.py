@@ -317,9 +317,8 @@ def _bearing_pressure(soil, width=0.1, spacing=0.01):
 def test_strip_plate_reaches_prandtl_bearing_capacity():
     """Smooth rigid strip on undrained clay (φ = 0, c = 10 kPa, associated since ψ = φ):
     Prandtl's (2 + π) c = 51.4 kPa within 4 % (10 particles across the plate); and on the
-    20 % clay (c 4.1 kPa, φ 17.5°, ψ = 0) Prandtl–Terzaghi c·Nc + ½ γ B Nγ (Nc 12.7, Nγ
-    1.9–3.8 between the Meyerhof and Vesić forms: 53.8–55.6 kPa) within 7 % (non-associated
-    flow lowers it)."""
+    20 % clay preset (c 4.81 kPa, φ 20.3°, ψ = 0) Prandtl–Terzaghi c·Nc + ½ γ B Nγ (Nc 15.2,
+    Nγ between the Meyerhof and Vesić forms) within 7 % (non-associated flow lowers it)."""
     import math
 
     tresca = sph.SPHSoil(E=3.3e6, poisson=0.43, density=1850.0, c=10e3, phi=0.0)

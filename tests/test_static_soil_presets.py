@@ -102,6 +102,40 @@ def test_plane_strain_dp_matches_mohr_coulomb():
         assert abs(alpha * i1 + sq_j2 - k) < 1e-9 * abs(s3)
 
 
+def test_non_dilatant_match_and_abaqus_cone_in_plane_strain():
+    """Non-dilatant plane-strain flow has s2 = 0 (σ2 the mean of σ1, σ3): the ψ = 0 match
+    yields exactly on Mohr–Coulomb there; and the Mohr–Coulomb equivalent of the paper's Abaqus
+    cone (Table 2 as printed) satisfies Abaqus's full yield function t − p tan β − d = 0 at
+    those states, with the 2/√3 strength ratio to the lab soil (Table 3) within Table 2's
+    rounding."""
+    tables = json.load(open(TABLES))
+    for t2, t3 in zip(tables["table2_drucker_prager"], tables["table3_bekker_wong"]):
+        c_lab, phi_lab = t3["c_kPa"] * 1e3, math.radians(t3["phi_deg"])
+        beta, kt, s0 = math.radians(t2["beta_deg"]), t2["Kt"], t2["yield_stress_kPa"] * 1e3
+        ab = S.AbaqusDruckerPrager(beta=beta, flow_stress_ratio=kt, yield_stress=s0)
+        c, phi = (float(v) for v in S.abaqus_plane_strain_mohr_coulomb(ab))
+        ratio = 2 / math.sqrt(3)
+        assert math.sin(phi) == pytest.approx(ratio * math.sin(phi_lab), rel=0.02)
+        assert c * math.cos(phi) == pytest.approx(ratio * c_lab * math.cos(phi_lab), rel=0.02)
+        dp = S.plane_strain_drucker_prager(c, phi, flow="non-dilatant")
+        for s3 in (-10e3, -50e3, -100e3):  # tension positive; σ3 the most compressive
+            s1 = (2 * c * math.cos(phi) + s3 * (1 - math.sin(phi))) / (1 + math.sin(phi))
+            s2 = 0.5 * (s1 + s3)
+            i1 = s1 + s2 + s3
+            m = i1 / 3
+            dev = np.array([s1, s2, s3]) - m
+            sq_j2 = math.sqrt(0.5 * float(dev @ dev))
+            assert abs(float(dp.alpha_phi) * i1 + sq_j2 - float(dp.k_c)) < 1e-9 * abs(s3)
+            # Abaqus, from its definitions: q Mises, r from the third invariant, p pressure
+            q = math.sqrt(3) * sq_j2
+            r = np.cbrt(13.5 * float(np.prod(dev)))
+            t = 0.5 * q * (1 + 1 / kt - (1 - 1 / kt) * (r / q) ** 3)
+            d = (1 - math.tan(beta) / 3) * s0
+            assert abs(t - (-m) * math.tan(beta) - d) < 1e-9 * abs(s3)
+    with pytest.raises(ValueError, match="flow"):
+        S.plane_strain_drucker_prager(c_lab, phi_lab, flow="dilatant")
+
+
 def test_eq24_against_hooke():
     """E = Es(1 − 2ν²/(1 − ν)) equals the oedometric relation from Lamé constants."""
     for e, nu in ((4.3e6, 0.44), (3.3e6, 0.43), (10e6, 0.3)):

@@ -1,17 +1,24 @@
 """Soil parameters of the SPH solver (Drucker–Prager, elastic–perfectly plastic) and presets.
 
-The solver uses the plane-strain Drucker–Prager match to Mohr–Coulomb of Bui et al. (2008):
-f = α_φ I1 + √J2 − k_c (tension positive), α_φ = tan φ / √(9 + 12 tan²φ),
-k_c = 3c / √(9 + 12 tan²φ) (`diffterra.soil.plane_strain_drucker_prager`), with a
-non-dilatant return (ψ = 0, the paper's Table 2 dilation angle).
+The solver's cone is f = α_φ I1 + √J2 − k_c (tension positive) with a non-dilatant return
+(ψ = 0, the paper's Table 2 dilation angle), matched to the soil's Mohr–Coulomb c, φ for that
+flow rule: α_φ = sin φ / 3, k_c = c cos φ (`diffterra.soil.plane_strain_drucker_prager(...,
+flow="non-dilatant")`; non-dilatant plane-strain flow has s_yy = 0, Lode angle 0, where this
+is exact). `SPHSoil.c` and `.phi` are therefore the Mohr–Coulomb strength of the simulated soil
+in plane-strain flow.
 
-How this relates to the paper's Table 2 (Abaqus linear Drucker–Prager): Table 2's friction
-angle β, flow-stress ratio Kt and compressive yield stress σ0 follow from Table 3's c and φ by
-eqs. 21–23 (`diffterra.soil.abaqus_drucker_prager`, within 1 %). Abaqus's Kt < 1 makes the
-yield surface depend on the third invariant; the solver's cone is circular in the deviatoric
-plane (Kt = 1) and is matched to Mohr–Coulomb in plane strain instead, which is exact for the
-plane-strain scenes here. So the solver takes c and φ (Table 3) and E, ν (Table 2); β, σ0 and
-Kt are not inputs.
+How the presets relate to the paper. The paper simulated (FEM–SPH, Abaqus) the soil of
+Table 2: linear Drucker–Prager with friction angle β, flow-stress ratio Kt and compressive
+yield stress σ0, which follow from the lab's Table 3 c and φ by eqs. 21–23
+(`diffterra.soil.abaqus_drucker_prager`, within 1 %). That cone is exact against Mohr–Coulomb
+in triaxial compression and extension only; at Lode angle 0 (plane-strain flow, the flow under
+the wheel and the plates) its Kt-rounded section lies outside the Mohr–Coulomb hexagon, and it
+is exactly 2/√3 ≈ 1.155 times as strong (`diffterra.soil.abaqus_plane_strain_mohr_coulomb`).
+The presets `clay-w15` and `clay-w20` are the paper's simulated soil: c, φ of that cone in
+plane-strain flow (20 % clay: 4.81 kPa and 20.3° against the lab's 4.1 kPa and 17.5°). The
+presets `clay-w15-lab` and `clay-w20-lab` take Table 3's c and φ directly (the lab's
+Mohr–Coulomb soil): about 1.4 times less bearing capacity (c Nc), and in plane strain the wheel
+then bulldozes (sinkage 60–180 mm, a bow wave growing with travel, negative drawbar pull).
 
 Density: not in the paper. A moist, tilled sandy clay at 15–20 % water content has a bulk
 density of about 1.7–1.9 t/m³; 1850 kg/m³ is taken for both clays. It sets the geostatic
@@ -55,12 +62,28 @@ class SPHSoil:
         return dataclasses.replace(self, **changes)
 
 
-SPH_SOILS = {
+def _paper_simulated(lab: SPHSoil) -> SPHSoil:
+    """The paper's Abaqus cone (eqs. 21–23 from the lab c, φ) as plane-strain c, φ, rounded to
+    0.1 Pa and 1e-6 rad (the same values whether JAX computes them in float32 or float64:
+    they are part of the run cache's key)."""
+    from ..soil import abaqus_drucker_prager, abaqus_plane_strain_mohr_coulomb
+
+    c, phi = abaqus_plane_strain_mohr_coulomb(abaqus_drucker_prager(lab.c, lab.phi))
+    return lab.replace(c=round(float(c), 1), phi=round(float(phi), 6))
+
+
+_LAB = {
     # paper Table 2 (E, ν) and Table 3 (c, φ); density: see the module docstring
-    "clay-w15": SPHSoil(E=4.3e6, poisson=0.44, density=1850.0, c=10.9e3,
-                        phi=math.radians(13.0)),
-    "clay-w20": SPHSoil(E=3.3e6, poisson=0.43, density=1850.0, c=4.1e3,
-                        phi=math.radians(17.5)),
+    "clay-w15-lab": SPHSoil(E=4.3e6, poisson=0.44, density=1850.0, c=10.9e3,
+                            phi=math.radians(13.0)),
+    "clay-w20-lab": SPHSoil(E=3.3e6, poisson=0.43, density=1850.0, c=4.1e3,
+                            phi=math.radians(17.5)),
+}
+
+SPH_SOILS = {
+    "clay-w15": _paper_simulated(_LAB["clay-w15-lab"]),
+    "clay-w20": _paper_simulated(_LAB["clay-w20-lab"]),
+    **_LAB,
     # dry granular column of the collapse validation (Bui et al. 2008, Lube/Lajeunesse 2005)
     "dry-sand": SPHSoil(E=5.84e6, poisson=0.3, density=2040.0, c=0.0, phi=math.radians(22.0)),
 }

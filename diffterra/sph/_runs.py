@@ -24,7 +24,9 @@ from ._material import SPH_SOILS, SPHSoil
 __all__ = ["SOLVER_VERSION", "WheelRun", "default_cache_dir", "plate_run", "wheel_run"]
 
 # bump when the solver's physics or the scene set-up changes: cached runs then miss
-SOLVER_VERSION = "2026-12-13c"  # b: no vertical damping after settling; c: longer bin
+# b: no vertical damping after settling; c: longer bin; d: non-dilatant plane-strain cone
+# match and the paper-simulated clay presets
+SOLVER_VERSION = "2026-12-13d"
 
 _SERIES = ("t", "x", "sinkage", "drawbar_pull", "vertical_force", "torque", "omega")
 

@@ -376,7 +376,7 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
     h, dt = cfg.h, cfg.dt
     rho0 = soil.density
     mass = rho0 * cfg.spacing**2
-    dp = plane_strain_drucker_prager(soil.c, soil.phi)
+    dp = plane_strain_drucker_prager(soil.c, soil.phi, flow="non-dilatant")
     grav = cfg.gravity
     x, v, sigma, rho, nbr = state.x, state.v, state.sigma, state.rho, state.nbr
     is_wall = jnp.arange(n) >= ns

@@ -2,10 +2,12 @@
 
 The soil is drawn as a continuous field, the way an FE/SPH post-processor draws a contour
 plot: particle values interpolated to the pixels by a Shepard-normalised Wendland C2 kernel
-(h = 1.3 dx, the solver's), soil where the kernel-smoothed particle density is at least half
-that of the undisturbed lattice (which puts a free surface dx/2 outside the outermost particle
-centres, where the particles' volumes end). `style="squares"` draws each particle as a dx × dx
-square instead. Colours: a stress measure on a blue-to-red Matplotlib colour map (banded like a
+(h = 1.3 dx, the solver's), drawn over the particles' own cells (a dx × dx square around each
+particle centre: the free surface dx/2 outside the outermost centres, where the particles'
+volumes end, and soil touching the rim wherever a particle does; a kernel-density threshold
+instead rounds the corner where the soil surface meets the rim by about h and, at dx = 40 mm,
+hid the entry contact in most frames). `style="squares"` also colours each particle's square
+by its own value. Colours: a stress measure on a blue-to-red Matplotlib colour map (banded like a
 contour plot), the wheel a grey disk drawn on top, the background transparent. Physical
 coordinates: x forward [m], z up [m]; image: x right, y down, `pixels_per_metre` pixels per metre.
 """
@@ -124,11 +126,10 @@ def render_stress_image(positions, values, wheel_centre, wheel_radius, spacing,
     x0, z0 = x_lo + 0.5 / ppm, z_hi - 0.5 / ppm
 
     px, py = (positions[:, 0] - x0) * ppm, (z0 - positions[:, 1]) * ppm
+    field, soil = _square_field(px, py, values, spacing * ppm, width, height)
     if settings.style == "kernel":
-        field, soil = _kernel_field(px, py, values, spacing * ppm, settings.h_ratio, width,
-                                    height)
-    else:
-        field, soil = _square_field(px, py, values, spacing * ppm, width, height)
+        field = _kernel_field(px, py, values, spacing * ppm, settings.h_ratio, width,
+                              height).ravel()
 
     vmin = 0.0 if settings.vmin is None else settings.vmin
     vmax = (field[soil].max() if soil.any() else 1.0) if settings.vmax is None else settings.vmax
@@ -167,8 +168,8 @@ def _square_field(px, py, values, dx_px, width, height):
 
 def _kernel_field(px, py, values, dx_px, h_ratio, width, height):
     """Shepard interpolation Σ W v / Σ W with a Wendland C2 kernel (support 2h), particles
-    splatted bilinearly to the pixel grid and convolved with the kernel (cv2.filter2D);
-    soil where Σ W · (dx in px)² ≥ 1/2 (half the lattice's density)."""
+    splatted bilinearly to the pixel grid and convolved with the kernel (cv2.filter2D); (height,
+    width), 0 where no particle is within reach."""
     import cv2
 
     h = h_ratio * dx_px
@@ -190,8 +191,7 @@ def _kernel_field(px, py, values, dx_px, h_ratio, width, height):
     border = cv2.BORDER_CONSTANT
     dens = cv2.filter2D(w, cv2.CV_64F, kern, borderType=border)
     num = cv2.filter2D(wv, cv2.CV_64F, kern, borderType=border)
-    soil = dens * dx_px * dx_px >= 0.5
-    return np.where(soil, num / np.maximum(dens, 1e-300), 0.0), soil
+    return np.where(dens > 0, num / np.where(dens > 0, dens, 1.0), 0.0)
 
 
 def save_png(path, image) -> None:
