@@ -73,14 +73,19 @@ def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True)
 
 
 def _lab(soil_name):
+    """The SPH soil and where its strength comes from: Table 3's c, φ (lab), the paper's
+    Abaqus cone from them (eqs. 21–23, Table 2) and the solver's plane-strain cone."""
+    from . import presets
     from . import soil as dsoil
     from .sph import SPH_SOILS
 
     sp = SPH_SOILS[soil_name]
-    ps = dsoil.plane_strain_drucker_prager(float(sp.c), float(sp.phi))
-    ab = dsoil.abaqus_drucker_prager(float(sp.c), float(sp.phi))
+    table = presets.soil(soil_name.removesuffix("-lab"))
+    ps = dsoil.plane_strain_drucker_prager(float(sp.c), float(sp.phi), flow="non-dilatant")
+    ab = dsoil.abaqus_drucker_prager(table.c, table.phi)
     return {"E_Pa": float(sp.E), "poisson": float(sp.poisson), "density_kg_m3": float(sp.density),
             "c_Pa": float(sp.c), "phi_deg": math.degrees(float(sp.phi)),
+            "lab_c_Pa": float(table.c), "lab_phi_deg": math.degrees(float(table.phi)),
             "plane_strain_dp": {k: float(v) for k, v in dataclasses.asdict(ps).items()},
             "abaqus_dp": {k: float(v) for k, v in dataclasses.asdict(ab).items()}}
 
@@ -175,7 +180,8 @@ def _start(soil_name, lin=None):
     from . import presets
     from .sph import SPH_SOILS
 
-    paper, angles = presets.soil(soil_name), presets.paper_angles(soil_name, 5000.0)
+    table = soil_name.removesuffix("-lab")     # the paper's Tables 3/4 of the same clay
+    paper, angles = presets.soil(table), presets.paper_angles(table, 5000.0)
     lab = SPH_SOILS[soil_name]
     soil = dt.Soil(kc=paper.kc, kphi=paper.kphi, n=paper.n, c=float(lab.c), phi=float(lab.phi),
                    K=paper.K)
@@ -444,10 +450,14 @@ def _report(result, plots):
              f"{plan['soil']}{' --quick' if plan['quick'] else ''}` "
              f"on {time.strftime('%Y-%m-%d')}. SI units; angles in degrees.", "",
              "## 1. Lab parameters → Drucker–Prager", "",
+             "Lab (paper Table 3): c = {lab_c_Pa:.4g} Pa, φ = {lab_phi_deg:.3g}°. The SPH soil's "
+             "c, φ below are the plane-strain (Lode angle 0) strength of the paper's simulated "
+             "Abaqus cone (Table 2, eqs. 21–23), or the lab values for a `-lab` soil "
+             "(`diffterra/sph/_material.py`).".format(**result["lab"]), "",
              "| E [Pa] | ν | ρ [kg/m³] | c [Pa] | φ [deg] |", "|---:|---:|---:|---:|---:|",
              "| {E_Pa:.4g} | {poisson:.3g} | {density_kg_m3:.4g} | {c_Pa:.4g} | {phi_deg:.3g} |"
              .format(**result["lab"]), "",
-             f"Plane-strain DP (solver): {result['lab']['plane_strain_dp']}; Abaqus form "
+             f"Plane-strain DP (solver, ψ = 0): {result['lab']['plane_strain_dp']}; Abaqus form "
              f"(paper Table 2): {result['lab']['abaqus_dp']}.", "",
              "## 2. Virtual bevameter (SPH strip plates)", "",
              "| plate width [m] | particles | k [Pa/mⁿ] | n | R² (log–log) | wall [s] |",
@@ -526,6 +536,50 @@ def write_outputs(result, out_dir):
         f.write(_report(result, plots))
 
 
+def write_default_dataset(result, out_dir):
+    """The embedded default dataset of `python -m diffterra.invert` from a calibration:
+    `default_observations.csv` (the wheel grid, direct angles), `default_plates.csv` (the SPH
+    plate points the bevameter regression used), `default_heldout.csv` and
+    `default_dataset.json` (provenance, the joint fit's start and fixed values, the free
+    parameters; no truth: these are virtual measurements)."""
+    import inverse
+    from inverse._params import as_dict
+
+    from .sph import SOLVER_VERSION
+
+    plan = result["plan"]
+    os.makedirs(out_dir, exist_ok=True)
+    inverse.write_observations(os.path.join(out_dir, "default_observations.csv"),
+                               result["_obs"]["direct"])
+    inverse.write_plates(os.path.join(out_dir, "default_plates.csv"), result["_plates"])
+    inverse.write_observations(os.path.join(out_dir, "default_heldout.csv"),
+                               _observations(result["heldout"], "direct"))
+    start = as_dict(*_start(plan["soil"], None))
+    wheel = f"{len(result['wheel'])} runs: loads {', '.join(f'{w:g}' for w in plan['loads'])} N"
+    command = f"python -m diffterra.calibrate --soil {plan['soil']}" + (
+        " --quick" if plan["quick"] else "") + " --export-default diffterra/data"
+    meta = {
+        "provenance": (
+            f"SPH virtual tests (diffterra.sph, solver version {SOLVER_VERSION}, "
+            f"{time.strftime('%Y-%m-%d')}): soil {plan['soil']} (the paper's simulated 20 % "
+            "clay, see diffterra/sph/_material.py), 2D plane strain, rigid paper wheel "
+            f"r = 0.4154 m, b = 0.285 m, {wheel} × slips "
+            f"{', '.join(f'{s:g}' for s in plan['slips'])}, dx = {plan['wheel_spacing']:g} m, "
+            f"{plan['wheel_travel']:g} m of travel; steady means of sinkage, drawbar pull, "
+            "torque and the rim-contact-force angles (2 % threshold); strip plates at "
+            f"{', '.join(f'{b:g}' for b in plan['plate_widths'])} m, dx = "
+            f"{plan['plate_spacing']:g} m. Virtual, not measured; no known truth. "
+            f"Regenerate with `{command}`."),
+        "command": command,
+        "solver_version": SOLVER_VERSION,
+        "start": start,
+        "free": ["a0", "a1", "b0", "kc", "kphi", "n"],
+    }
+    with open(os.path.join(out_dir, "default_dataset.json"), "w") as f:
+        json.dump(meta, f, indent=1)
+        f.write("\n")
+
+
 def main(argv=None) -> int:
     from .sph import SPH_SOILS
 
@@ -533,18 +587,25 @@ def main(argv=None) -> int:
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--soil", default="clay-w20",
                     choices=sorted(k for k in SPH_SOILS if k.startswith("clay")),
-                    help="lab soil (paper Table 2/3 clays)")
+                    help="SPH soil: the paper's simulated clays (Table 2 cone), or the "
+                         "-lab variants (Table 3 Mohr-Coulomb as printed)")
     ap.add_argument("--quick", action="store_true",
                     help="coarse version (dx 40 mm wheels): a few minutes on 2 cores")
     ap.add_argument("--out", default="calibration", help="output directory (report.md, ...)")
     ap.add_argument("--cache", help="SPH run cache (default: diffterra.sph.default_cache_dir())")
     ap.add_argument("--no-image", action="store_true", help="skip the image path")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument("--export-default", metavar="DIR",
+                    help="also write the invert CLI's embedded default dataset (default_*.csv, "
+                         "default_dataset.json) to DIR (diffterra/data to replace it)")
     args = ap.parse_args(argv)
     plan = plan_for(args.soil, quick=args.quick, image=not args.no_image)
     t0 = time.perf_counter()
     result = calibrate(plan, cache_dir=args.cache, progress=not args.quiet)
     write_outputs(result, args.out)
+    if args.export_default:
+        write_default_dataset(result, args.export_default)
+        print(f"wrote the default dataset to {args.export_default}")
     s = result["summary"]
     print(f"wrote {os.path.join(args.out, 'report.md')} ({time.perf_counter() - t0:.0f} s)")
     for k, v in s.items():

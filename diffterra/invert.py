@@ -12,9 +12,10 @@ Plates CSV (`--plates`): plate_width_m [m] (b of eq. 1: a strip plate's width, a
   plate's radius), sinkage_m [m], pressure_Pa [Pa].
 Results are in SI: kc [N/m^(n+1)], kphi [N/m^(n+2)], n [-], c [Pa], phi [rad], K [m].
 
-With no arguments it runs on the embedded default dataset: SYNTHETIC data made by the forward
-model from the paper's 20 % clay (see diffterra/data/default_dataset.json), until the SPH
-pipeline provides a virtual-test dataset.
+With no arguments it runs on the embedded default dataset: VIRTUAL single-wheel and plate
+tests of the paper's 20 % clay by diffterra's SPH rig (`python -m diffterra.calibrate`; its
+provenance in diffterra/data/default_dataset.json). A known-truth synthetic dataset made by the
+forward model is next to it (diffterra/data/synthetic_*; `--data`, `--plates`).
 """
 
 from __future__ import annotations
@@ -307,7 +308,7 @@ def _run(args):
     except ValueError as err:
         raise InputError(f"--free: {err}") from None
     if dataset is not None:
-        default_start = {**dataset["truth"], **dataset["start"]}
+        default_start = {**dataset.get("truth", {}), **dataset["start"]}
     else:
         from inverse._params import as_dict
 
@@ -315,7 +316,7 @@ def _run(args):
 
         default_start = as_dict(presets.CLAY_W20, ContactAngles(0.4, 0.3, 0.0, 0.0))
     values0, init_source = _start_values(args.init, default_start)
-    truth = dataset["truth"] if dataset is not None and args.plates is None else None
+    truth = dataset.get("truth") if dataset is not None and args.plates is None else None
     n_obs = obs.count() + (len(plates) if plates is not None else 0)
     if args.method != "linear" and n_obs < len(free):
         raise InputError(f"{obs_path}: {n_obs} observed values cannot determine {len(free)} "
@@ -324,7 +325,7 @@ def _run(args):
     quiet = args.json
     if not quiet:
         if dataset is not None:
-            print("diffterra inversion on the EMBEDDED DEFAULT DATASET — synthetic, not "
+            print("diffterra inversion on the EMBEDDED DEFAULT DATASET — virtual (SPH), not "
                   "measured:\n  " + dataset["provenance"] + "\n")
         print(f"data: {len(obs)} wheel rows ({obs.count()} observed values) from {obs_path}"
               + (f"; {len(plates)} plate points at widths "

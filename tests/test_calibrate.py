@@ -84,3 +84,23 @@ def test_quick_outputs_and_cache(quick):
     again = calibrate.calibrate(plan, cache_dir=str(cache), progress=False)
     assert all(r["cached"] for r in again["wheel"] + again["heldout"])
     assert [r["sinkage_m"] for r in again["wheel"]] == [r["sinkage_m"] for r in result["wheel"]]
+
+
+def test_quick_exports_the_invert_default_dataset(quick, tmp_path):
+    """`write_default_dataset` (the `--export-default` of the CLI): the wheel grid, plates and
+    held-out rows as the invert CLI reads them, and a start holding every model parameter."""
+    import inverse
+    from diffterra import calibrate, sph
+    from inverse._params import PARAMETERS
+
+    result, _, _, _ = quick
+    calibrate.write_default_dataset(result, str(tmp_path))
+    obs = inverse.read_observations(tmp_path / "default_observations.csv")
+    np.testing.assert_allclose(obs.drawbar_pull, [r["drawbar_pull_N"] for r in result["wheel"]],
+                               rtol=1e-9)
+    held = inverse.read_observations(tmp_path / "default_heldout.csv")
+    assert len(held) == len(result["heldout"])
+    assert len(inverse.read_plates(tmp_path / "default_plates.csv")) == len(result["_plates"])
+    meta = json.loads((tmp_path / "default_dataset.json").read_text())
+    assert set(meta["start"]) == set(PARAMETERS) and "truth" not in meta
+    assert meta["solver_version"] == sph.SOLVER_VERSION and "--quick" in meta["command"]

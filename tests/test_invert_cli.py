@@ -18,27 +18,47 @@ CONTRACT_KEYS = {"params", "stderr", "correlation", "cost", "converged", "warnin
 
 
 def test_default_run_end_to_end(tmp_path):
-    """No data arguments: the embedded dataset, as a user runs it (subprocess, --json, --out)."""
+    """No data arguments: the embedded SPH dataset, as a user runs it (subprocess, --json,
+    --out): converged, the observed column of residuals.csv is the CSV's, and the joint fit
+    explains the data (RMS drawbar-pull residual below the spread of the observed values)."""
     res = subprocess.run([sys.executable, "-m", "diffterra.invert", "--json", "--out",
                           str(tmp_path)], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     out = json.loads(res.stdout)  # stdout is the JSON and nothing else
     assert CONTRACT_KEYS <= out.keys() and out["converged"]
-    truth = default_truth()
-    assert out["truth"] == pytest.approx(truth)
-    for p in ("a0", "a1", "b0", "kc", "kphi", "n"):  # noisy data: within 4.5 standard errors
-        assert abs(out["params"][p] - truth[p]) < 4.5 * out["stderr"][p], p
+    assert "truth" not in out and "SPH virtual tests" in out["dataset"]
     assert out["params"]["b1"] == 0.0 and out["linear"]["params"]["b1"] == 0.0
-    assert "synthetic" in out["dataset"]
     assert sorted(os.listdir(tmp_path)) == ["fit.png", "residuals.csv", "results.json"]
     assert json.loads((tmp_path / "results.json").read_text()) == out
     with open(tmp_path / "residuals.csv") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 8
-    assert float(rows[0]["drawbar_pull_N_observed"]) == pytest.approx(
-        inv.read_observations(os.path.join(ROOT, "diffterra", "data",
-                                           "default_observations.csv")).drawbar_pull[0])
+    data = inv.read_observations(os.path.join(ROOT, "diffterra", "data",
+                                              "default_observations.csv"))
+    observed = np.array([float(r["drawbar_pull_N_observed"]) for r in rows])
+    np.testing.assert_allclose(observed, data.drawbar_pull, rtol=1e-6)   # CSV: 8 digits
+    fitted = np.array([float(r["drawbar_pull_N_fitted"]) for r in rows])
+    assert np.sqrt(np.mean((observed - fitted) ** 2)) < observed.std()
     assert (tmp_path / "fit.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_synthetic_dataset_recovers_its_truth():
+    """The known-truth synthetic dataset through the CLI (--data, --plates, --init its start):
+    every free parameter within 4.5 standard errors of the truth (1 % noise)."""
+    from inverse.synthetic import default_start
+
+    data = os.path.join(ROOT, "diffterra", "data")
+    res = subprocess.run([sys.executable, "-m", "diffterra.invert", "--json",
+                          "--data", os.path.join(data, "synthetic_observations.csv"),
+                          "--plates", os.path.join(data, "synthetic_plates.csv"),
+                          "--init", json.dumps(default_start())],
+                         cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    out = json.loads(res.stdout)
+    assert out["converged"]
+    truth = default_truth()
+    for p in ("a0", "a1", "b0", "kc", "kphi", "n"):
+        assert abs(out["params"][p] - truth[p]) < 4.5 * out["stderr"][p], p
 
 
 def test_embedded_dataset_is_reproducible(tmp_path):
@@ -46,7 +66,7 @@ def test_embedded_dataset_is_reproducible(tmp_path):
 
     write_default_dataset(tmp_path)
     data = os.path.join(ROOT, "diffterra", "data")
-    for name in ("default_observations.csv", "default_plates.csv", "default_dataset.json"):
+    for name in ("synthetic_observations.csv", "synthetic_plates.csv", "synthetic_dataset.json"):
         assert (tmp_path / name).read_text() == open(os.path.join(data, name)).read(), name
 
 

@@ -12,7 +12,8 @@ NOTEBOOKS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file_
 
 EXPECT = {  # text each notebook prints once its own asserts have passed
     "bekker_wong_tour.ipynb": ("θf=", "implicit:"),
-    "calibration.ipynb": ("max held-out traction error", "kc and kphi cannot be separated"),
+    "calibration.ipynb": ("max held-out traction error", "kc and kphi cannot be separated",
+                          "SPH joint fit: RMS drawbar-pull residual"),
     "vehicle.ipynb": ("steepest slope", "optimised knots"),
 }
 # the vehicle notebook compiles the nested solves of the climbing helpers (minutes): slow suite
