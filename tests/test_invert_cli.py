@@ -42,9 +42,11 @@ def test_default_run_end_to_end(tmp_path):
     assert (tmp_path / "fit.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_synthetic_dataset_recovers_its_truth():
     """The known-truth synthetic dataset through the CLI (--data, --plates, --init its start):
-    every free parameter within 4.5 standard errors of the truth (1 % noise)."""
+    every free parameter within 4.5 standard errors of the truth (1 % noise). Slow: one more
+    CLI compile; the default suite recovers the truth in-process (tests/test_inverse.py)."""
     from inverse.synthetic import default_start
 
     data = os.path.join(ROOT, "diffterra", "data")

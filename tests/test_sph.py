@@ -259,9 +259,10 @@ def test_column_collapse_runout_in_scaling_band_and_converges(collapse_runs):
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="perfectly plastic Drucker–Prager (the paper's soil, no "
                    "hardening): the pressure saturates at the bearing capacity after a few mm "
-                   "(n ≈ 0.14, R² ≈ 0.90 at b = 0.1 m, measured; the plateau is Prandtl's, see "
-                   "the bearing-capacity test); with the optional compaction cap the Bekker "
-                   "form holds (next test)")
+                   "(clay-w20: n 0.18 / 0.10, R² 0.94 / 0.72 at b = 0.1 / 0.2 m, plateau "
+                   "85–100 kPa; python -m diffterra.calibrate, report.md; the plateau is "
+                   "Prandtl's, see the bearing-capacity test); with the optional compaction cap "
+                   "the Bekker form holds (next test)")
 def test_plate_curve_follows_bekker_form():
     from diffterra.sph._results import plate_curve
 
@@ -347,10 +348,11 @@ def wheel_matrix():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured (python -m diffterra.calibrate --soil clay-w20, "
-                   "report.md): the orderings hold (sinkage 60/93/137/180 mm for 5000 N 0.1/0.4, "
-                   "7000 N 0.1/0.4; pull grows with slip; Fz within 0.1–5.5 % of W) but only "
-                   "5000 N / 0.4 of these is steady after 0.8 m: in plane strain the isochoric "
-                   "soil's bow wave grows with travel; open in the SPH issue")
+                   "report.md, solver 2026-12-13d): the orderings hold (sinkage 28 / 58 / 59 / "
+                   "97 mm for 5000 N 0.1/0.4, 7000 N 0.1/0.4; pull −309 → +87 N and −1194 → "
+                   "−787 N; Fz within 1.2 %) and three of the four are steady, but 7000 N / 0.4 "
+                   "is not after 0.8 m: at 7000 N the plane-strain wheel still bulldozes "
+                   "(θf 54–62°); open in the SPH issue")
 def test_wheel_physical_sanity(wheel_matrix):
     """20 % clay: sinkage grows with load and with slip, drawbar pull grows with slip, the
     vertical force balances the load within 5 % in the steady window."""

@@ -126,10 +126,12 @@ def render_stress_image(positions, values, wheel_centre, wheel_radius, spacing,
     x0, z0 = x_lo + 0.5 / ppm, z_hi - 0.5 / ppm
 
     px, py = (positions[:, 0] - x0) * ppm, (z0 - positions[:, 1]) * ppm
-    field, soil = _square_field(px, py, values, spacing * ppm, width, height)
     if settings.style == "kernel":
         field = _kernel_field(px, py, values, spacing * ppm, settings.h_ratio, width,
                               height).ravel()
+        soil = _square_mask(px, py, spacing * ppm, width, height).ravel()
+    else:
+        field, soil = _square_field(px, py, values, spacing * ppm, width, height)
 
     vmin = 0.0 if settings.vmin is None else settings.vmin
     vmax = (field[soil].max() if soil.any() else 1.0) if settings.vmax is None else settings.vmax
@@ -164,6 +166,24 @@ def _square_field(px, py, values, dx_px, width, height):
             count += np.bincount(flat, minlength=width * height)
     soil = count > 0
     return np.where(soil, total / np.maximum(count, 1), 0.0), soil
+
+
+def _square_mask(px, py, dx_px, width, height):
+    """(height, width) bool: pixel centres inside any particle's dx × dx square (the same
+    pixels as `_square_field`), as a union of rectangles by a 2D difference array (O(N + px))."""
+    half = 0.5 * dx_px
+    x0 = np.clip(np.ceil(px - half), 0, width).astype(int)
+    x1 = np.clip(np.floor(px + half) + 1, 0, width).astype(int)
+    y0 = np.clip(np.ceil(py - half), 0, height).astype(int)
+    y1 = np.clip(np.floor(py + half) + 1, 0, height).astype(int)
+    keep = (x1 > x0) & (y1 > y0)
+    x0, x1, y0, y1 = x0[keep], x1[keep], y0[keep], y1[keep]
+    diff = np.zeros((height + 1, width + 1))
+    np.add.at(diff, (y0, x0), 1.0)
+    np.add.at(diff, (y0, x1), -1.0)
+    np.add.at(diff, (y1, x0), -1.0)
+    np.add.at(diff, (y1, x1), 1.0)
+    return np.cumsum(np.cumsum(diff, axis=0), axis=1)[:height, :width] > 0.5
 
 
 def _kernel_field(px, py, values, dx_px, h_ratio, width, height):
