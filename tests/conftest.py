@@ -1,8 +1,21 @@
+import atexit
 import os
+import shutil
 import sys
+import tempfile
 
-import jax
-import pytest
+# One XLA compilation cache for the whole session, shared with the tests that start a CLI
+# subprocess or a notebook kernel (they inherit the environment): a program that several
+# processes or re-traced closures build compiles once. Every test still traces and runs in
+# full; only XLA's compile step is reused. A cache directory the user set is kept as is.
+if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
+    _jax_cache = tempfile.mkdtemp(prefix="diffterra-jax-cache-")
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = _jax_cache
+    atexit.register(shutil.rmtree, _jax_cache, ignore_errors=True)
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
 
 # Accuracy tests run in float64 (the library never flips this itself; see README).
 jax.config.update("jax_enable_x64", True)

@@ -133,6 +133,7 @@ def test_robust_loss_resists_a_misdetected_angle(clean):
     assert any(f"line {obs.line[2]}: the theta_m residual" in w for w in robust.warnings)
 
 
+@pytest.mark.slow  # an alternative optimiser; LM (the default) stays in the fast suite
 def test_lbfgs_agrees_with_lm():
     obs, plates = synthetic_dataset(noise=0.01, angle_noise=math.radians(0.5), seed=7)
     kw = dict(soil=_start()[0], angles=_start()[1])
