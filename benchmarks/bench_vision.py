@@ -100,7 +100,7 @@ def sph_section(cache):
     """Markdown lines: image path vs direct extraction on SPH wheel snapshots."""
     configs = [("default (paper's blue soil rule)", vision.ExtractionSettings()),
                ("soil = any colour", vision.ExtractionSettings(soil_colour="any"))]
-    rows, frame_rows = [], []
+    rows, frame_rows, geometric = [], [], []
     per_config = {label: {"frame": {"loaded": [], "touching": []}, "run": [], "rejected": 0,
                           "n": 0, "ms": [], "reasons": set()} for label, _ in configs}
     for name, load, slip in SPH_CONDITIONS:
@@ -111,6 +111,8 @@ def sph_section(cache):
             direct["loaded"].append(sph.contact_angles_from_rim(prof))
             direct["touching"].append(sph.contact_angles_from_rim(prof, threshold=0.0))
         run_direct = np.array([run.summary[f"theta_{a}_deg"] for a in "fmr"])
+        geometric.append([[rim_reach(snap, run.radius, run.spacing, delta)
+                           for delta in TOLERANCES_M] for snap in run.snapshots])
         images = [run.image(k) for k in range(len(run.snapshots))]
         for label, settings in configs:
             acc = per_config[label]
@@ -168,7 +170,34 @@ def sph_section(cache):
                    f"{fmt3(np.mean(np.abs(runs[okr]), axis=0)) if okr.any() else 'n/a'} | "
                    f"{fmt3(np.max(np.abs(runs[okr]), axis=0)) if okr.any() else 'n/a'} | "
                    f"{rej} | {np.median(acc['ms']):.1f} |")
+    g = np.array(geometric)          # (runs, frames, tolerances, 2): θf, θr per frame
+    out += ["", "How sharp is the contact behind the wheel? The rim's geometric reach: the "
+            "front-most / rear-most particle whose centre lies within dx/2 + δ of the rim (δ = 0 "
+            "is the solver's contact: its penalty acts below dx/2), mean over the 64 frames. "
+            "The image sees contact to about one pixel (2 mm at 500 px/m) plus the rim band.", "",
+            "| δ [mm] | θf [deg] | θr [deg] |", "|---:|---:|---:|"]
+    for j, delta in enumerate(TOLERANCES_M):
+        out.append(f"| {1e3 * delta:.1f} | {np.mean(g[:, :, j, 0]):.2f} | "
+                   f"{np.mean(g[:, :, j, 1]):.2f} |")
+    out += ["", "θf moves by hundredths of a degree per millimetre of tolerance, θr by degrees: "
+            "behind the wheel the rebounding clay stays within a fraction of a millimetre of "
+            "the rim over several degrees, so the rear-most contact is not a geometric feature "
+            "an image can resolve; only a force (stress) threshold defines it. The image "
+            "path's θr is the geometric reach at about one pixel, not the loaded exit angle."]
     return out
+
+
+TOLERANCES_M = (0.0, 0.5e-3, 1e-3, 2e-3, 4e-3)
+
+
+def rim_reach(snapshot, radius, spacing, delta):
+    """(θf, θr) [deg]: front-most and rear-most soil particle (|θ| < 90°) whose centre lies
+    within radius + spacing/2 + delta [m] of the wheel centre (NaN if none)."""
+    rel = snapshot["positions"] - np.asarray(snapshot["wheel_centre"])
+    d = np.hypot(rel[:, 0], rel[:, 1]) - radius - 0.5 * spacing
+    theta = np.degrees(np.arctan2(rel[:, 0], -rel[:, 1]))
+    sel = theta[(d < delta) & (np.abs(theta) < 90.0)]
+    return (float(sel.max()), float(sel.min())) if sel.size else (np.nan, np.nan)
 
 
 def fmt3(a):

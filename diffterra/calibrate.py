@@ -56,6 +56,8 @@ class Plan:
     plate_max_sinkage: float = 0.05
     image: bool = True
     quick: bool = False
+    batch: bool | None = None      # the wheel sweep as one batched rollout (`sph.wheel_runs`;
+    #                                None: on an accelerator only)
 
 
 def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True) -> Plan:
@@ -129,15 +131,16 @@ def _image_angles(run):
     return tuple(float(a) for a in mean), len(got)
 
 
-def _wheel_rows(plan, conditions, cache, bar, image):
+def _wheel_rows(plan, conditions, cache, bar, image, progress=False):
     from . import sph
 
     rows = []
-    for load, slip in conditions:
-        run = sph.wheel_run(plan.soil, load=load, slip=slip, spacing=plan.wheel_spacing,
-                            speed=plan.wheel_speed, travel=plan.wheel_travel, cfl=plan.cfl,
-                            frames=plan.wheel_frames, snapshots=plan.wheel_snapshots,
-                            cache_dir=cache)
+    # one batched (vmapped, device-sharded) rollout for the uncached runs of the sweep
+    runs = sph.wheel_runs(plan.soil, conditions, spacing=plan.wheel_spacing,
+                          speed=plan.wheel_speed, travel=plan.wheel_travel, cfl=plan.cfl,
+                          frames=plan.wheel_frames, snapshots=plan.wheel_snapshots,
+                          cache_dir=cache, batch=plan.batch, progress=progress)
+    for (load, slip), run in zip(conditions, runs):
         s = run.summary
         row = {"load_N": load, "slip": slip, **{k: s.get(k, math.nan) for k in (
             "sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
@@ -292,11 +295,11 @@ def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True
     timing["bevameter"] = time.perf_counter() - t
     t = time.perf_counter()
     grid = [(load, slip) for load in plan.loads for slip in plan.slips]
-    rows = _wheel_rows(plan, grid, cache, bar, plan.image)
+    rows = _wheel_rows(plan, grid, cache, bar, plan.image, progress)
     timing["wheel_tests"] = time.perf_counter() - t
     timing["image_path"] = float(sum(r.get("image_s", 0.0) for r in rows))
     t = time.perf_counter()
-    heldout = _wheel_rows(plan, plan.heldout, cache, bar, False)
+    heldout = _wheel_rows(plan, plan.heldout, cache, bar, False, progress)
     timing["heldout_tests"] = time.perf_counter() - t
     # the SPH runs' own wall times (also when this call loaded them from the cache)
     timing["sph_compute_plates"] = float(sum(r["wall_s"] for r in bev["runs"]))
@@ -595,11 +598,16 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", help="SPH run cache (default: diffterra.sph.default_cache_dir())")
     ap.add_argument("--no-image", action="store_true", help="skip the image path")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument("--batch", choices=("auto", "always", "never"), default="auto",
+                    help="run the uncached SPH wheel tests as one batched rollout (vmapped, "
+                         "split over the devices): auto = on a GPU/accelerator only (on CPU "
+                         "the batch measured slower than one at a time)")
     ap.add_argument("--export-default", metavar="DIR",
                     help="also write the invert CLI's embedded default dataset (default_*.csv, "
                          "default_dataset.json) to DIR (diffterra/data to replace it)")
     args = ap.parse_args(argv)
-    plan = plan_for(args.soil, quick=args.quick, image=not args.no_image)
+    plan = dataclasses.replace(plan_for(args.soil, quick=args.quick, image=not args.no_image),
+                               batch={"auto": None, "always": True, "never": False}[args.batch])
     t0 = time.perf_counter()
     result = calibrate(plan, cache_dir=args.cache, progress=not args.quiet)
     write_outputs(result, args.out)

@@ -187,6 +187,36 @@ def test_wheel_run_cache_round_trip(tmp_path):
     assert img.shape[2] == 4 and img.dtype == np.uint8
 
 
+def test_batched_sweep_equals_one_at_a_time(tmp_path):
+    """`wheel_runs` advances a sweep's uncached runs in one vmapped call: the same series and
+    snapshots as `wheel_run` one at a time (to round-off), stored under the same cache key
+    (a run cached beforehand loads; a single call afterwards finds a batched run)."""
+    import shutil
+
+    kw = dict(spacing=0.05, travel=0.05, depth=0.2, frames=4, snapshots=2)
+    single_dir, batch_dir = tmp_path / "single", tmp_path / "batch"
+    conds = [(5000.0, 0.1), (6000.0, 0.3)]
+    single = [sph.wheel_run("clay-w20", load=w, slip=s, cache_dir=str(single_dir), **kw)
+              for w, s in conds]
+    batch_dir.mkdir()
+    first = next(single_dir.glob("wheel-*.npz"))        # seed the batch cache with one run
+    shutil.copy(first, batch_dir / first.name)
+    batched = sph.wheel_runs("clay-w20", conds + [(4000.0, 0.2)], cache_dir=str(batch_dir),
+                             batch=True, **kw)
+    cached = [r.cached for r in batched]
+    assert sum(cached[:2]) == 1 and not cached[2]
+    assert all(r.summary["batch"] == 2 for r in batched if not r.cached)
+    for a, b in zip(single, batched):
+        assert (b.params["load"], b.params["slip"]) == (a.params["load"], a.params["slip"])
+        for key in ("sinkage", "drawbar_pull", "torque", "vertical_force"):
+            np.testing.assert_allclose(b.series[key], a.series[key], rtol=1e-9,
+                                       atol=1e-9 * np.abs(a.series[key]).max(), err_msg=key)
+        np.testing.assert_allclose(b.snapshots[-1]["stress"], a.snapshots[-1]["stress"],
+                                   rtol=1e-9, atol=1e-6)
+    assert sph.wheel_run("clay-w20", load=4000.0, slip=0.2, cache_dir=str(batch_dir),
+                         **kw).cached
+
+
 JSON_KEYS = ("sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
              "theta_m_deg", "theta_r_deg", "steady", "particles", "steps", "wall_s")
 

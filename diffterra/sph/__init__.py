@@ -5,7 +5,7 @@ scene frame by frame (`lax.scan` inside each frame) and raises `SPHError` on blo
 Post-processing: `wheel_result` (steady state, rim contact stresses, contact angles),
 `rim_stress_profile` / `contact_angles_from_rim` (from particle stresses). Runs as data,
 cached on disk by their parameters: `wheel_run` (→ `WheelRun`: summary, series, snapshots,
-images), `plate_run`. SI units.
+images), `wheel_runs` (a sweep, batched by `run_batch`), `plate_run`. SI units.
 CLI: `python -m diffterra.sph wheel|plate|column`.
 """
 
@@ -28,6 +28,7 @@ from ._runs import WheelRun as WheelRun
 from ._runs import default_cache_dir as default_cache_dir
 from ._runs import plate_run as plate_run
 from ._runs import wheel_run as wheel_run
+from ._runs import wheel_runs as wheel_runs
 from ._scenes import Scene as Scene
 from ._scenes import SPHError as SPHError
 from ._scenes import capacities as capacities
@@ -35,6 +36,7 @@ from ._scenes import column_collapse as column_collapse
 from ._scenes import geostatic_bin as geostatic_bin
 from ._scenes import plate_test as plate_test
 from ._scenes import run as run
+from ._scenes import run_batch as run_batch
 from ._scenes import time_step as time_step
 from ._scenes import wheel_test as wheel_test
 from ._solver import FLAGS as FLAGS

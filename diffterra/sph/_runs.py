@@ -21,7 +21,8 @@ import numpy as np
 
 from ._material import SPH_SOILS, SPHSoil
 
-__all__ = ["SOLVER_VERSION", "WheelRun", "default_cache_dir", "plate_run", "wheel_run"]
+__all__ = ["SOLVER_VERSION", "WheelRun", "default_cache_dir", "plate_run", "wheel_run",
+           "wheel_runs"]
 
 # bump when the solver's physics or the scene set-up changes: cached runs then miss
 # b: no vertical damping after settling; c: longer bin; d: non-dilatant plane-strain cone
@@ -39,6 +40,8 @@ class WheelRun:
     theta_m_deg, theta_r_deg, steady, steady_from_s, particles, steps, wall_s (of the run
     itself, also when loaded from the cache), end_wall_displacement_m (largest displacement
     of the soil within r/2 of the far wall: should stay well below dx, else the bin is short).
+    `batch`: how many runs were advanced together (`wheel_runs`; 1 alone, absent in runs
+    cached before batching existed).
     `series`: per-frame arrays (`wheel_series`).
     `snapshots`: the last frames, each a dict with `positions` (N, 2) [m], `stress` (N, 4)
     [Pa] (σxx, σzz, σxz, σyy), `contact_force` (N, 2) [N/m] on the soil, `wheel_centre` (2,)
@@ -133,6 +136,66 @@ def _soil_of(soil) -> tuple[str, SPHSoil]:
     return "custom", soil
 
 
+def _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius, width,
+                  frames, snapshots, float32):
+    return dict(soil=name, soil_values=_soil_values(sp),
+                load=float(load), slip=float(slip), spacing=float(spacing),
+                speed=float(speed), travel=float(travel), depth=float(depth),
+                cfl=float(cfl), radius=float(radius), width=float(width),
+                frames=int(frames), snapshots=int(snapshots), float32=bool(float32),
+                version=SOLVER_VERSION)
+
+
+def _wheel_scene(sp, params):
+    import jax
+    import jax.numpy as jnp
+
+    from . import _scenes
+
+    if not params["float32"] and not jax.config.jax_enable_x64:
+        raise RuntimeError("float64 SPH runs need jax_enable_x64 (jax.config.update("
+                           "'jax_enable_x64', True)) before any JAX array is made, or "
+                           "float32=True")
+    load, slip = params["load"], params["slip"]
+    if not 0 <= slip < 1:
+        raise ValueError(f"slip must be in [0, 1) for a driven wheel, got {slip}")
+    if not load > 0:
+        raise ValueError(f"load must be positive [N], got {load}")
+    return _scenes.wheel_test(sp, radius=params["radius"], width=params["width"], load=load,
+                              slip=slip, speed=params["speed"], spacing=params["spacing"],
+                              travel=params["travel"], depth=params["depth"],
+                              cfl=params["cfl"],
+                              dtype=jnp.float32 if params["float32"] else jnp.float64)
+
+
+def _finish_wheel(scene, state, series, params, wall_s, path, batch=1) -> WheelRun:
+    """Post-process a finished wheel scene into a `WheelRun` (and cache it at `path`)."""
+    from . import _results
+
+    states = series.pop("states")[-max(1, params["snapshots"]):]
+    res = _results.wheel_result(scene, series, states)
+    ns = scene.cfg.n_soil
+    snaps = [{"positions": np.asarray(s.x[:ns], dtype=float),
+              "stress": np.asarray(s.sigma[:ns], dtype=float),
+              "contact_force": _results.contact_forces(s, scene.cfg, scene.soil),
+              "wheel_centre": np.asarray(s.body.centre, dtype=float),
+              "t": float(s.t)} for s in states]
+    summary = res.summary()
+    # trust check: soil next to the end wall should not have been pushed by the bow wave
+    radius = params["radius"]
+    x0, x1 = np.asarray(scene.state.x[:ns], float), np.asarray(state.x[:ns], float)
+    far = x0[:, 0] > x0[:, 0].max() - 0.5 * radius
+    summary["end_wall_displacement_m"] = float(np.abs(x1[far] - x0[far]).max())
+    summary.update(steady_from_s=res.steady_from_s, particles=ns,
+                   wall_particles=scene.cfg.n_wall, steps=int(state.steps), wall_s=wall_s,
+                   batch=int(batch))
+    run = WheelRun(summary, {k: np.asarray(res.series[k]) for k in _SERIES}, snaps, params,
+                   float(radius), float(params["spacing"]))
+    if path is not None:
+        _save(path, run)
+    return run
+
+
 def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
               spacing: float = 0.02, speed: float = 0.5, travel: float = 0.8,
               depth: float = 0.4, cfl: float = 0.2, radius: float = 0.4154,
@@ -147,56 +210,75 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     contact angles). float64 unless `float32`.
     """
     name, sp = _soil_of(soil)
-    params = dict(soil=name, soil_values=_soil_values(sp),
-                  load=float(load), slip=float(slip), spacing=float(spacing),
-                  speed=float(speed), travel=float(travel), depth=float(depth),
-                  cfl=float(cfl), radius=float(radius), width=float(width),
-                  frames=int(frames), snapshots=int(snapshots), float32=bool(float32),
-                  version=SOLVER_VERSION)
+    params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius,
+                           width, frames, snapshots, float32)
     path = _cache_path(cache_dir, "wheel", params)
     if path is not None and os.path.exists(path):
         return _load(path, params)
 
-    import jax
-    import jax.numpy as jnp
+    from . import _scenes
 
-    from . import _results, _scenes
-
-    if not float32 and not jax.config.jax_enable_x64:
-        raise RuntimeError("float64 SPH runs need jax_enable_x64 (jax.config.update("
-                           "'jax_enable_x64', True)) before any JAX array is made, or "
-                           "float32=True")
-    if not 0 <= slip < 1:
-        raise ValueError(f"slip must be in [0, 1) for a driven wheel, got {slip}")
-    if not load > 0:
-        raise ValueError(f"load must be positive [N], got {load}")
     t0 = time.perf_counter()
-    scene = _scenes.wheel_test(sp, radius=radius, width=width, load=load, slip=slip,
-                               speed=speed, spacing=spacing, travel=travel, depth=depth,
-                               cfl=cfl, dtype=jnp.float32 if float32 else jnp.float64)
+    scene = _wheel_scene(sp, params)
     state, series = _scenes.run(scene, scene.meta["duration"], frames=frames,
                                 progress=progress, keep_states=True)
-    states = series.pop("states")[-max(1, snapshots):]
-    res = _results.wheel_result(scene, series, states)
-    ns = scene.cfg.n_soil
-    snaps = [{"positions": np.asarray(s.x[:ns], dtype=float),
-              "stress": np.asarray(s.sigma[:ns], dtype=float),
-              "contact_force": _results.contact_forces(s, scene.cfg, scene.soil),
-              "wheel_centre": np.asarray(s.body.centre, dtype=float),
-              "t": float(s.t)} for s in states]
-    summary = res.summary()
-    # trust check: soil next to the end wall should not have been pushed by the bow wave
-    x0, x1 = np.asarray(scene.state.x[:ns], float), np.asarray(state.x[:ns], float)
-    far = x0[:, 0] > x0[:, 0].max() - 0.5 * radius
-    summary["end_wall_displacement_m"] = float(np.abs(x1[far] - x0[far]).max())
-    summary.update(steady_from_s=res.steady_from_s, particles=ns,
-                   wall_particles=scene.cfg.n_wall, steps=int(state.steps),
-                   wall_s=time.perf_counter() - t0)
-    run = WheelRun(summary, {k: np.asarray(res.series[k]) for k in _SERIES}, snaps, params,
-                   float(radius), float(spacing))
-    if path is not None:
-        _save(path, run)
-    return run
+    return _finish_wheel(scene, state, series, params, time.perf_counter() - t0, path)
+
+
+def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float = 0.02,
+               speed: float = 0.5, travel: float = 0.8, depth: float = 0.4, cfl: float = 0.2,
+               radius: float = 0.4154, width: float = 0.285, frames: int = 40,
+               snapshots: int = 8, float32: bool = False, cache_dir: str | None = None,
+               progress: bool = False, batch: bool | None = None) -> list:
+    """Several single-wheel tests, `conditions` a sequence of (load [N], slip [-]); the other
+    arguments as `wheel_run`. Returns the `WheelRun`s in the order of `conditions`.
+
+    Runs found in `cache_dir` load; with `batch` the others go through one batched call
+    (`run_batch`: one vmapped rollout, split over the devices when there are several) where
+    their scenes share a configuration (slips ≤ 0.5: the paper's grid), the rest one at a time.
+    `batch=None` (default) batches on an accelerator and runs one at a time on CPU, where the
+    batch measured slower (benchmarks/bench_sweep.py: 8 runs of the quick grid on 2 cores,
+    batched 1.4× and sharded over two host devices 1.1× the one-at-a-time time).
+    A batched run reports `wall_s` as the batch's wall time divided by its size and `batch`
+    (the number of runs advanced together). Same physics as `wheel_run`, cached under the
+    same key (tests/test_sph.py compares the two).
+    """
+    from . import _scenes
+
+    name, sp = _soil_of(soil)
+    conditions = [(float(w), float(s)) for w, s in conditions]
+    runs, todo = [None] * len(conditions), []
+    for i, (load, slip) in enumerate(conditions):
+        params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl,
+                               radius, width, frames, snapshots, float32)
+        path = _cache_path(cache_dir, "wheel", params)
+        if path is not None and os.path.exists(path):
+            runs[i] = _load(path, params)
+        else:
+            todo.append((i, params, path))
+    if batch is None:
+        import jax
+
+        batch = jax.default_backend() != "cpu"
+    groups = {}
+    for item in todo:
+        scene = _wheel_scene(sp, item[1])
+        groups.setdefault(scene.cfg if batch else len(groups), []).append((item, scene))
+    for members in groups.values():
+        t0 = time.perf_counter()
+        scenes = [scene for _, scene in members]
+        if len(scenes) == 1:
+            out = [_scenes.run(scenes[0], scenes[0].meta["duration"], frames=frames,
+                               progress=progress, keep_states=True)]
+        else:
+            labels = [f"load {p['load']:g} N, slip {p['slip']:g}" for (_, p, _), _ in members]
+            out = _scenes.run_batch(scenes, scenes[0].meta["duration"], frames=frames,
+                                    progress=progress, keep_last=max(1, snapshots),
+                                    labels=labels)
+        wall = (time.perf_counter() - t0) / len(scenes)
+        for ((i, params, path), scene), (state, series) in zip(members, out):
+            runs[i] = _finish_wheel(scene, state, series, params, wall, path, len(scenes))
+    return runs
 
 
 def _save(path, run: WheelRun):

@@ -10,6 +10,7 @@ the failure flags after each frame, records the time series and shows a progress
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import sys
 import time
@@ -277,3 +278,84 @@ def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = Fal
     if keep_states:
         series["states"] = states
     return state, series
+
+
+@functools.partial(jax.jit, static_argnames=("cfg", "n_steps", "checkpoint"))
+def _advance_batch(states, soils, cfg, n_steps, checkpoint):
+    return jax.vmap(lambda st, so: advance(st, so, cfg, n_steps, checkpoint))(states, soils)
+
+
+def _stack(trees):
+    return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *trees)
+
+
+def _batch_sharding(n: int):
+    """A NamedSharding that splits a leading batch axis of `n` over the devices, or None
+    (one device, or a count that does not divide `n`)."""
+    devices = jax.devices()
+    if len(devices) < 2 or n % len(devices):
+        return None
+    mesh = jax.sharding.Mesh(np.array(devices), ("batch",))
+    return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
+
+
+def run_batch(scenes, duration: float, *, frames: int = 50, progress: bool = False,
+              keep_last: int = 0, checkpoint: bool = True, labels=None):
+    """Advance several scenes together: one vmapped call per frame instead of one run each.
+
+    The scenes must share one `Config` (same scene, spacing, bin and time step: a load and slip
+    sweep of `wheel_test` at one speed does, see its time step) and differ only in traced
+    values (the load, the slip and ω, the soil's parameters). With several devices (GPUs, or
+    CPU host devices) whose count divides the batch, the batch axis is split over them.
+    Returns a list of `(final state, series)` as `run` gives them, `series["states"]` holding
+    the last `keep_last` frames' states when `keep_last > 0`. Raises `ValueError` when the
+    configs differ and `SPHError` naming the scene (`labels[i]`, default its index) and the
+    step range when one fails; the others are lost with it (run one at a time to keep them).
+    """
+    scenes = list(scenes)
+    if not scenes:
+        return []
+    cfg = scenes[0].cfg
+    bad = [i for i, sc in enumerate(scenes) if sc.cfg != cfg]
+    if bad:
+        raise ValueError(f"scenes {bad} have another Config than scene 0 (spacing, bin, time "
+                         "step or body differ): run them separately")
+    labels = list(labels) if labels is not None else [str(i) for i in range(len(scenes))]
+    per = cfg.rebuild_every
+    steps_total = max(per, int(round(duration / cfg.dt / per)) * per)
+    steps_frame = max(per, (steps_total // frames) // per * per)
+    n_frames = max(1, steps_total // steps_frame)
+    states = _stack([sc.state for sc in scenes])
+    soils = _stack([sc.soil for sc in scenes])
+    sharding = _batch_sharding(len(scenes))
+    if sharding is not None:
+        states, soils = jax.device_put((states, soils), sharding)
+    rows = {k: [] for k in ("t", "centre", "velocity", "omega", "force", "moment")}
+    kept = []
+    t0 = time.perf_counter()
+    for k in range(n_frames):
+        states = _advance_batch(states, soils, cfg, steps_frame, checkpoint)
+        flags = np.asarray(jax.device_get(jax.lax.stop_gradient(states.flags)))
+        if flags.any():
+            i = int(np.flatnonzero(flags)[0])
+            first = k * steps_frame
+            raise SPHError(f"SPH run {labels[i]} (of a batch of {len(scenes)}) stopped between "
+                           f"steps {first} and {first + steps_frame}: "
+                           f"{describe_flags(int(flags[i]))}")
+        b = states.body
+        for key, val in (("t", states.t), ("centre", b.centre), ("velocity", b.velocity),
+                         ("omega", b.omega), ("force", b.force), ("moment", b.moment)):
+            rows[key].append(val)
+        if keep_last > 0 and k >= n_frames - keep_last:
+            kept.append(states)
+        if progress:
+            _progress(k + 1, n_frames, t0, f"{scenes[0].meta['kind']} ×{len(scenes)}")
+    stacked = {key: np.asarray(jnp.stack(v)) for key, v in rows.items()}  # (frames, batch, …)
+    out = []
+    for i in range(len(scenes)):
+        pick = functools.partial(lambda a, i: a[i], i=i)
+        series = {key: jnp.asarray(v[:, i]) for key, v in stacked.items()}
+        if keep_last > 0:
+            series["states"] = [jax.tree_util.tree_map(pick, st) for st in kept]
+        out.append((jax.tree_util.tree_map(pick, states), series))
+    return out
