@@ -179,7 +179,7 @@ def sph_section(cache):
     for j, delta in enumerate(TOLERANCES_M):
         out.append(f"| {1e3 * delta:.1f} | {np.mean(g[:, :, j, 0]):.2f} | "
                    f"{np.mean(g[:, :, j, 1]):.2f} |")
-    out += ["", "θf moves by hundredths of a degree per millimetre of tolerance, θr by degrees: "
+    out += ["", "θf moves by tenths of a degree per millimetre of tolerance, θr by degrees: "
             "behind the wheel the rebounding clay stays within a fraction of a millimetre of "
             "the rim over several degrees, so the rear-most contact is not a geometric feature "
             "an image can resolve; only a force (stress) threshold defines it. The image "
