@@ -99,7 +99,12 @@ SPH_CONDITIONS = [("clay-w20", load, slip) for load in (5000.0, 7000.0)
 def sph_section(cache):
     """Markdown lines: image path vs direct extraction on SPH wheel snapshots."""
     configs = [("default (paper's blue soil rule)", vision.ExtractionSettings()),
-               ("soil = any colour", vision.ExtractionSettings(soil_colour="any"))]
+               ("soil = any colour", vision.ExtractionSettings(soil_colour="any")),
+               ("any colour, loaded exit (C: rim colour above the lowest band)",
+                vision.ExtractionSettings(soil_colour="any", exit_rule="loaded")),
+               ("any colour, loaded exit, rim band 0.5 px",
+                vision.ExtractionSettings(soil_colour="any", exit_rule="loaded",
+                                          rim_band_px=0.5))]
     rows, frame_rows, geometric = [], [], []
     per_config = {label: {"frame": {"loaded": [], "touching": []}, "run": [], "rejected": 0,
                           "n": 0, "ms": [], "reasons": set()} for label, _ in configs}
@@ -183,7 +188,9 @@ def sph_section(cache):
             "behind the wheel the rebounding clay stays within a fraction of a millimetre of "
             "the rim over several degrees, so the rear-most contact is not a geometric feature "
             "an image can resolve; only a force (stress) threshold defines it. The image "
-            "path's θr is the geometric reach at about one pixel, not the loaded exit angle."]
+            "path's θr (the paper's rule) is the geometric reach at about one pixel, not the "
+            "loaded exit angle; `exit_rule=\"loaded\"` reads the exit from the stress colours "
+            "instead (the rows above)."]
     return out
 
 

@@ -122,11 +122,15 @@ def _bevameter(plan, cache, bar):
 def _image_angles(run):
     """Mean image-path angles [deg] over the accepted snapshots and the count accepted. Soil
     by any colour: on contour renders of the SPH field the loaded soil at the rim is not
-    blue, and the paper's blue rule rejects nearly every frame (benchmarks/results/vision.md)."""
+    blue, and the paper's blue rule rejects nearly every frame. Exit point by the stress
+    colours (`exit_rule="loaded"`), the definition the direct θr uses: the clay behind the
+    wheel stays within a fraction of a millimetre of the rim, and the paper's geometric exit
+    lands 11° behind the loaded one on these runs (benchmarks/results/vision.md)."""
     from . import vision
 
+    settings = vision.ExtractionSettings(soil_colour="any", exit_rule="loaded")
     got = [(r.theta_f_deg, r.theta_m_deg, r.theta_r_deg)
-           for r in run.image_angles(vision.ExtractionSettings(soil_colour="any")) if r.valid]
+           for r in run.image_angles(settings) if r.valid]
     mean = np.mean(got, axis=0) if got else np.full(3, np.nan)
     return tuple(float(a) for a in mean), len(got)
 

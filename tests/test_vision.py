@@ -80,6 +80,43 @@ def test_input_forms_agree(tmp_path):
             (results[0].theta_f_deg, results[0].theta_m_deg, results[0].theta_r_deg), abs=1e-9)
 
 
+def test_loaded_exit_rule_finds_where_the_rim_stress_ends():
+    """`exit_rule="loaded"`: C is the rear-most rim pixel whose colour lies above the lowest
+    contour band. Soil painted in jet's lowest band of 12, a loaded arc on the rim from θl to
+    θf in a mid-scale colour: the contact rule finds the soil's exit θr, the loaded rule θl,
+    each within the pixel tolerance (θl: the arc's end is an angular edge, 1 px / r)."""
+    import matplotlib
+
+    r, tf, tr, tm, tl = 200, 30.0, -15.0, 12.0, -6.0
+    image, truth = vision.draw_contact_image(r, tf, tr, tm, offset=(0.3, 0.4))
+    cx, cy = truth["centre_px"]
+    jet = lambda v: (np.array(matplotlib.colormaps["jet"](v)[:3]) * 255).round()  # noqa: E731
+    cols, rows = np.meshgrid(np.arange(image.shape[1]), np.arange(image.shape[0]))
+    soil = (image[..., 2] == 230) & (image[..., 3] == 255)
+    image[soil, :3] = jet(0.5 / 12)
+    rho = np.hypot(cols - cx, rows - cy)
+    theta = np.degrees(np.arctan2(cols - cx, rows - cy))
+    arc = soil & (rho <= r + 12) & (theta >= tl) & (theta <= tf)
+    image[arc, :3] = jet(6.5 / 12)
+    settings = vision.ExtractionSettings(soil_colour="any")
+    contact = vision.contact_angles_from_image(image, settings)
+    loaded = vision.contact_angles_from_image(
+        image, vision.ExtractionSettings(soil_colour="any", exit_rule="loaded"))
+    assert contact.valid and loaded.valid, (contact.reason, loaded.reason)
+    assert abs(contact.theta_r_deg - tr) <= _tolerance_deg(tr, r)
+    assert abs(loaded.theta_r_deg - tl) <= math.degrees(1.5 / r)
+    assert loaded.theta_f_deg == contact.theta_f_deg            # the entry rule is unchanged
+    # nothing above the lowest band on the rim: invalid with the reason, never a guess
+    chromatic = (image[..., 3] == 255) & ~((image[..., 0] == image[..., 1])
+                                           & (image[..., 1] == image[..., 2]))
+    image[chromatic, :3] = jet(0.5 / 12)
+    none = vision.contact_angles_from_image(
+        image, vision.ExtractionSettings(soil_colour="any", exit_rule="loaded"))
+    assert not none.valid and "no loaded soil" in none.reason
+    with pytest.raises(ValueError, match="exit_rule"):
+        vision.ExtractionSettings(exit_rule="stress")
+
+
 def test_direction_left_on_mirrored_image():
     image, _ = vision.draw_contact_image(150, 30.0, -10.0, 14.0)
     right = vision.contact_angles_from_image(image)

@@ -59,6 +59,12 @@ class ExtractionSettings:
     direction: str = "right"   # travel direction in the image: "right" (+x) or "left"
     soil_colour: str = "blue"  # "blue": the paper's interval; "any": every opaque chromatic
     #                            pixel (S above Otsu's split, or ≥ blue_lower S without one)
+    exit_rule: str = "contact"  # C: "contact": the rear-most soil pixel on the rim (paper);
+    #                             "loaded": the rear-most one whose colour lies above
+    #                             `loaded_level` of `cmap` (a stress threshold, as the direct
+    #                             extraction's; no surface refinement)
+    loaded_level: float = 1.0 / 12.0  # ("loaded") fraction of the colour scale: above the
+    #                                  lowest of 12 contour bands
     min_area_px: int = 50      # smaller soil / tire regions count as absent
 
     def __post_init__(self):
@@ -67,6 +73,10 @@ class ExtractionSettings:
                              f"{self.max_stress_rule!r}")
         if self.soil_colour not in ("blue", "any"):
             raise ValueError(f"soil_colour must be 'blue' or 'any', got {self.soil_colour!r}")
+        if self.exit_rule not in ("contact", "loaded"):
+            raise ValueError(f"exit_rule must be 'contact' or 'loaded', got {self.exit_rule!r}")
+        if not 0 <= self.loaded_level < 1:
+            raise ValueError(f"loaded_level must be in [0, 1), got {self.loaded_level}")
         if self.direction not in ("right", "left"):
             raise ValueError(f"direction must be 'right' or 'left', got {self.direction!r}")
         if not 0 < self.rmse_tolerance < 1:
@@ -316,12 +326,22 @@ def contact_angles_from_image(image, settings: ExtractionSettings | None = None,
         return invalid("soil does not touch the rim ahead of the wheel centre", centre, float(r),
                        rmse)
     i_a = np.flatnonzero(ahead)[np.argmin(by[ahead])]
-    i_c = np.argmin(bx * sign_x)
+    if settings.exit_rule == "loaded":
+        level = _colormap_level(rgb[by.astype(int), bx.astype(int)], settings.cmap) / 255.0
+        loaded = np.flatnonzero(level > settings.loaded_level)
+        if not loaded.size:
+            return invalid("no loaded soil on the rim (every rim pixel in the lowest "
+                           f"{settings.loaded_level:.3g} of the colour map)", centre, float(r),
+                           rmse)
+        i_c = loaded[np.argmin(bx[loaded] * sign_x)]
+    else:
+        i_c = np.argmin(bx * sign_x)
     entry, exit_ = (float(bx[i_a]), float(by[i_a])), (float(bx[i_c]), float(by[i_c]))
     if settings.refine_px > 0:
         surface = soil_contour.reshape(-1, 2).astype(float)
         entry = _refine_on_circle(entry, surface, soil, centre, r, settings)
-        exit_ = _refine_on_circle(exit_, surface, soil, centre, r, settings)
+        if settings.exit_rule == "contact":
+            exit_ = _refine_on_circle(exit_, surface, soil, centre, r, settings)
 
     # 4. maximum-stress point
     hsv_box = hsv[box]
