@@ -240,6 +240,24 @@ def _progress(done, total, t0, label):
     sys.stderr.flush()
 
 
+_SERIES_KEYS = ("t", "centre", "velocity", "omega", "force", "moment")
+
+
+def _frame_row(state: State):
+    """The series values of one frame, in `_SERIES_KEYS` order (batched states: per run)."""
+    b = state.body
+    return state.t, b.centre, b.velocity, b.omega, b.force, b.moment
+
+
+def _frame_steps(cfg: Config, duration: float, frames: int):
+    """(steps per frame, number of frames): whole neighbour-rebuild chunks covering
+    `duration` [s] in about `frames` frames."""
+    per = cfg.rebuild_every
+    steps_total = max(per, int(round(duration / cfg.dt / per)) * per)
+    steps_frame = max(per, (steps_total // frames) // per * per)
+    return steps_frame, max(1, steps_total // steps_frame)
+
+
 def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = False,
         soil: SPHSoil | None = None, keep_states: bool = False, checkpoint: bool = True):
     """Advance `scene` by `duration` [s] in `frames` frames; returns (final state, series).
@@ -250,12 +268,9 @@ def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = Fal
     when a failure flag is raised. `soil` overrides the scene's (for derivatives)."""
     cfg = scene.cfg
     soil = scene.soil if soil is None else soil
-    per = cfg.rebuild_every
-    steps_total = max(per, int(round(duration / cfg.dt / per)) * per)
-    steps_frame = max(per, (steps_total // frames) // per * per)
-    n_frames = max(1, steps_total // steps_frame)
+    steps_frame, n_frames = _frame_steps(cfg, duration, frames)
     state = scene.state
-    rows = {k: [] for k in ("t", "centre", "velocity", "omega", "force", "moment")}
+    rows = {k: [] for k in _SERIES_KEYS}
     states = []
     t0 = time.perf_counter()
     for k in range(n_frames):
@@ -266,9 +281,7 @@ def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = Fal
             raise SPHError(f"SPH run stopped between steps {first} and {first + steps_frame} "
                            f"(t ≤ {float(jax.lax.stop_gradient(state.t)):.4f} s): "
                            f"{describe_flags(flags)}")
-        b = state.body
-        for key, val in (("t", state.t), ("centre", b.centre), ("velocity", b.velocity),
-                         ("omega", b.omega), ("force", b.force), ("moment", b.moment)):
+        for key, val in zip(_SERIES_KEYS, _frame_row(state)):
             rows[key].append(val)
         if keep_states:
             states.append(state)
@@ -321,16 +334,13 @@ def run_batch(scenes, duration: float, *, frames: int = 50, progress: bool = Fal
         raise ValueError(f"scenes {bad} have another Config than scene 0 (spacing, bin, time "
                          "step or body differ): run them separately")
     labels = list(labels) if labels is not None else [str(i) for i in range(len(scenes))]
-    per = cfg.rebuild_every
-    steps_total = max(per, int(round(duration / cfg.dt / per)) * per)
-    steps_frame = max(per, (steps_total // frames) // per * per)
-    n_frames = max(1, steps_total // steps_frame)
+    steps_frame, n_frames = _frame_steps(cfg, duration, frames)
     states = _stack([sc.state for sc in scenes])
     soils = _stack([sc.soil for sc in scenes])
     sharding = _batch_sharding(len(scenes))
     if sharding is not None:
         states, soils = jax.device_put((states, soils), sharding)
-    rows = {k: [] for k in ("t", "centre", "velocity", "omega", "force", "moment")}
+    rows = {k: [] for k in _SERIES_KEYS}
     kept = []
     t0 = time.perf_counter()
     for k in range(n_frames):
@@ -342,9 +352,7 @@ def run_batch(scenes, duration: float, *, frames: int = 50, progress: bool = Fal
             raise SPHError(f"SPH run {labels[i]} (of a batch of {len(scenes)}) stopped between "
                            f"steps {first} and {first + steps_frame}: "
                            f"{describe_flags(int(flags[i]))}")
-        b = states.body
-        for key, val in (("t", states.t), ("centre", b.centre), ("velocity", b.velocity),
-                         ("omega", b.omega), ("force", b.force), ("moment", b.moment)):
+        for key, val in zip(_SERIES_KEYS, _frame_row(states)):
             rows[key].append(val)
         if keep_last > 0 and k >= n_frames - keep_last:
             kept.append(states)
