@@ -58,6 +58,7 @@ def test_missing_values_still_recover(clean):
         assert np.all(np.isnan(res.residuals[q][drop[q]]))
 
 
+@pytest.mark.slow  # identifiability path; recovery and coverage stay fast
 def test_single_width_no_plates_warns_and_fits_the_combination(clean):
     obs, _ = clean
     res = inv.fit(obs, None, soil=_start()[0], angles=_start()[1])

@@ -30,6 +30,7 @@ def soil_with(name, value):
 # warm start
 
 
+@pytest.mark.slow  # a speed feature (fewer iterations); the vehicle's answers stay fast
 def test_warm_start_agrees_and_takes_fewer_iterations():
     loads = jnp.array([4000.0, 5000.0, 6500.0, 8000.0])
     slips = jnp.array([0.05, 0.2, 0.35, 0.6])
