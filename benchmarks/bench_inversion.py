@@ -8,8 +8,10 @@ optimum found by diffterra LM, reached by all solvers at equal cost).
 
 Rows, all on the same data, the same scaled residual function (diffterra's model, jitted) and
 the same start:
-- diffterra `inverse.fit` (jaxopt LM, Jacobian by forward-mode implicit differentiation, whole
-  loop compiled; time includes the covariance and identifiability analysis);
+- diffterra `inverse.fit` (default "lm": Levenberg–Marquardt stepped on the host around one
+  compiled call returning residuals and Jacobian, the Jacobian by forward-mode implicit
+  differentiation; time includes the covariance and identifiability analysis), and
+  `solver="jaxopt-lm"` (jaxopt's LM, the same iteration compiled as one loop);
 - `scipy.optimize.least_squares` (method "trf" and "lm") with finite-difference Jacobians
   ("2-point"), the residual called from Python per evaluation;
 - the same with diffterra's exact Jacobian (jitted jacfwd) passed to SciPy, which separates the
@@ -17,6 +19,8 @@ the same start:
 - the conventional workflow (noise-free data only, one run): `least_squares` "trf" with
   finite differences on a plain SciPy model of the same equations (quad + brentq,
   `tests/scipy_reference.py`, epsrel 1e-10).
+
+A first table times the first fit of a process (compilation included) for both LM drivers.
 
     python benchmarks/bench_inversion.py [--repeat 5] [--out benchmarks/results/inversion.md]
 """
@@ -64,6 +68,27 @@ def problems(noise):
     return out
 
 
+OURS = "diffterra LM (host loop, compiled model + implicit-AD Jacobian)"
+
+
+def first_fits():
+    """Wall time of the first fit of each LM driver in this process (compile included), on
+    the 20 % clay's noise-free grid; the parameters' largest relative difference."""
+    _, obs, plates, _, start = problems(0.0)[1]
+    soil, angles = as_pytrees(start)
+    out = {}
+    for solver in ("lm", "jaxopt-lm"):
+        t0 = time.perf_counter()
+        f = inv.fit(obs, plates, soil=soil, angles=angles, solver=solver)
+        first = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        inv.fit(obs, plates, soil=soil, angles=angles, solver=solver)
+        out[solver] = (first, time.perf_counter() - t0, f)
+    diff = max(abs(out["lm"][2].params[k] / out["jaxopt-lm"][2].params[k] - 1)
+               for k in DEFAULT_FREE)
+    return out, diff
+
+
 def best_of(fn, repeat):
     fn()  # compile / warm up
     times = []
@@ -83,7 +108,14 @@ def run(noise, repeat, scipy_model):
                 for _, o, p, _, s in probs]
     t, fits = best_of(ours, repeat)
     reference = [{k: f.params[k] for k in DEFAULT_FREE} for f in fits]
-    rows["diffterra LM (jaxopt, implicit-AD Jacobian)"] = (
+    rows[OURS] = (
+        t, sum(f.iterations for f in fits), [f.params for f in fits], [f.cost for f in fits])
+
+    def jaxopt_lm():
+        return [inv.fit(o, p, soil=as_pytrees(s)[0], angles=as_pytrees(s)[1],
+                        solver="jaxopt-lm") for _, o, p, _, s in probs]
+    t, fits = best_of(jaxopt_lm, repeat)
+    rows["diffterra jaxopt LM (whole loop compiled)"] = (
         t, sum(f.iterations for f in fits), [f.params for f in fits], [f.cost for f in fits])
 
     for label, method, exact in (("SciPy least_squares trf, FD Jacobian", "trf", False),
@@ -177,11 +209,18 @@ def main(argv=None):
              f"{args.repeat} runs after compilation; `python benchmarks/bench_inversion.py`.",
              "", "Iterations: LM iterations for diffterra; residual evaluations (nfev, "
              "excluding Jacobian evaluations) for SciPy.", ""]
+    firsts, diff = first_fits()
+    lines += ["## First fit of a process (compilation included), 20 % clay grid, noise-free", "",
+              "| LM driver | first fit [s] | second fit [s] | iterations |", "|---|---:|---:|---:|"]
+    for solver, (first, second, f) in firsts.items():
+        lines.append(f"| {solver} | {first:.1f} | {second:.2f} | {f.iterations} |")
+    lines += ["", f"Largest relative difference between the two drivers' parameters: {diff:.1e}.",
+              ""]
     for noise, title in ((0.0, "noise-free data; error = max relative error against the truth"),
                          (0.01, "1 % / 0.5° noise; error = max relative difference from "
                           "diffterra's optimum")):
         res = run(noise, args.repeat, not args.no_scipy_model)
-        base = res["diffterra LM (jaxopt, implicit-AD Jacobian)"][0]
+        base = res[OURS][0]
         lines += [f"## {title}", "",
                   "| solver | time [s] | × diffterra time | iterations / nfev | error | "
                   "total cost |", "|---|---:|---:|---:|---:|---:|"]

@@ -60,8 +60,9 @@ def _parser():
     p.add_argument("--method", choices=("joint", "linear", "both"), default="both",
                    help="joint least squares, the paper's linear fit (eqs. 29–30 + plate "
                         "regression), or both (default)")
-    p.add_argument("--solver", choices=("lm", "lbfgs", "adam"), default="lm",
-                   help="joint-fit solver: jaxopt Levenberg–Marquardt (default) or optax")
+    p.add_argument("--solver", choices=("lm", "jaxopt-lm", "lbfgs", "adam"), default="lm",
+                   help="joint-fit solver: Levenberg–Marquardt (default; jaxopt-lm: jaxopt's, "
+                        "compiled as one loop) or optax's lbfgs / adam")
     p.add_argument("--loss", choices=("linear", "soft_l1", "huber", "cauchy"), default="linear",
                    help="robust loss for outliers (default: plain least squares)")
     p.add_argument("--f-scale", type=float, default=3.0,
@@ -342,7 +343,7 @@ def _run(args):
                               "shear-test values with --init")
     if args.method in ("joint", "both"):
         if not quiet:
-            print("joint fit: compiling the model and solver (first call, ~20–40 s)...",
+            print("joint fit: compiling the model and its Jacobian (first call, ~10–20 s)...",
                   file=sys.stderr, flush=True)
         t0 = time.perf_counter()
         try:

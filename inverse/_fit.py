@@ -101,6 +101,10 @@ def _robust(r, loss, f_scale):
 
 def _scaled_residuals(values, data: _Data, config: _Config):
     wheel_pred, plate_pred, _ = _predict(values, data, config.quadrature)
+    return _residuals_from(wheel_pred, plate_pred, data, config)
+
+
+def _residuals_from(wheel_pred, plate_pred, data: _Data, config: _Config):
     r_wheel = jnp.where(data.mask > 0, (wheel_pred - data.observed) * data.inv_scale, 0.0)
     r_plate = (plate_pred - data.plate_pressure) * data.plate_inv_scale
     r = jnp.concatenate([r_wheel.reshape(-1), r_plate])
@@ -120,29 +124,72 @@ def residual_fn(config: _Config):
     return residual_u
 
 
+def _residuals_and_predictions(theta, data: _Data, config: _Config):
+    """(r̃, (r̃, wheel predictions, plate predictions, status)) at the free physical values θ:
+    one model evaluation gives both the residuals and what the analysis reports."""
+    transform = config.transform
+    values = dict(transform.fixed)
+    values.update(zip(transform.free, (theta[i] for i in range(len(transform.free)))))
+    wheel_pred, plate_pred, status = _predict(values, data, config.quadrature)
+    r = _residuals_from(wheel_pred, plate_pred, data, config)
+    return r, (r, wheel_pred, plate_pred, status)
+
+
 @functools.lru_cache(maxsize=16)
 def _compiled(config: _Config):
-    transform = config.transform
-    residual_u = residual_fn(config)
+    """`run(u0, data)` → dict(u, theta, residuals, jacobian (∂r̃/∂θ), wheel_pred, plate_pred,
+    status, iterations, converged).
 
-    def residual_theta(theta, data):
-        values = dict(transform.fixed)
-        values.update(zip(transform.free, (theta[i] for i in range(len(transform.free)))))
-        return _scaled_residuals(values, data, config)
+    The model and its Jacobian are compiled once, as one function of θ (forward mode through
+    the implicit sinkage solve). Levenberg–Marquardt (jaxopt, driven from Python) calls it once
+    per trial point: r̃(u) and J_u = J_θ · ∂θ/∂u (∂θ/∂u of the parameter transform, a small
+    function of its own). Compiling the solver loop with the model inside took 2.5–3× longer
+    (each place jaxopt evaluates the residual or the Jacobian is a copy of the model in the
+    program). The optax solvers keep their compiled loop (they need only the gradient)."""
+    transform = config.transform
+    model = jax.jit(jax.jacfwd(functools.partial(_residuals_and_predictions, config=config),
+                               has_aux=True))
+
+    def theta_of_u(u):
+        theta = _free_vector(transform.to_physical(u), transform.free)
+        return theta, theta
+
+    chart = jax.jit(jax.jacfwd(theta_of_u, has_aux=True))
+
+    def analysis(u, data):
+        dtheta_du, theta = chart(u)
+        jac, (r, wheel_pred, plate_pred, status) = model(theta, data)
+        return dict(u=u, theta=theta, residuals=r, jacobian=jac, wheel_pred=wheel_pred,
+                    plate_pred=plate_pred, status=status, jac_u=jac @ dtheta_du)
+
+    if config.solver == "lm":
+        def run(u0, data):
+            u, iterations, converged = _solvers.levenberg_marquardt_host(
+                _memoised(lambda u: analysis(u, data)), u0, config.settings)
+            return {**analysis(u, data), "iterations": iterations, "converged": converged}
+        return run
+
+    residual_u = residual_fn(config)
+    solve = jax.jit(lambda u0, data: _solvers.run(config.solver, residual_u, u0, data,
+                                                  config.settings))
 
     def run(u0, data):
-        u, iterations, converged = _solvers.run(config.solver, residual_u, u0, data,
-                                                config.settings)
-        values = transform.to_physical(u)
-        theta = _free_vector(values, transform.free)
-        r = residual_theta(theta, data)
-        jac = jax.jacfwd(residual_theta)(theta, data)
-        wheel_pred, plate_pred, status = _predict(values, data, config.quadrature)
-        return dict(u=u, theta=theta, residuals=r, jacobian=jac, wheel_pred=wheel_pred,
-                    plate_pred=plate_pred, status=status, iterations=iterations,
-                    converged=converged)
+        u, iterations, converged = solve(u0, data)
+        return {**analysis(u, data), "iterations": iterations, "converged": converged}
+    return run
 
-    return jax.jit(run)
+
+def _memoised(point):
+    """`point(u)` remembered for the last u (jaxopt asks for the residual and the Jacobian
+    at the same trial point separately)."""
+    last = {}
+
+    def at(u):
+        key = np.asarray(u).tobytes()
+        if last.get("key") != key:
+            last.update(key=key, value=point(u))
+        return last["value"]
+    return at
 
 
 # ---------------------------------------------------------------------------------------------
@@ -295,7 +342,9 @@ def fit(observations: Observations, plates: PlateCurves | None = None, *,
     - `weights`: per-quantity multipliers of the squared residuals (a number or per-row array).
     - `loss`: "linear" (least squares) or a robust "soft_l1", "huber", "cauchy" with
       `f_scale` in scale units (residuals beyond about f_scale·scale are down-weighted).
-    - `solver`: "lm" (jaxopt Levenberg–Marquardt, default), "lbfgs" or "adam" (optax);
+    - `solver`: "lm" (Levenberg–Marquardt around one compiled model + Jacobian, default),
+      "jaxopt-lm" (jaxopt's, the same iteration compiled as one loop: slower to compile),
+      "lbfgs" or "adam" (optax);
       `settings`: `SolverSettings`.
     - `absolute_scales`: if True the scales are taken as the true standard deviations
       (covariance (JᵀJ)⁻¹); otherwise (default) the covariance is rescaled by the residual

@@ -1,10 +1,15 @@
-"""Minimisers of ½‖r(u)‖² over the unconstrained vector u, all jit-compatible.
+"""Minimisers of ½‖r(u)‖² over the unconstrained vector u.
 
-jaxopt is in maintenance mode, so this is the only module that imports it: replacing the
-Levenberg–Marquardt solver later touches nothing else. optax's L-BFGS and Adam are the
-alternatives (`solver="lbfgs"` / `"adam"`).
+- "lm" (default): Levenberg–Marquardt stepped on the host around one compiled model call that
+  returns the residuals and their Jacobian (`levenberg_marquardt_host`); compiling the model
+  once instead of once per place a solver loop evaluates it cuts the first fit's compile time
+  about threefold (`python benchmarks/bench_inversion.py --compile`).
+- "jaxopt-lm": jaxopt's Levenberg–Marquardt, the same iteration compiled as one loop with the
+  model inside (the reference the host loop is tested against). jaxopt is in maintenance mode,
+  so this is the only module that imports it.
+- "lbfgs", "adam": optax, compiled loops (they need only the gradient).
 
-Each solver is `run(residual_fn, u0, data, settings) -> (u, iterations, converged)`.
+The compiled ones are `run(residual_fn, u0, data, settings) -> (u, iterations, converged)`.
 """
 
 from __future__ import annotations
@@ -14,8 +19,9 @@ import warnings
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-SOLVERS = ("lm", "lbfgs", "adam")
+SOLVERS = ("lm", "jaxopt-lm", "lbfgs", "adam")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -23,7 +29,7 @@ class SolverSettings:
     """Static solver options.
 
     - `maxiter`: iteration cap (default per solver: LM 100, L-BFGS 500, Adam 5000);
-    - `xtol`: LM stops when a step changes u by ≤ xtol·(‖u‖ + xtol);
+    - `xtol`: LM stops when a step changes u by ≤ xtol·(‖u‖ − xtol) (jaxopt's form);
     - `gtol`: stop when the gradient of the cost w.r.t. u is ≤ gtol (∞-norm for LM, 2-norm
       for the optax solvers);
     - `damping`: LM's initial damping relative to max diag(JᵀJ) (Madsen–Nielsen's τ; jaxopt's
@@ -39,14 +45,16 @@ class SolverSettings:
     learning_rate: float = 0.02
 
 
-_DEFAULT_MAXITER = {"lm": 100, "lbfgs": 500, "adam": 5000}
+_DEFAULT_MAXITER = {"lm": 100, "jaxopt-lm": 100, "lbfgs": 500, "adam": 5000}
 
 
 def run(solver: str, residual_fn, u0, data, settings: SolverSettings):
-    if solver not in SOLVERS:
-        raise ValueError(f"unknown solver {solver!r}; choose from {', '.join(SOLVERS)}")
+    """A compiled solver loop (every solver but the host-stepped "lm")."""
+    if solver not in SOLVERS or solver == "lm":
+        raise ValueError(f"no compiled loop for solver {solver!r}; choose from "
+                         f"{', '.join(SOLVERS[1:])}")
     maxiter = settings.maxiter or _DEFAULT_MAXITER[solver]
-    return {"lm": _levenberg_marquardt, "lbfgs": _lbfgs, "adam": _adam}[solver](
+    return {"jaxopt-lm": _levenberg_marquardt, "lbfgs": _lbfgs, "adam": _adam}[solver](
         residual_fn, u0, data, settings, maxiter)
 
 
@@ -61,6 +69,65 @@ def _levenberg_marquardt(residual_fn, u0, data, settings, maxiter):
         damping_parameter=settings.damping, implicit_diff=False, jit=True)
     u, state = lm.run(u0, data)
     return u, state.iter_num, state.iter_num < maxiter
+
+
+def levenberg_marquardt_host(point, u0, settings: SolverSettings):
+    """Levenberg–Marquardt stepped on the host around a compiled model: `point(u)` returns a
+    dict with the residual vector "residuals" and the Jacobian "jac_u" ∂r/∂u, both from one
+    compiled call. Returns (u, iterations, converged).
+
+    The same iteration as `jaxopt.LevenbergMarquardt` (`materialize_jac=True`, Cholesky,
+    stop_criterion "madsen-nielsen"; Madsen & Nielsen, *Introduction to Optimization and Data
+    Fitting*, 2010, sec. 6.2): damping μ₀ = τ·max diag(JᵀJ); step (JᵀJ + μI)δ = −Jᵀr; gain
+    ratio ϱ = (F − F_new)/(½δᵀ(μδ − Jᵀr)); accept if ϱ > 0 and μ ← μ·max(1/3, 1 − (2ϱ − 1)³),
+    else μ ← 2^k μ. Stop when ‖Jᵀr‖∞ ≤ gtol or ‖δ‖ ≤ xtol(‖u‖ − xtol) (jaxopt's form), after
+    at least one step. The 6 × 6 algebra runs in float64 NumPy; jaxopt's own loop, run from
+    Python, spent ~10 ms per iteration dispatching small operations."""
+    maxiter = settings.maxiter or _DEFAULT_MAXITER["lm"]
+    cap = 2.0**32
+
+    def evaluate(u):
+        out = point(jnp.asarray(u, u0.dtype))
+        r = np.asarray(out["residuals"], np.float64)
+        jac = np.asarray(out["jac_u"], np.float64)
+        return r, jac.T @ jac, jac.T @ r
+
+    u = np.asarray(u0, np.float64)
+    r, jtj, g = evaluate(u)
+    mu = settings.damping * float(np.max(np.diag(jtj)))
+    nu = 2.0
+    k = 0
+    while k < maxiter:
+        cost = 0.5 * float(r @ r)
+        a = jtj + mu * np.eye(u.size)
+        try:
+            delta = -_cho_solve(a, g)
+        except np.linalg.LinAlgError:  # not positive definite in floating point
+            delta = -np.linalg.lstsq(a, g, rcond=None)[0]
+        k += 1
+        u_new = u + delta
+        r_new, jtj_new, g_new = evaluate(u_new)
+        denom = 0.5 * float(delta @ (mu * delta - g))
+        ok = denom != 0 and np.all(np.isfinite(jtj_new)) and np.all(np.isfinite(g_new))
+        # a trial point whose Jacobian is not finite is rejected (the damping grows)
+        gain = (cost - 0.5 * float(r_new @ r_new)) / denom if ok else -1.0
+        if gain > 0:
+            u, r, jtj, g = u_new, r_new, jtj_new, g_new
+            mu *= max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3)
+            nu = 2.0
+        else:
+            mu = min(mu * nu, cap)
+            nu = min(2.0 * nu, cap)
+        if (np.max(np.abs(g)) <= settings.gtol
+                or np.linalg.norm(delta) <= settings.xtol * (np.linalg.norm(u) - settings.xtol)):
+            break
+    return jnp.asarray(u, u0.dtype), k, k < maxiter
+
+
+def _cho_solve(a, b):
+    """Solve a x = b for symmetric positive definite a (Cholesky)."""
+    low = np.linalg.cholesky(a)
+    return np.linalg.solve(low.T, np.linalg.solve(low, b))
 
 
 def _cost(residual_fn):

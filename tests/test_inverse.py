@@ -146,6 +146,22 @@ def test_lbfgs_agrees_with_lm():
     assert lb.cost == pytest.approx(lm.cost, rel=1e-9)
 
 
+def test_host_lm_takes_jaxopts_steps():
+    """The default "lm" (stepped on the host around one compiled model + Jacobian) follows
+    jaxopt's compiled Levenberg–Marquardt: same minimum, iteration counts within a few (the
+    stopping test is checked at a slightly different point of the iteration)."""
+    obs, plates = synthetic_dataset(noise=0.01, angle_noise=math.radians(0.5), seed=7)
+    kw = dict(soil=_start()[0], angles=_start()[1])
+    host = inv.fit(obs, plates, **kw)
+    ref = inv.fit(obs, plates, solver="jaxopt-lm", **kw)
+    assert host.converged and ref.converged
+    for p in SIX:
+        assert host.params[p] == pytest.approx(ref.params[p], rel=1e-8), p
+        assert host.stderr[p] == pytest.approx(ref.stderr[p], rel=1e-6), p
+    assert host.cost == pytest.approx(ref.cost, rel=1e-10)
+    assert abs(host.iterations - ref.iterations) <= 3, (host.iterations, ref.iterations)
+
+
 @pytest.mark.slow
 def test_adam_reaches_the_lm_minimum():
     obs, plates = synthetic_dataset(noise=0.01, angle_noise=math.radians(0.5), seed=7)
