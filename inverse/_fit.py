@@ -141,11 +141,12 @@ def _compiled(config: _Config):
     status, iterations, converged).
 
     The model and its Jacobian are compiled once, as one function of θ (forward mode through
-    the implicit sinkage solve). Levenberg–Marquardt (jaxopt, driven from Python) calls it once
-    per trial point: r̃(u) and J_u = J_θ · ∂θ/∂u (∂θ/∂u of the parameter transform, a small
-    function of its own). Compiling the solver loop with the model inside took 2.5–3× longer
-    (each place jaxopt evaluates the residual or the Jacobian is a copy of the model in the
-    program). The optax solvers keep their compiled loop (they need only the gradient)."""
+    the implicit sinkage solve). The default Levenberg–Marquardt, stepped on the host
+    (`_solvers.levenberg_marquardt_host`), calls it once per trial point for r̃(u) and
+    J_u = J_θ · ∂θ/∂u (∂θ/∂u of the parameter transform, a small function of its own).
+    jaxopt's loop compiled with the model inside ("jaxopt-lm") took 2.6× longer to compile:
+    each place it evaluates the residual or the Jacobian is a copy of the model in the
+    program. The other solvers keep their compiled loop."""
     transform = config.transform
     model = jax.jit(jax.jacfwd(functools.partial(_residuals_and_predictions, config=config),
                                has_aux=True))
@@ -165,7 +166,7 @@ def _compiled(config: _Config):
     if config.solver == "lm":
         def run(u0, data):
             u, iterations, converged = _solvers.levenberg_marquardt_host(
-                _memoised(lambda u: analysis(u, data)), u0, config.settings)
+                lambda u: analysis(u, data), u0, config.settings)
             return {**analysis(u, data), "iterations": iterations, "converged": converged}
         return run
 
@@ -177,19 +178,6 @@ def _compiled(config: _Config):
         u, iterations, converged = solve(u0, data)
         return {**analysis(u, data), "iterations": iterations, "converged": converged}
     return run
-
-
-def _memoised(point):
-    """`point(u)` remembered for the last u (jaxopt asks for the residual and the Jacobian
-    at the same trial point separately)."""
-    last = {}
-
-    def at(u):
-        key = np.asarray(u).tobytes()
-        if last.get("key") != key:
-            last.update(key=key, value=point(u))
-        return last["value"]
-    return at
 
 
 # ---------------------------------------------------------------------------------------------
