@@ -3,7 +3,7 @@
 - "lm" (default): Levenberg–Marquardt stepped on the host around one compiled model call that
   returns the residuals and their Jacobian (`levenberg_marquardt_host`); compiling the model
   once instead of once per place a solver loop evaluates it cuts the first fit's compile time
-  about threefold (`python benchmarks/bench_inversion.py --compile`).
+  about 2.6-fold (`python benchmarks/bench_inversion.py`, its first table).
 - "jaxopt-lm": jaxopt's Levenberg–Marquardt, the same iteration compiled as one loop with the
   model inside (the reference the host loop is tested against). jaxopt is in maintenance mode,
   so this is the only module that imports it.
