@@ -22,6 +22,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
+from _report import write_report  # noqa: E402
 
 from diffterra import sph, vision  # noqa: E402
 
@@ -88,11 +89,7 @@ def main(argv=None):
         lines.append(f"| {slip:g} | {1e3 * summary['sinkage_m']:.1f} | {summary['steady']} | "
                      f"{fmt(np.nanstd(direct, 0))} | "
                      f"{fmt(np.nanstd(img['rim band 0.5 px'], 0))} |")
-    text = "\n".join(lines)
-    print(text)
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    with open(args.out, "w") as f:
-        f.write(text + "\n")
+    write_report(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -40,6 +40,7 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
 import scipy.optimize as so  # noqa: E402
+from _report import write_report  # noqa: E402
 
 import diffterra as dt  # noqa: E402
 import diffterra.presets as P  # noqa: E402
@@ -227,11 +228,7 @@ def main(argv=None):
         for label, (t, it, e, c) in res.items():
             lines.append(f"| {label} | {t:.3f} | {t / base:.1f} | {it} | {e:.1e} | {c:.4g} |")
         lines.append("")
-    text = "\n".join(lines)
-    print(text)
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    with open(args.out, "w") as f:
-        f.write(text + "\n")
+    write_report(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -31,6 +31,7 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
+from _report import write_report  # noqa: E402
 
 from diffterra import sph  # noqa: E402
 
@@ -181,10 +182,7 @@ def main(argv=None):
     lines += ["", f"Peak resident memory of the benchmark process: {peak_mb:.0f} MB.", "",
               "Targets (issue): ≥ 1e6 particle-steps/s float32 on 2 cores; a steady wheel "
               "result in ≤ 60 s on CPU; ≥ 1e8 on an H100 (no GPU in this run)."]
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    with open(args.out, "w") as f:
-        f.write("\n".join(lines) + "\n")
-    print(f"wrote {args.out}")
+    write_report(lines, args.out, echo=False)
 
 
 if __name__ == "__main__":

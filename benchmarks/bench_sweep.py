@@ -21,6 +21,8 @@ import subprocess
 import sys
 import time
 
+from _report import write_report
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 KW = dict(spacing=0.04, speed=0.5, travel=0.3, cfl=0.3, frames=20, snapshots=5)
 CONDITIONS = [(w, s) for w in (5000.0, 7000.0) for s in (0.1, 0.2, 0.3, 0.4)]
@@ -82,12 +84,7 @@ def main(argv=None):
                      f"{rel(r, 'drawbar_pull_N'):.1e} |")
     lines += ["", "`diffterra.sph.wheel_runs(batch=None)` (the calibration's default) batches "
               "only on an accelerator: on this CPU one at a time is faster."]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    with open(args.out, "w") as f:
-        f.write(text)
-    print(f"wrote {args.out}")
+    write_report(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -35,6 +35,7 @@ sys.path.insert(0, os.path.join(HERE, "..", "examples"))
 
 import scipy_reference as ref  # noqa: E402
 import vehicle as ex  # noqa: E402
+from _report import write_report  # noqa: E402
 
 import diffterra as dt  # noqa: E402
 from diffterra import vehicle as V  # noqa: E402
@@ -130,11 +131,7 @@ def main(argv=None):
     lines += ["", f"SciPy loop / diffterra forward: {t_scipy / n / (t_fwd / steps):.0f}× per "
               "step (the SciPy distance over its steps agrees to the stated relative "
               "difference; it uses quad at epsrel 1e-8)."]
-    text = "\n".join(lines)
-    print(text)
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    with open(args.out, "w") as f:
-        f.write(text + "\n")
+    write_report(lines, args.out)
     return 0 if math.isfinite(err) else 1
 
 

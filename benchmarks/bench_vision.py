@@ -33,6 +33,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
+from _report import write_report  # noqa: E402
 
 import diffterra.presets as P  # noqa: E402
 from diffterra import sph, vision  # noqa: E402
@@ -319,10 +320,7 @@ def main(argv=None):
     ]
     if args.sph:
         lines += sph_section(args.cache or sph.default_cache_dir())
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    with open(args.out, "w") as f:
-        f.write("\n".join(lines) + "\n")
-    print(f"wrote {args.out}")
+    write_report(lines, args.out, echo=False)
 
 
 if __name__ == "__main__":
