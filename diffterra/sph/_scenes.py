@@ -258,6 +258,17 @@ def _frame_steps(cfg: Config, duration: float, frames: int):
     return steps_frame, max(1, steps_total // steps_frame)
 
 
+def _check_flags(state, frame, steps_frame, where):
+    """Raise `SPHError` naming the steps of `frame`, `where(i)` (i: the first failing run of a
+    batch, 0 for a single run) and the flags' causes, if any run's failure flags are set."""
+    flags = np.atleast_1d(np.asarray(jax.device_get(jax.lax.stop_gradient(state.flags))))
+    if flags.any():
+        i = int(np.flatnonzero(flags)[0])
+        first = frame * steps_frame
+        raise SPHError(f"SPH run stopped between steps {first} and {first + steps_frame} "
+                       f"{where(i)}: {describe_flags(int(flags[i]))}")
+
+
 def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = False,
         soil: SPHSoil | None = None, keep_states: bool = False, checkpoint: bool = True):
     """Advance `scene` by `duration` [s] in `frames` frames; returns (final state, series).
@@ -275,12 +286,8 @@ def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = Fal
     t0 = time.perf_counter()
     for k in range(n_frames):
         state = advance(state, soil, cfg, steps_frame, checkpoint)
-        flags = int(jax.device_get(jax.lax.stop_gradient(state.flags)))
-        if flags:
-            first = k * steps_frame
-            raise SPHError(f"SPH run stopped between steps {first} and {first + steps_frame} "
-                           f"(t ≤ {float(jax.lax.stop_gradient(state.t)):.4f} s): "
-                           f"{describe_flags(flags)}")
+        _check_flags(state, k, steps_frame,
+                     lambda i: f"(t ≤ {float(jax.lax.stop_gradient(state.t)):.4f} s)")
         for key, val in zip(_SERIES_KEYS, _frame_row(state)):
             rows[key].append(val)
         if keep_states:
@@ -345,13 +352,8 @@ def run_batch(scenes, duration: float, *, frames: int = 50, progress: bool = Fal
     t0 = time.perf_counter()
     for k in range(n_frames):
         states = _advance_batch(states, soils, cfg, steps_frame, checkpoint)
-        flags = np.asarray(jax.device_get(jax.lax.stop_gradient(states.flags)))
-        if flags.any():
-            i = int(np.flatnonzero(flags)[0])
-            first = k * steps_frame
-            raise SPHError(f"SPH run {labels[i]} (of a batch of {len(scenes)}) stopped between "
-                           f"steps {first} and {first + steps_frame}: "
-                           f"{describe_flags(int(flags[i]))}")
+        _check_flags(states, k, steps_frame,
+                     lambda i: f"(run {labels[i]} of a batch of {len(scenes)})")
         for key, val in zip(_SERIES_KEYS, _frame_row(states)):
             rows[key].append(val)
         if keep_last > 0 and k >= n_frames - keep_last:
