@@ -104,3 +104,31 @@ def test_quick_exports_the_invert_default_dataset(quick, tmp_path):
     meta = json.loads((tmp_path / "default_dataset.json").read_text())
     assert set(meta["start"]) == set(PARAMETERS) and "truth" not in meta
     assert meta["solver_version"] == sph.SOLVER_VERSION and "--quick" in meta["command"]
+
+
+def test_quick_free_set_reaches_the_fit_report_and_export(quick, tmp_path):
+    """`Plan.free` (`--free`): a calibration with K free as well loads every SPH run from the
+    cache, fits K (it leaves the paper's Table 3 value it starts from), and says so in the
+    report's command and table and in the exported dataset's free list."""
+    import dataclasses
+
+    from diffterra import calibrate, presets
+
+    _, _, plan, cache = quick
+    with pytest.raises(ValueError, match="unknown parameter 'kq'"):
+        calibrate.calibrate(dataclasses.replace(plan, free="a0,kq"), cache_dir=str(cache),
+                            progress=False)
+    result = calibrate.calibrate(dataclasses.replace(plan, free="K,a0,a1,b0,kc,kphi,n"),
+                                 cache_dir=str(cache), progress=False)
+    assert all(r["cached"] for r in result["wheel"] + result["heldout"])
+    k_paper = presets.soil("clay-w20").K
+    for angles, by in result["fits"].items():
+        k = by["joint"]["params"]["K"]
+        assert math.isfinite(k) and abs(k / k_paper - 1) > 1e-3, (angles, k, k_paper)
+    calibrate.write_outputs(result, str(tmp_path / "out"))
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "--free a0,a1,b0,kc,kphi,n,K`" in report
+    assert "| a0 | a1 | b0 | kc | kphi | n | K | notes |" in report
+    calibrate.write_default_dataset(result, str(tmp_path / "data"))
+    meta = json.loads((tmp_path / "data" / "default_dataset.json").read_text())
+    assert meta["free"] == ["a0", "a1", "b0", "kc", "kphi", "n", "K"]
