@@ -163,6 +163,28 @@ def test_forward_derivatives_match_finite_differences():
         assert abs(float(tangent) - float(fd)) <= 0.02 * scale, (name, float(tangent), float(fd))
 
 
+def test_steady_window_is_stated_per_travel_not_per_frame():
+    """The steady rule does not depend on how often frames are written: sinkage relaxing as
+    z = z∞ + A exp(−x/L) becomes steady where |dz/dx| = slope, i.e. at
+    x* = L ln(A / (L slope)); sampled at 20 and at 5 mm of travel per frame, the window opens
+    within one coarse frame of x* for both. A steady drift at 1.5 × slope never is steady,
+    and nothing before the drive starts counts."""
+    slope = sph.steady_window.__kwdefaults__["slope"]
+    z_inf, amp, length = 0.05, 0.02, 0.15
+    x_star = length * np.log(amp / (length * slope))
+    for step in (0.02, 0.005):
+        x = np.arange(0.0, 1.2, step)
+        t = x / 0.5
+        z = z_inf + amp * np.exp(-x / length)
+        i0, steady = sph.steady_window(z, x, t, 0.0)
+        assert steady
+        assert abs(x[i0] - x_star) <= 0.02 + 1e-9, (step, x[i0], x_star)
+        drift = z_inf - 1.5 * slope * x
+        assert not sph.steady_window(drift, x, t, 0.0)[1]
+        # flat before the drive (t < t_from) does not open the window
+        assert sph.steady_window(np.full_like(x, z_inf), x, t, t[-2])[1] is False
+
+
 # ---------------------------------------------------------------------------------------------
 # CLI (tiny scene: contract keys and files; physics is checked by the slow tests below)
 

@@ -12,7 +12,8 @@ from ._rim import RimProfile, contact_angles_from_rim
 from ._solver import _contact
 
 __all__ = ["WheelResult", "contact_forces", "frame_mean_angles", "mean_profile",
-           "rim_contact_profile", "rim_profile_from_forces", "savgol", "steady_window",
+           "rim_contact_profile", "rim_profile_from_forces", "savgol", "steady_means",
+           "steady_window",
            "wheel_result"]
 
 
@@ -31,15 +32,38 @@ def savgol(y, window: int = 7, order: int = 2):
     return out
 
 
-def steady_window(sinkage, t, t_from, *, tolerance=5e-4, min_frames=4):
-    """Index of the first frame of the steady window: after `t_from` [s], the smoothed sinkage
-    changes by less than `tolerance` [m] (the paper's 0.5 mm) between adjacent frames from that
-    frame on. Returns (index, steady) with steady False (and the last `min_frames` frames) when
-    no such window of at least `min_frames` frames exists."""
-    s = savgol(sinkage)
+def steady_window(sinkage, travel, t, t_from, *, slope: float = 0.02,
+                  smooth_travel: float = 0.165, min_travel: float = 0.09):
+    """Index of the first frame of the steady window and whether one was found.
+
+    The paper (section 5, Fig. 13) calls the drive steady "when the absolute change in sinkage
+    between adjacent time steps is less than 0.5 mm", on Savitzky–Golay smoothed curves, without
+    stating how far apart its frames are. A per-frame tolerance makes the verdict depend on how
+    often frames are written (halve the spacing and every change halves), so we state the rule
+    per distance travelled: after `t_from` [s] (settling and ω ramp), the smoothed sinkage
+    changes by less than `slope` × (travel between the frames), from that frame to the end.
+    The default 0.025 is 0.5 mm per 20 mm of travel, the paper's 0.5 mm at our default frame
+    spacing (0.8 m of travel in 40 frames). Smoothing: quadratic Savitzky–Golay over a window
+    of `smooth_travel` [m] of travel (odd number of frames, at least 5); the window must span
+    at least `min_travel` [m] (and 4 frames). When none does, returns (start of the last
+    `min_travel`, False).
+
+    sinkage [m] and travel [m] (wheel centre x) per frame, t [s] the frame times.
+    """
+    z = np.asarray(sinkage, dtype=float)
+    x = np.asarray(travel, dtype=float)
+    t = np.asarray(t, dtype=float)
+    n = len(z)
+    moving = t >= t_from
+    dx = np.abs(np.diff(x, prepend=x[0]))
+    step = float(np.median(dx[moving][1:])) if moving.sum() > 1 else 0.0
+    if not step > 0:
+        return max(0, n - 4), False
+    window = max(5, int(round(smooth_travel / step)) | 1)
+    min_frames = max(4, int(math.ceil(min_travel / step - 1e-9)))
+    s = savgol(z, window=window)
     change = np.abs(np.diff(s, prepend=s[0]))
-    n = len(s)
-    ok = (np.asarray(t) >= t_from) & (change < tolerance)
+    ok = moving & (change < slope * np.maximum(dx, 1e-12))
     # longest run of ok frames reaching the end of the series
     i = n
     while i > 0 and ok[i - 1]:
@@ -154,16 +178,26 @@ def frame_mean_angles(profiles, *, threshold: float = 0.02):
                  for k in range(3))
 
 
+STEADY_KEYS = ("sinkage", "drawbar_pull", "torque", "vertical_force")
+
+
+def steady_means(ws, t_drive: float):
+    """Steady-state means of a wheel series `ws` (`wheel_series`): (dict of the mean sinkage
+    [m], drawbar_pull [N], torque [N·m], vertical_force [N] over the steady window,
+    steady, steady_from_s); `t_drive` [s]: settling plus ω ramp, before which nothing counts."""
+    i0, steady = steady_window(ws["sinkage"], ws["x"], ws["t"], t_drive)
+    mean = {k: float(np.mean(np.asarray(ws[k])[i0:])) for k in STEADY_KEYS}
+    return mean, bool(steady), float(np.asarray(ws["t"])[i0])
+
+
 def wheel_result(scene, series, states=(), *, threshold: float = 0.02) -> WheelResult:
-    """Steady-state means (over the steady window, after the ω ramp) of sinkage, drawbar pull,
-    torque, vertical force; contact angles from the rim contact stresses of each of the
-    `states` given (the last frames), averaged (`frame_mean_angles`), θf/θr at `threshold` of
-    the peak normal stress."""
+    """Steady-state means (`steady_means`, over the steady window after the ω ramp) of
+    sinkage, drawbar pull, torque, vertical force; contact angles from the rim contact
+    stresses of each of the `states` given (the last frames), averaged (`frame_mean_angles`),
+    θf/θr at `threshold` of the peak normal stress."""
     meta = scene.meta
     ws = wheel_series(series, meta)
-    i0, steady = steady_window(ws["sinkage"], ws["t"], meta["settle"] + meta["ramp"])
-    mean = {k: float(np.mean(ws[k][i0:])) for k in ("sinkage", "drawbar_pull", "torque",
-                                                     "vertical_force")}
+    mean, steady, steady_from = steady_means(ws, meta["settle"] + meta["ramp"])
     profile = None
     angles = (math.nan, math.nan, math.nan)
     if states:
@@ -172,7 +206,7 @@ def wheel_result(scene, series, states=(), *, threshold: float = 0.02) -> WheelR
         angles = frame_mean_angles(profiles, threshold=threshold)
     return WheelResult(mean["sinkage"], mean["drawbar_pull"], mean["torque"],
                        mean["vertical_force"], *angles, steady=steady,
-                       steady_from_s=float(ws["t"][i0]), series=ws, profile=profile)
+                       steady_from_s=steady_from, series=ws, profile=profile)
 
 
 def plate_curve(scene, series, *, min_sinkage: float | None = None) -> dict:

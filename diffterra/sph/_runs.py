@@ -304,7 +304,15 @@ def _load(path, params) -> WheelRun:
     summary = {k: (math.nan if v is None else v) for k, v in meta["summary"].items()}
     run = WheelRun(summary, series, snaps, params, meta["radius"], meta["spacing"],
                    cached=True)
-    # post-processing is not part of the cached physics: the angles follow the current rule
+    # post-processing is not part of the cached physics: the steady window, the steady means
+    # and the angles follow the current rules
+    from . import _results, _scenes
+
+    mean, steady, steady_from = _results.steady_means(
+        series, _scenes.WHEEL_SETTLE_S + _scenes.WHEEL_RAMP_S)
+    summary.update(sinkage_m=mean["sinkage"], drawbar_pull_N=mean["drawbar_pull"],
+                   torque_Nm=mean["torque"], vertical_force_N=mean["vertical_force"],
+                   steady=steady, steady_from_s=steady_from)
     summary.update(zip(("theta_f_deg", "theta_m_deg", "theta_r_deg"), run.angles()))
     return run
 

@@ -189,9 +189,13 @@ def plate_test(soil: SPHSoil, *, plate_width=0.1, rate=0.05, max_sinkage=0.05, s
                   "settle": settle, "duration": duration, "half_height": half_h})
 
 
+WHEEL_SETTLE_S = 0.15   # wheel test: settling before the drive [s]
+WHEEL_RAMP_S = 0.15     # ω ramp [s]
+
+
 def wheel_test(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0.2,
-               speed=0.5, spacing=0.02, travel=0.8, depth=0.4, settle=0.15, ramp=0.15,
-               dtype=jnp.float64, wall_layers=3, cfl=0.2, **config):
+               speed=0.5, spacing=0.02, travel=0.8, depth=0.4, settle=WHEEL_SETTLE_S,
+               ramp=WHEEL_RAMP_S, dtype=jnp.float64, wall_layers=3, cfl=0.2, **config):
     """Single-wheel test: rigid wheel of `radius` [m], `width` [m] under `load` [N] (vertical
     motion free), ω ramped over `ramp` [s] after settling for `settle` [s], forward speed
     v = r ω (1 − s) (eq. 2) with steady v = `speed` [m/s]; travels `travel` [m] at speed.
