@@ -1,9 +1,10 @@
 """Image path against direct extraction as more frames are averaged (issue 5).
 
 Four single-wheel runs (clay-w20, 5000 N, slip 0.1–0.4, default dx 20 mm, paper wheel,
-0.8 m travel) with 80 output frames, the last 32 kept (10 mm of travel per frame). For each
-kept frame: direct θf, θm, θr from the rim contact forces (`contact_angles_from_rim`) and the
-image path (`soil_colour="any", exit_rule="loaded"`, rim band 0.5 px and the default 1.5 px).
+0.8 m travel) with 80 output frames, the last 32 kept (11.8 mm of travel per frame). For
+each kept frame: direct θf, θm, θr from the rim contact forces (`contact_angles_from_rim`), θm
+also from the soil's radial stress next to the rim (top-band centroid), and the image path
+(`soil_colour="any", exit_rule="loaded"`, rim band 0.5 px and the default 1.5 px).
 Reported: run-mean |image − direct| over blocks of 8, 16 and 32 consecutive frames, the
 per-frame difference, and the frame-to-frame spread of each path. SPH runs are cached
 (`--cache`, default `diffterra.sph.default_cache_dir()`): about 4 min per run from empty.
@@ -32,13 +33,19 @@ BANDS = {"rim band 0.5 px": 0.5, "rim band 1.5 px (default)": 1.5}
 
 
 def angles(cache):
-    """{slip: (direct (F, 3), {band label: image (F, 3)}, summary)}; NaN rows: rejected."""
+    """{slip: (direct (F, 3), {band label: image (F, 3)}, summary, field θm (F,))}; NaN
+    rows: rejected."""
     out = {}
     for slip in SLIPS:
         run = sph.wheel_run("clay-w20", load=5000.0, slip=slip, frames=80, snapshots=32,
                             cache_dir=cache, progress=True)
         direct = np.array([sph.contact_angles_from_rim(run.profile(k))
                            for k in range(len(run.snapshots))], float)
+        # θm from the soil's own radial stress next to the rim, the field the image shows
+        field = np.array([sph.contact_angles_from_rim(
+            sph.rim_stress_profile(sn["positions"], sn["stress"], sn["wheel_centre"],
+                                   run.radius, run.spacing), theta_m_rule="top_band")[1]
+            for sn in run.snapshots], float)
         images = {}
         for label, band in BANDS.items():
             settings = vision.ExtractionSettings(soil_colour="any", exit_rule="loaded",
@@ -49,7 +56,7 @@ def angles(cache):
                 rows.append((r.theta_f_deg, r.theta_m_deg, r.theta_r_deg) if r.valid
                             else (np.nan,) * 3)
             images[label] = np.array(rows, float)
-        out[slip] = (direct, images, run.summary)
+        out[slip] = (direct, images, run.summary, field)
     return out
 
 
@@ -74,21 +81,43 @@ def main(argv=None):
         for block in (8, 16, 32):
             errs = np.array([np.abs(np.nanmean(img[label][b:b + block], 0)
                                     - np.nanmean(direct[b:b + block], 0))
-                             for direct, img, _ in data.values() for b in range(0, 32, block)])
+                             for direct, img, *_ in data.values() for b in range(0, 32, block)])
             lines.append(f"| {label} | {block} | {fmt(errs.mean(0))} | {fmt(errs.max(0))} | "
                          f"{len(errs)} |")
     lines += ["", "| image settings | per frame \\|image − direct\\| | rejected |",
               "|---|---|---:|"]
     for label in BANDS:
-        fr = np.concatenate([np.abs(img[label] - direct) for direct, img, _ in data.values()])
+        fr = np.concatenate([np.abs(img[label] - direct) for direct, img, *_ in data.values()])
         lines.append(f"| {label} | {fmt(np.nanmean(fr, 0))} | {int(np.isnan(fr[:, 0]).sum())}"
                      f"/{len(fr)} |")
     lines += ["", "| slip | sinkage [mm] | steady | frame std, direct | frame std, image "
               "(0.5 px) |", "|---:|---:|---|---|---|"]
-    for slip, (direct, img, summary) in data.items():
+    for slip, (direct, img, summary, _) in data.items():
         lines.append(f"| {slip:g} | {1e3 * summary['sinkage_m']:.1f} | {summary['steady']} | "
                      f"{fmt(np.nanstd(direct, 0))} | "
                      f"{fmt(np.nanstd(img['rim band 0.5 px'], 0))} |")
+    lines += ["", "θm against two direct references, image 0.5 px: the rim contact forces' "
+              "smoothed peak (the default `contact_angles_from_rim`) and the σn-weighted centroid "
+              "of the top 1/12 of the soil's own radial stress σrr next to the rim "
+              "(`rim_stress_profile` + `theta_m_rule=\"top_band\"`: the field and the colour "
+              "band the image's B is read from). Gap = mean(image − direct) over the block, ± "
+              "its standard error (frame-to-frame sd of the difference / √frames).", "",
+              "| direct θm reference | frames averaged | mean \\|gap\\| | max \\|gap\\| | "
+              "mean SE | blocks with \\|gap\\| > 2 SE |", "|---|---:|---:|---:|---:|---:|"]
+    for ref in ("contact forces, peak", "soil σrr, top band"):
+        for block in (8, 16, 32):
+            gaps, ses = [], []
+            for direct, img, _, field in data.values():
+                d_m = direct[:, 1] if ref.startswith("contact") else field
+                diff = img["rim band 0.5 px"][:, 1] - d_m
+                for b in range(0, 32, block):
+                    blk = diff[b:b + block]
+                    blk = blk[np.isfinite(blk)]
+                    gaps.append(blk.mean())
+                    ses.append(blk.std(ddof=1) / np.sqrt(blk.size))
+            gaps, ses = np.abs(gaps), np.array(ses)
+            lines.append(f"| {ref} | {block} | {gaps.mean():.2f} | {gaps.max():.2f} | "
+                         f"{ses.mean():.2f} | {int((gaps > 2 * ses).sum())}/{gaps.size} |")
     write_report(lines, args.out)
 
 

@@ -235,6 +235,41 @@ def test_direct_rim_extraction(wheel_state):
     assert np.nanmax(prof.sigma_n) > 0
 
 
+def test_top_band_theta_m_finds_the_middle_of_a_flat_topped_peak(wheel_state):
+    """θm rule "top_band": on a flat-topped rim stress (plateau 10–20° with ±2 % particle
+    scatter, ramps to zero at −5° and 35°; 20 random draws of 400 rim particles) the centroid
+    of the top 1/12 lies at the plateau's middle (15°): RMS error ≤ 0.35° and every draw
+    within 0.6°, less than half the RMS error of the "peak" rule, which follows the scatter;
+    on the Bekker–Wong rim state it agrees with the model's θm within 1.5 particles; bad
+    options are errors."""
+    err = {"peak": [], "top_band": []}
+    edges = np.linspace(-90.0, 90.0, 91)
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        pt = np.sort(rng.uniform(-10.0, 40.0, 400))
+        shape = np.interp(pt, [-5.0, 10.0, 20.0, 35.0], [0.0, 1.0, 1.0, 0.0])
+        ps = 50e3 * shape * (1.0 + 0.02 * rng.standard_normal(pt.size))
+        idx = np.clip(np.searchsorted(edges, pt) - 1, 0, 89)
+        count = np.bincount(idx, minlength=90)
+        mean = np.bincount(idx, weights=ps, minlength=90) / np.maximum(count, 1)
+        prof = sph.RimProfile(0.5 * (edges[1:] + edges[:-1]), mean, np.zeros(90), count, pt,
+                              ps)
+        for rule in err:
+            err[rule].append(sph.contact_angles_from_rim(prof, theta_m_rule=rule)[1] - 15.0)
+    rms = {rule: float(np.sqrt(np.mean(np.square(e)))) for rule, e in err.items()}
+    assert rms["top_band"] <= 0.35 and np.abs(err["top_band"]).max() <= 0.6
+    assert rms["top_band"] < 0.5 * rms["peak"]
+    st = wheel_state
+    rim = sph.rim_stress_profile(st["positions"], st["stress"], st["wheel_centre"],
+                                 st["wheel_radius"], st["spacing"])
+    _, tm, _ = sph.contact_angles_from_rim(rim, theta_m_rule="top_band")
+    assert abs(tm - st["theta_m_deg"]) <= 1.5 * math.degrees(st["spacing"] / st["wheel_radius"])
+    with pytest.raises(ValueError, match="theta_m_rule"):
+        sph.contact_angles_from_rim(prof, theta_m_rule="max")
+    with pytest.raises(ValueError, match="top_band"):
+        sph.contact_angles_from_rim(prof, theta_m_rule="top_band", top_band=1.5)
+
+
 @pytest.mark.parametrize("style", ["kernel", "squares"])
 def test_render_places_free_surface_and_interpolates_a_linear_field(style):
     """A lattice of soil particles (dx = 20 mm) filling z < 0.3 m whose value grows linearly

@@ -68,16 +68,24 @@ def rim_stress_profile(positions, stress, wheel_centre, wheel_radius, spacing, *
 
 
 def contact_angles_from_rim(profile: RimProfile, *, threshold: float = 0.02,
-                            smooth_bins: int = 3):
+                            smooth_bins: int = 3, theta_m_rule: str = "peak",
+                            top_band: float = 11.0 / 12.0):
     """(θf, θm, θr) [deg] from a rim stress profile.
 
     θf / θr: the angles of the front-most / rear-most loaded rim particles of the loaded arc,
     loaded meaning σn > `threshold`·max σn (default 2 % of the binned peak); the loaded arc is
-    the contiguous run of loaded bins around the peak (empty bins do not break it). θm: the
-    peak of the rim particles' σn smoothed by a Gaussian kernel one bin wide (the loaded arc
-    is found on the bins smoothed by a moving average over `smooth_bins` non-empty bins).
-    Returns NaNs when no bin is loaded.
+    the contiguous run of loaded bins around the peak (empty bins do not break it). θm
+    (`theta_m_rule`): "peak" (default), the peak of the rim particles' σn smoothed by a
+    Gaussian kernel one bin wide; "top_band", the σn-weighted mean angle of the arc's rim
+    particles with σn ≥ `top_band`·(their largest σn) — the direct counterpart of the image
+    path's B (centroid of the hottest colour band; 11/12: the top one of 12 contour bands),
+    steadier on a broad, flat-topped peak. The loaded arc is found on the bins smoothed by a
+    moving average over `smooth_bins` non-empty bins. Returns NaNs when no bin is loaded.
     """
+    if theta_m_rule not in ("peak", "top_band"):
+        raise ValueError(f"theta_m_rule must be 'peak' or 'top_band', got {theta_m_rule!r}")
+    if not 0.0 < top_band <= 1.0:
+        raise ValueError(f"top_band must be in (0, 1], got {top_band}")
     s = np.where(profile.count > 0, profile.sigma_n, 0.0)
     if not (s > 0).any():
         return math.nan, math.nan, math.nan
@@ -110,4 +118,7 @@ def contact_angles_from_rim(profile: RimProfile, *, threshold: float = 0.02,
            & (ps > threshold * s.max()))
     if not arc.any():
         return math.nan, float(peak), math.nan
+    if theta_m_rule == "top_band":
+        top = arc & (ps >= top_band * ps[arc].max())
+        peak = float(np.sum(pt[top] * ps[top]) / np.sum(ps[top]))
     return float(pt[arc].max()), float(peak), float(pt[arc].min())
