@@ -106,7 +106,7 @@ def sph_section(cache):
                ("any colour, loaded exit, rim band 0.5 px",
                 vision.ExtractionSettings(soil_colour="any", exit_rule="loaded",
                                           rim_band_px=0.5))]
-    rows, frame_rows, geometric = [], [], []
+    rows, frame_rows, geometric, theta_m_rows = [], [], [], []
     per_config = {label: {"frame": {"loaded": [], "touching": []}, "run": [], "rejected": 0,
                           "n": 0, "ms": [], "reasons": set()} for label, _ in configs}
     for name, load, slip in SPH_CONDITIONS:
@@ -117,6 +117,10 @@ def sph_section(cache):
             direct["loaded"].append(sph.contact_angles_from_rim(prof))
             direct["touching"].append(sph.contact_angles_from_rim(prof, threshold=0.0))
         run_direct = np.array([run.summary[f"theta_{a}_deg"] for a in "fmr"])
+        field_m = np.array([sph.contact_angles_from_rim(
+            sph.rim_stress_profile(sn["positions"], sn["stress"], sn["wheel_centre"],
+                                   run.radius, run.spacing), theta_m_rule="top_band")[1]
+            for sn in run.snapshots])
         geometric.append([[rim_reach(snap, run.radius, run.spacing, delta)
                            for delta in TOLERANCES_M] for snap in run.snapshots])
         images = [run.image(k) for k in range(len(run.snapshots))]
@@ -136,6 +140,11 @@ def sph_section(cache):
                 got.append(a)
                 for kind in ("loaded", "touching"):
                     acc["frame"][kind].append(a - np.array(direct[kind][k]))
+            if label == configs[-1][0]:
+                img_m = np.array([vision.contact_angles_from_image(im, settings).theta_m_deg
+                                  for im in images])
+                theta_m_rows.append((name, load, slip, img_m, np.array(direct["loaded"])[:, 1],
+                                     field_m))
             mean_img = np.mean(got, axis=0) if got else np.full(3, np.nan)
             acc["run"].append(mean_img - run_direct)
             rows.append((name, load, slip, label, run_direct, mean_img, len(got),
@@ -176,6 +185,33 @@ def sph_section(cache):
                    f"{fmt3(np.mean(np.abs(runs[okr]), axis=0)) if okr.any() else 'n/a'} | "
                    f"{fmt3(np.max(np.abs(runs[okr]), axis=0)) if okr.any() else 'n/a'} | "
                    f"{rej} | {np.median(acc['ms']):.1f} |")
+    out += ["", f"θm of the last configuration ({configs[-1][0]}) against two direct "
+            "references, per run (8 frames): the rim contact forces' smoothed peak (the run's "
+            "θm) and the σn-weighted centroid of the top 1/12 of the soil's radial stress σrr "
+            "next to the rim (`rim_stress_profile`, `theta_m_rule=\"top_band\"`: the field and "
+            "colour band the image's B is read from). Gap: mean over the frames of image − "
+            "direct ± its standard error (sd of the per-frame difference / √8). "
+            "`benchmarks/results/frames.md` repeats this with 32 frames per run.", "",
+            "| soil | load [N] | slip | image θm | contact peak θm | gap | σrr top-band θm | "
+            "gap |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    gaps = {"contact": [], "field": []}
+    for name, load, slip, img_m, contact_m, field_m in theta_m_rows:
+        cells = []
+        for key, ref in (("contact", contact_m), ("field", field_m)):
+            d = img_m - ref
+            d = d[np.isfinite(d)]
+            se = d.std(ddof=1) / np.sqrt(d.size)
+            gaps[key].append((d.mean(), se))
+            cells += [f"{np.nanmean(ref):.2f}", f"{d.mean():+.2f} ± {se:.2f}"]
+        out.append(f"| {name} | {load:.0f} | {slip:.1f} | {np.nanmean(img_m):.2f} | "
+                   + " | ".join(cells) + " |")
+    summary = []
+    for key, label in (("contact", "contact peak"), ("field", "σrr top band")):
+        a = np.array(gaps[key])
+        beyond = int((np.abs(a[:, 0]) > 2 * a[:, 1]).sum())
+        summary.append(f"vs {label} {np.mean(np.abs(a[:, 0])):.2f}° (max "
+                       f"{np.max(np.abs(a[:, 0])):.2f}°, {beyond}/{len(a)} runs beyond 2 SE)")
+    out += ["", "Mean |gap| " + "; ".join(summary) + "."]
     g = np.array(geometric)          # (runs, frames, tolerances, 2): θf, θr per frame
     out += ["", "How sharp is the contact behind the wheel? The rim's geometric reach: the "
             "front-most / rear-most particle whose centre lies within dx/2 + δ of the rim (δ = 0 "
