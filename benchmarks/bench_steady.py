@@ -6,7 +6,9 @@ travel per frame): the steady flag of the run (`diffterra.sph.steady_window`: Sa
 smoothed sinkage changing by less than 2 % of the travel between frames, 0.47 mm per frame
 here), where the steady window opens (travel from the start of the drive), the mean sinkage
 change per frame over the last 8 frames (negative: the wheel rises) and the largest |change|
-between two of those frames. Runs load from the cache (`--cache`,
+between two of those frames; in the last frame, the rut left 1–3 wheel radii behind the
+centre and the bow wave within 2 radii ahead, against the undisturbed surface
+(`WheelRun.rut`, `sph.rut_and_bow_wave`). Runs load from the cache (`--cache`,
 default `diffterra.sph.default_cache_dir()`); missing ones run (~3 min each on 2 cores) unless
 `--cached-only`.
 
@@ -56,13 +58,14 @@ def main(argv=None):
              f"{100 * SLOPE:g} % of the travel between frames (`sph.steady_window`). "
              "Last 8 of 40 frames (23.6 mm of travel per frame).", "",
              "| soil | load [N] | slip | steady | window opens at [m] | sinkage [mm] | "
-             "mean Δz per frame [mm] | max \\|Δz\\| [mm] |",
-             "|---|---:|---:|---|---:|---:|---:|---:|"]
+             "mean Δz per frame [mm] | max \\|Δz\\| [mm] | rut behind [mm] | "
+             "bow wave ahead [mm] |",
+             "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|"]
     for soil in ("clay-w15", "clay-w20"):
         for load in (5000.0, 7000.0):
             for slip in (0.1, 0.2, 0.3, 0.4):
                 if args.cached_only and not cached(soil, load, slip, args.cache):
-                    lines.append(f"| {soil} | {load:.0f} | {slip:g} | not cached | | | | |")
+                    lines.append(f"| {soil} | {load:.0f} | {slip:g} | not cached | | | | | | |")
                     continue
                 run = sph.wheel_run(soil, load=load, slip=slip, cache_dir=args.cache,
                                     progress=True, **DEFAULTS)
@@ -70,11 +73,13 @@ def main(argv=None):
                 dz = np.diff(z[-9:])
                 x = np.asarray(run.series["x"])
                 t = np.asarray(run.series["t"])
+                rut = run.rut()
                 opens = np.interp(run.summary["steady_from_s"], t, x) - np.interp(T_DRIVE, t, x)
                 lines.append(f"| {soil} | {load:.0f} | {slip:g} | {run.summary['steady']} | "
                              f"{opens:.2f} | "
                              f"{1e3 * run.summary['sinkage_m']:.1f} | {dz.mean():+.2f} | "
-                             f"{np.abs(dz).max():.2f} |")
+                             f"{np.abs(dz).max():.2f} | {1e3 * rut['rut_depth_m']:.1f} | "
+                             f"{1e3 * rut['bow_wave_m']:.1f} |")
     write_report(lines, args.out)
 
 

@@ -185,6 +185,31 @@ def test_steady_window_is_stated_per_travel_not_per_frame():
         assert sph.steady_window(np.full_like(x, z_inf), x, t, t[-2])[1] is False
 
 
+def test_rut_and_bow_wave_of_a_lattice_with_known_surface():
+    """A particle lattice (dx 10 mm) whose surface is 0.3 m, lowered by 30 mm up to half a
+    radius behind a wheel at x = 1 m (r 0.2 m; the rut is read from 1 to 3 radii behind) and
+    raised by a 50 mm heap 0.1–0.3 m ahead: rut depth 30 mm and bow wave 50 mm exactly
+    (surface rows on the lattice); an untouched bed gives 0."""
+    dx, r, surface = 0.01, 0.2, 0.3
+    xs = np.arange(dx / 2, 2.0, dx)
+
+    def bed(top):
+        pts = [(x, z) for x in xs for z in np.arange(dx / 2, top(x), dx)]
+        return np.array(pts)
+
+    def shaped(x):
+        if x < 1.0 - 0.5 * r:
+            return surface - 0.03
+        if 1.1 <= x <= 1.3:
+            return surface + 0.05
+        return surface
+
+    got = sph.rut_and_bow_wave(bed(shaped), (1.0, 0.5), r, surface, dx)
+    assert abs(got["rut_depth_m"] - 0.03) <= 1e-9 and abs(got["bow_wave_m"] - 0.05) <= 1e-9
+    flat = sph.rut_and_bow_wave(bed(lambda x: surface), (1.0, 0.5), r, surface, dx)
+    assert abs(flat["rut_depth_m"]) <= 1e-9 and abs(flat["bow_wave_m"]) <= 1e-9
+
+
 # ---------------------------------------------------------------------------------------------
 # CLI (tiny scene: contract keys and files; physics is checked by the slow tests below)
 

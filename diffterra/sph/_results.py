@@ -12,7 +12,8 @@ from ._rim import RimProfile, contact_angles_from_rim
 from ._solver import _contact
 
 __all__ = ["WheelResult", "contact_forces", "frame_mean_angles", "mean_profile",
-           "rim_contact_profile", "rim_profile_from_forces", "savgol", "steady_means",
+           "rim_contact_profile", "rim_profile_from_forces", "rut_and_bow_wave", "savgol",
+           "soil_surface", "steady_means",
            "steady_window",
            "wheel_result"]
 
@@ -207,6 +208,33 @@ def wheel_result(scene, series, states=(), *, threshold: float = 0.02) -> WheelR
     return WheelResult(mean["sinkage"], mean["drawbar_pull"], mean["torque"],
                        mean["vertical_force"], *angles, steady=steady,
                        steady_from_s=steady_from, series=ws, profile=profile)
+
+
+def soil_surface(positions, spacing, x) -> np.ndarray:
+    """Height [m] of the soil's free surface at each abscissa `x` [m]: the top of the highest
+    particle (centre + dx/2) whose centre lies within one spacing dx of x; NaN where none."""
+    p = np.asarray(positions, dtype=float)
+    out = []
+    for xi in np.atleast_1d(np.asarray(x, dtype=float)):
+        near = np.abs(p[:, 0] - xi) < spacing
+        out.append(p[near, 1].max() + 0.5 * spacing if near.any() else math.nan)
+    return np.asarray(out)
+
+
+def rut_and_bow_wave(positions, wheel_centre, wheel_radius, surface, spacing) -> dict:
+    """What the wheel left behind and pushes ahead, from one particle state [m].
+
+    `rut_depth_m`: mean depth of the free surface below the undisturbed level `surface`
+    between 1 and 3 wheel radii behind the centre (positive: a rut; the Bekker–Wong wheel
+    leaves one as deep as its sinkage, eq. 13's compacted soil); `bow_wave_m`: the highest
+    surface above `surface` within 2 radii ahead of the centre (the bulldozed heap)."""
+    xc = float(np.asarray(wheel_centre, dtype=float)[0])
+    p = np.asarray(positions, dtype=float)
+    lo = max(xc - 3.0 * wheel_radius, float(p[:, 0].min()) + spacing)
+    behind = np.linspace(lo, xc - wheel_radius, 11)
+    ahead = np.linspace(xc, xc + 2.0 * wheel_radius, 21)
+    return {"rut_depth_m": float(np.nanmean(surface - soil_surface(p, spacing, behind))),
+            "bow_wave_m": float(np.nanmax(soil_surface(p, spacing, ahead)) - surface)}
 
 
 def plate_curve(scene, series, *, min_sinkage: float | None = None) -> dict:

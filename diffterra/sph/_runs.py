@@ -87,6 +87,15 @@ class WheelRun:
         return [vision.contact_angles_from_image(self.image(k, render), settings)
                 for k in range(len(self.snapshots))]
 
+    def rut(self, k: int = -1) -> dict:
+        """Rut depth behind and bow wave ahead of the wheel [m] in snapshot `k` (default the
+        last; `rut_and_bow_wave`, against the undisturbed surface at the bin depth)."""
+        from ._results import rut_and_bow_wave
+
+        snap = self.snapshots[k]
+        return rut_and_bow_wave(snap["positions"], snap["wheel_centre"], self.radius,
+                                self.params["depth"], self.spacing)
+
     def profile(self, k: int | None = None):
         """Rim contact profile of snapshot `k`, or the mean over all snapshots (None)."""
         from ._results import mean_profile, rim_profile_from_forces
