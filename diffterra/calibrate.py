@@ -75,6 +75,13 @@ def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True)
 # stages
 
 
+def _table_name(soil_name):
+    """The paper's clay (Tables 3/4) behind an SPH soil preset: `clay-w20-lab` and
+    `clay-w20-cap` (the same clay with Table 3 as printed, or with an assumed compaction cap)
+    are `clay-w20`."""
+    return soil_name.removesuffix("-lab").removesuffix("-cap")
+
+
 def _lab(soil_name):
     """The SPH soil and where its strength comes from: Table 3's c, φ (lab), the paper's
     Abaqus cone from them (eqs. 21–23, Table 2) and the solver's plane-strain cone."""
@@ -83,14 +90,17 @@ def _lab(soil_name):
     from .sph import SPH_SOILS
 
     sp = SPH_SOILS[soil_name]
-    table = presets.soil(soil_name.removesuffix("-lab"))
+    table = presets.soil(_table_name(soil_name))
     ps = dsoil.plane_strain_drucker_prager(float(sp.c), float(sp.phi), flow="non-dilatant")
     ab = dsoil.abaqus_drucker_prager(table.c, table.phi)
     return {"E_Pa": float(sp.E), "poisson": float(sp.poisson), "density_kg_m3": float(sp.density),
             "c_Pa": float(sp.c), "phi_deg": math.degrees(float(sp.phi)),
             "lab_c_Pa": float(table.c), "lab_phi_deg": math.degrees(float(table.phi)),
             "plane_strain_dp": {k: float(v) for k, v in dataclasses.asdict(ps).items()},
-            "abaqus_dp": {k: float(v) for k, v in dataclasses.asdict(ab).items()}}
+            "abaqus_dp": {k: float(v) for k, v in dataclasses.asdict(ab).items()},
+            "cap_pressure_Pa": float(sp.cap_pressure),
+            "compression_index": float(sp.compression_index) if float(sp.cap_pressure) > 0
+            else None}
 
 
 def _bevameter(plan, cache, bar):
@@ -188,7 +198,7 @@ def _start(soil_name, lin=None):
     from . import presets
     from .sph import SPH_SOILS
 
-    table = soil_name.removesuffix("-lab")     # the paper's Tables 3/4 of the same clay
+    table = _table_name(soil_name)     # the paper's Tables 3/4 of the same clay
     paper, angles = presets.soil(table), presets.paper_angles(table, 5000.0)
     lab = SPH_SOILS[soil_name]
     soil = dt.Soil(kc=paper.kc, kphi=paper.kphi, n=paper.n, c=float(lab.c), phi=float(lab.phi),
@@ -466,7 +476,10 @@ def _report(result, plots):
              "Lab (paper Table 3): c = {lab_c_Pa:.4g} Pa, φ = {lab_phi_deg:.3g}°. The SPH soil's "
              "c, φ below are the plane-strain (Lode angle 0) strength of the paper's simulated "
              "Abaqus cone (Table 2, eqs. 21–23), or the lab values for a `-lab` soil "
-             "(`diffterra/sph/_material.py`).".format(**result["lab"]), "",
+             "(`diffterra/sph/_material.py`).".format(**result["lab"])
+             + (" Compaction cap (assumed, not the paper's soil): p_c0 = {cap_pressure_Pa:.4g} "
+                "Pa, λ* = {compression_index:.3g}.".format(**result["lab"])
+                if result["lab"].get("cap_pressure_Pa", 0) > 0 else ""), "",
              "| E [Pa] | ν | ρ [kg/m³] | c [Pa] | φ [deg] |", "|---:|---:|---:|---:|---:|",
              "| {E_Pa:.4g} | {poisson:.3g} | {density_kg_m3:.4g} | {c_Pa:.4g} | {phi_deg:.3g} |"
              .format(**result["lab"]), "",
@@ -611,8 +624,9 @@ def main(argv=None) -> int:
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--soil", default="clay-w20",
                     choices=sorted(k for k in SPH_SOILS if k.startswith("clay")),
-                    help="SPH soil: the paper's simulated clays (Table 2 cone), or the "
-                         "-lab variants (Table 3 Mohr-Coulomb as printed)")
+                    help="SPH soil: the paper's simulated clays (Table 2 cone), the -lab "
+                         "variants (Table 3 Mohr-Coulomb as printed) or the -cap variants "
+                         "(simulated clay with an assumed compaction cap)")
     ap.add_argument("--quick", action="store_true",
                     help="coarse version (dx 40 mm wheels): a few minutes on 2 cores")
     ap.add_argument("--out", default="calibration", help="output directory (report.md, ...)")

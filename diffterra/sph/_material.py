@@ -20,6 +20,13 @@ presets `clay-w15-lab` and `clay-w20-lab` take Table 3's c and φ directly (the 
 Mohr–Coulomb soil): about 1.4 times less bearing capacity (c Nc), and in plane strain the wheel
 then bulldozes (sinkage 60–180 mm, a bow wave growing with travel, negative drawbar pull).
 
+The presets `clay-w15-cap` and `clay-w20-cap` are NOT the paper's soil: the paper's simulated
+soil plus the optional compaction cap with assumed values p_c0 = 10 kPa, λ* = 0.05 (those of
+the plate test with the cap; no lab test in the paper gives them). In plane strain the
+perfectly plastic cone flows at constant volume, so a wheel cannot leave a rut, only push the
+soil ahead (`benchmarks/results/steady.md`); the cap lets the soil compact, as Bekker's
+pressure–sinkage law and the Bekker–Wong rut assume. A what-if for the calibration.
+
 Density: not in the paper. A moist, tilled sandy clay at 15–20 % water content has a bulk
 density of about 1.7–1.9 t/m³; 1850 kg/m³ is taken for both clays. It sets the geostatic
 stress (ρ g z ≈ 7 kPa at 0.4 m, small against the ~100 kPa under the wheel) and the wave
@@ -84,6 +91,11 @@ SPH_SOILS = {
     "clay-w15": _paper_simulated(_LAB["clay-w15-lab"]),
     "clay-w20": _paper_simulated(_LAB["clay-w20-lab"]),
     **_LAB,
+    # the paper's simulated soil with an assumed compaction cap (see the module docstring)
+    "clay-w15-cap": _paper_simulated(_LAB["clay-w15-lab"]).replace(cap_pressure=10e3,
+                                                                    compression_index=0.05),
+    "clay-w20-cap": _paper_simulated(_LAB["clay-w20-lab"]).replace(cap_pressure=10e3,
+                                                                    compression_index=0.05),
     # dry granular column of the collapse validation (Bui et al. 2008, Lube/Lajeunesse 2005)
     "dry-sand": SPHSoil(E=5.84e6, poisson=0.3, density=2040.0, c=0.0, phi=math.radians(22.0)),
 }

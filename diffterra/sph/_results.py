@@ -43,10 +43,11 @@ def steady_window(sinkage, travel, t, t_from, *, slope: float = 0.02,
     often frames are written (halve the spacing and every change halves), so we state the rule
     per distance travelled: after `t_from` [s] (settling and ω ramp), the smoothed sinkage
     changes by less than `slope` × (travel between the frames), from that frame to the end.
-    The default 0.025 is 0.5 mm per 20 mm of travel, the paper's 0.5 mm at our default frame
-    spacing (0.8 m of travel in 40 frames). Smoothing: quadratic Savitzky–Golay over a window
-    of `smooth_travel` [m] of travel (odd number of frames, at least 5); the window must span
-    at least `min_travel` [m] (and 4 frames). When none does, returns (start of the last
+    The default 0.02 is 0.5 mm per 25 mm of travel, close to the paper's 0.5 mm at our default
+    frame spacing (40 frames over settling, ramp and 0.8 m at 0.5 m/s: 23.6 mm per frame,
+    0.47 mm). Smoothing: quadratic Savitzky–Golay over a window of `smooth_travel` [m] of
+    travel (an odd number of frames, at least 5: 7 at the defaults); the window must span at
+    least `min_travel` [m] (and 4 frames). When none does, returns (start of the last
     `min_travel`, False).
 
     sinkage [m] and travel [m] (wheel centre x) per frame, t [s] the frame times.
