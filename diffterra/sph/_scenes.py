@@ -47,22 +47,26 @@ def time_step(soil: SPHSoil, spacing: float, h_ratio: float = 1.3, cfl: float = 
     return cfl * h_ratio * spacing / (math.sqrt(modulus / rho) + speed)
 
 
-def capacities(h_ratio=1.3, skin=0.3):
+def capacities(h_ratio=1.3, skin=0.3, compacting=False):
     """(capacity, cell_capacity) for a square lattice: 1.3 × the lattice neighbours within
     the cutoff 2h + skin (compression and shear add a few), and 2 × the lattice particles per
-    cell. Overflow is detected and reported by the run either way."""
+    cell; for a `compacting` soil (compaction cap: the density under a wheel grows by tens of
+    per cent, and a 5000 N wheel on `clay-w20-cap` overflowed 1.3×) 1.7 × and 2.6 ×. Overflow
+    is detected and reported by the run either way. The capacities only size the padded
+    lists: they are not part of a run's cache key."""
     reach = 2 * h_ratio + skin
     k = int(math.ceil(reach))
     g = np.arange(-k, k + 1)
     count = int(((g[:, None] ** 2 + g[None] ** 2) <= reach * reach).sum()) - 1
-    return int(math.ceil(1.3 * count)), int(math.ceil(2 * reach * reach))
+    grow = 1.7 / 1.3 if compacting else 1.0
+    return int(math.ceil(1.3 * grow * count)), int(math.ceil(2 * grow * reach * reach))
 
 
 def _config(soil=None, **kwargs):
     h_ratio, skin = kwargs.get("h_ratio", 1.3), kwargs.get("skin", 0.3)
     if soil is not None:
         kwargs.setdefault("cap", float(soil.cap_pressure) > 0)
-    cap, cell = capacities(h_ratio, skin)
+    cap, cell = capacities(h_ratio, skin, compacting=kwargs.get("cap", False))
     kwargs.setdefault("capacity", cap)
     kwargs.setdefault("cell_capacity", cell)
     kwargs.setdefault("grad_scale", lattice_grad_scale(h_ratio))
