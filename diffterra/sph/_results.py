@@ -227,8 +227,9 @@ def rut_and_bow_wave(positions, wheel_centre, wheel_radius, surface, spacing) ->
 
     `rut_depth_m`: mean depth of the free surface below the undisturbed level `surface`
     between 1 and 3 wheel radii behind the centre (positive: a rut; the Bekker–Wong wheel
-    leaves one as deep as its sinkage, eq. 13's compacted soil); `bow_wave_m`: the highest
-    surface above `surface` within 2 radii ahead of the centre (the bulldozed heap)."""
+    leaves one as deep as its sinkage: its pressure–sinkage law, eq. 1, compacts the soil);
+    `bow_wave_m`: the highest surface above `surface` within 2 radii ahead of the centre (the
+    bulldozed heap)."""
     xc = float(np.asarray(wheel_centre, dtype=float)[0])
     p = np.asarray(positions, dtype=float)
     lo = max(xc - 3.0 * wheel_radius, float(p[:, 0].min()) + spacing)
