@@ -42,10 +42,9 @@ def angles(cache):
         direct = np.array([sph.contact_angles_from_rim(run.profile(k))
                            for k in range(len(run.snapshots))], float)
         # θm from the soil's own radial stress next to the rim, the field the image shows
-        field = np.array([sph.contact_angles_from_rim(
-            sph.rim_stress_profile(sn["positions"], sn["stress"], sn["wheel_centre"],
-                                   run.radius, run.spacing), theta_m_rule="top_band")[1]
-            for sn in run.snapshots], float)
+        field = np.array([sph.contact_angles_from_rim(run.stress_profile(k),
+                                                      theta_m_rule="top_band")[1]
+                          for k in range(len(run.snapshots))], float)
         images = {}
         for label, band in BANDS.items():
             settings = vision.ExtractionSettings(soil_colour="any", exit_rule="loaded",

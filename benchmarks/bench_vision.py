@@ -117,21 +117,21 @@ def sph_section(cache):
             direct["loaded"].append(sph.contact_angles_from_rim(prof))
             direct["touching"].append(sph.contact_angles_from_rim(prof, threshold=0.0))
         run_direct = np.array([run.summary[f"theta_{a}_deg"] for a in "fmr"])
-        field_m = np.array([sph.contact_angles_from_rim(
-            sph.rim_stress_profile(sn["positions"], sn["stress"], sn["wheel_centre"],
-                                   run.radius, run.spacing), theta_m_rule="top_band")[1]
-            for sn in run.snapshots])
+        field_m = np.array([sph.contact_angles_from_rim(run.stress_profile(k),
+                                                        theta_m_rule="top_band")[1]
+                            for k in range(len(run.snapshots))])
         geometric.append([[rim_reach(snap, run.radius, run.spacing, delta)
                            for delta in TOLERANCES_M] for snap in run.snapshots])
         images = [run.image(k) for k in range(len(run.snapshots))]
         for label, settings in configs:
             acc = per_config[label]
-            got = []
+            got, frame_m = [], []
             for k, image in enumerate(images):
                 t0 = time.perf_counter()
                 res = vision.contact_angles_from_image(image, settings)
                 acc["ms"].append(1e3 * (time.perf_counter() - t0))
                 acc["n"] += 1
+                frame_m.append(res.theta_m_deg if res.valid else np.nan)
                 if not res.valid:
                     acc["rejected"] += 1
                     acc["reasons"].add(res.reason.split(":")[0].split("(")[0].strip())
@@ -141,10 +141,8 @@ def sph_section(cache):
                 for kind in ("loaded", "touching"):
                     acc["frame"][kind].append(a - np.array(direct[kind][k]))
             if label == configs[-1][0]:
-                img_m = np.array([vision.contact_angles_from_image(im, settings).theta_m_deg
-                                  for im in images])
-                theta_m_rows.append((name, load, slip, img_m, np.array(direct["loaded"])[:, 1],
-                                     field_m))
+                theta_m_rows.append((name, load, slip, np.array(frame_m),
+                                     np.array(direct["loaded"])[:, 1], field_m))
             mean_img = np.mean(got, axis=0) if got else np.full(3, np.nan)
             acc["run"].append(mean_img - run_direct)
             rows.append((name, load, slip, label, run_direct, mean_img, len(got),

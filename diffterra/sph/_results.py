@@ -13,9 +13,7 @@ from ._solver import _contact
 
 __all__ = ["WheelResult", "contact_forces", "frame_mean_angles", "mean_profile",
            "rim_contact_profile", "rim_profile_from_forces", "rut_and_bow_wave", "savgol",
-           "soil_surface", "steady_means",
-           "steady_window",
-           "wheel_result"]
+           "soil_surface", "steady_means", "steady_window", "wheel_result"]
 
 
 def savgol(y, window: int = 7, order: int = 2):

@@ -96,6 +96,15 @@ class WheelRun:
         return rut_and_bow_wave(snap["positions"], snap["wheel_centre"], self.radius,
                                 self.params["depth"], self.spacing)
 
+    def stress_profile(self, k: int):
+        """Rim profile of snapshot `k` from the soil's own stresses next to the rim
+        (`rim_stress_profile`), the field the snapshot images show."""
+        from ._rim import rim_stress_profile
+
+        snap = self.snapshots[k]
+        return rim_stress_profile(snap["positions"], snap["stress"], snap["wheel_centre"],
+                                  self.radius, self.spacing)
+
     def profile(self, k: int | None = None):
         """Rim contact profile of snapshot `k`, or the mean over all snapshots (None)."""
         from ._results import mean_profile, rim_profile_from_forces
