@@ -1,13 +1,23 @@
 """Image path against direct extraction as more frames are averaged (issue 5).
 
-Four single-wheel runs (clay-w20, 5000 N, slip 0.1–0.4, default dx 20 mm, paper wheel,
-0.8 m travel) with 80 output frames, the last 32 kept (11.8 mm of travel per frame). For
-each kept frame: direct θf, θm, θr from the rim contact forces (`contact_angles_from_rim`), θm
-also from the soil's radial stress next to the rim (top-band centroid), and the image path
-(`soil_colour="any", exit_rule="loaded"`, rim band 0.5 px and the default 1.5 px).
-Reported: run-mean |image − direct| over blocks of 8, 16 and 32 consecutive frames, the
-per-frame difference, and the frame-to-frame spread of each path. SPH runs are cached
-(`--cache`, default `diffterra.sph.default_cache_dir()`): about 4 min per run from empty.
+Eight single-wheel runs (clay-w20, 5000 and 7000 N, slip 0.1–0.4, default dx 20 mm, paper
+wheel, 0.8 m travel) with 80 output frames, the last 32 kept (11.8 mm of travel per frame).
+For each kept frame, the image path (`soil_colour="any", exit_rule="loaded"`, rim band 0.5 px
+and the default 1.5 px) against two direct references read from the same particle state:
+
+- **contact forces**: `contact_angles_from_rim(run.profile(k))`, the solver's rim contact
+  forces (θf / θr: front- / rear-most rim particle above 2 % of the peak; θm: smoothed peak),
+  the default direct angles of `diffterra.sph` and of the calibration;
+- **soil σrr field**: `contact_angles_from_rim(run.stress_profile(k), threshold=1/12,
+  theta_m_rule="top_band")`, the soil's own radial stress next to the rim, the field the
+  image is coloured by, with the image's own levels (θr: the rear-most rim particle above the
+  lowest of 12 colour bands, as `exit_rule="loaded"`; θm: centroid of the top band, as B).
+
+Reported per angle: the gap (image − direct) averaged over blocks of 8, 16 and 32 consecutive
+frames, its standard error (frame-to-frame sd of the difference / √frames), and how many
+blocks differ by more than 2 SE; the per-frame difference; the frame-to-frame spread of each
+path. SPH runs are cached (`--cache`, default `diffterra.sph.default_cache_dir()`): about
+4 min per run from empty.
 
     python benchmarks/bench_frames.py [--cache DIR] [--out benchmarks/results/frames.md]
 """
@@ -28,35 +38,56 @@ from _report import write_report  # noqa: E402
 from diffterra import sph, vision  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+LOADS = (5000.0, 7000.0)
 SLIPS = (0.1, 0.2, 0.3, 0.4)
+KEPT = 32
 BANDS = {"rim band 0.5 px": 0.5, "rim band 1.5 px (default)": 1.5}
+REFS = ("contact forces", "soil σrr field")
+ANGLES = ("θf", "θm", "θr")
+LEVELS = 12  # colour bands of the default render (RenderSettings.levels)
 
 
 def angles(cache):
-    """{slip: (direct (F, 3), {band label: image (F, 3)}, summary, field θm (F,))}; NaN
-    rows: rejected."""
+    """{(load, slip): ({reference: direct (F, 3)}, {band label: image (F, 3)}, summary)};
+    NaN rows: rejected frames."""
     out = {}
-    for slip in SLIPS:
-        run = sph.wheel_run("clay-w20", load=5000.0, slip=slip, frames=80, snapshots=32,
-                            cache_dir=cache, progress=True)
-        direct = np.array([sph.contact_angles_from_rim(run.profile(k))
-                           for k in range(len(run.snapshots))], float)
-        # θm from the soil's own radial stress next to the rim, the field the image shows
-        field = np.array([sph.contact_angles_from_rim(run.stress_profile(k),
-                                                      theta_m_rule="top_band")[1]
-                          for k in range(len(run.snapshots))], float)
-        images = {}
-        for label, band in BANDS.items():
-            settings = vision.ExtractionSettings(soil_colour="any", exit_rule="loaded",
-                                                 rim_band_px=band)
-            rows = []
-            for k in range(len(run.snapshots)):
-                r = vision.contact_angles_from_image(run.image(k), settings)
-                rows.append((r.theta_f_deg, r.theta_m_deg, r.theta_r_deg) if r.valid
-                            else (np.nan,) * 3)
-            images[label] = np.array(rows, float)
-        out[slip] = (direct, images, run.summary, field)
+    for load in LOADS:
+        for slip in SLIPS:
+            run = sph.wheel_run("clay-w20", load=load, slip=slip, frames=80, snapshots=KEPT,
+                                cache_dir=cache, progress=True)
+            frames = range(len(run.snapshots))
+            direct = {
+                "contact forces": np.array(
+                    [sph.contact_angles_from_rim(run.profile(k)) for k in frames], float),
+                "soil σrr field": np.array(
+                    [sph.contact_angles_from_rim(run.stress_profile(k), threshold=1 / LEVELS,
+                                                 theta_m_rule="top_band") for k in frames],
+                    float)}
+            images = {}
+            for label, band in BANDS.items():
+                settings = vision.ExtractionSettings(soil_colour="any", exit_rule="loaded",
+                                                     rim_band_px=band)
+                rows = []
+                for r in run.image_angles(settings):
+                    rows.append((r.theta_f_deg, r.theta_m_deg, r.theta_r_deg) if r.valid
+                                else (np.nan,) * 3)
+                images[label] = np.array(rows, float)
+            out[(load, slip)] = (direct, images, run.summary)
     return out
+
+
+def block_gaps(data, label, ref, block):
+    """(gap, SE) arrays (blocks, 3) [deg]: mean(image − direct) over each block of `block`
+    consecutive frames of every run, and its standard error."""
+    gaps, ses = [], []
+    for direct, img, _ in data.values():
+        diff = img[label] - direct[ref]
+        for b in range(0, KEPT, block):
+            blk = diff[b:b + block]
+            n = np.isfinite(blk).sum(0)
+            gaps.append(np.nanmean(blk, 0))
+            ses.append(np.nanstd(blk, 0, ddof=1) / np.sqrt(n))
+    return np.array(gaps), np.array(ses)
 
 
 def fmt(v):
@@ -72,51 +103,54 @@ def main(argv=None):
     lines = ["# Image path vs direct extraction against the number of frames averaged", "",
              f"Generated by `python benchmarks/bench_frames.py` on "
              f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores. "
-             "clay-w20, 5000 N, slip 0.1–0.4, dx 20 mm, 80 frames over 0.8 m, the last 32 "
-             "kept; image: any-colour soil, loaded exit. Angles θf / θm / θr [deg].", "",
-             "| image settings | frames averaged | run-mean \\|image − direct\\| | max | blocks |",
-             "|---|---:|---|---|---:|"]
+             f"clay-w20, 5000 and 7000 N, slip 0.1–0.4 ({len(data)} runs), dx 20 mm, 80 "
+             f"frames over 0.8 m, the last {KEPT} kept; image (500 px/m, jet, 12 levels, σrr): "
+             "any-colour soil, loaded exit. Angles θf / θm / θr [deg].", "",
+             "Two direct references from the same particle state: **contact forces** (the "
+             "solver's rim contact forces: θf / θr above 2 % of the peak, θm the smoothed peak; "
+             "the default direct angles) and the **soil σrr field** (the soil's radial stress "
+             "next to the rim, the field the image is coloured by, read with the image's own "
+             "levels: θf / θr above the lowest of 12 bands, θm the top band's centroid). Gap = "
+             "mean(image − direct) over a block of consecutive frames; SE = frame-to-frame sd "
+             "of the difference / √frames.", "",
+             "| image settings | direct reference | frames averaged | mean \\|gap\\| | "
+             "max \\|gap\\| | mean SE | blocks \\|gap\\| > 2 SE |",
+             "|---|---|---:|---|---|---|---|"]
     for label in BANDS:
-        for block in (8, 16, 32):
-            errs = np.array([np.abs(np.nanmean(img[label][b:b + block], 0)
-                                    - np.nanmean(direct[b:b + block], 0))
-                             for direct, img, *_ in data.values() for b in range(0, 32, block)])
-            lines.append(f"| {label} | {block} | {fmt(errs.mean(0))} | {fmt(errs.max(0))} | "
-                         f"{len(errs)} |")
-    lines += ["", "| image settings | per frame \\|image − direct\\| | rejected |",
-              "|---|---|---:|"]
+        for ref in REFS:
+            for block in (8, 16, KEPT):
+                g, se = block_gaps(data, label, ref, block)
+                out = " / ".join(f"{int(k)}" for k in (np.abs(g) > 2 * se).sum(0))
+                lines.append(f"| {label} | {ref} | {block} | {fmt(np.abs(g).mean(0))} | "
+                             f"{fmt(np.abs(g).max(0))} | {fmt(se.mean(0))} | {out} of "
+                             f"{len(g)} |")
+    lines += ["", "Pooled over the runs (32 frames each): mean gap (signed) ± its standard "
+              "error over the runs, i.e. the image path's systematic offset.", "",
+              "| image settings | direct reference | mean gap ± SE θf | θm | θr |",
+              "|---|---|---|---|---|"]
     for label in BANDS:
-        fr = np.concatenate([np.abs(img[label] - direct) for direct, img, *_ in data.values()])
-        lines.append(f"| {label} | {fmt(np.nanmean(fr, 0))} | {int(np.isnan(fr[:, 0]).sum())}"
-                     f"/{len(fr)} |")
-    lines += ["", "| slip | sinkage [mm] | steady | frame std, direct | frame std, image "
-              "(0.5 px) |", "|---:|---:|---|---|---|"]
-    for slip, (direct, img, summary, _) in data.items():
-        lines.append(f"| {slip:g} | {1e3 * summary['sinkage_m']:.1f} | {summary['steady']} | "
-                     f"{fmt(np.nanstd(direct, 0))} | "
-                     f"{fmt(np.nanstd(img['rim band 0.5 px'], 0))} |")
-    lines += ["", "θm against two direct references, image 0.5 px: the rim contact forces' "
-              "smoothed peak (the default `contact_angles_from_rim`) and the σn-weighted centroid "
-              "of the top 1/12 of the soil's own radial stress σrr next to the rim "
-              "(`rim_stress_profile` + `theta_m_rule=\"top_band\"`: the field and the colour "
-              "band the image's B is read from). Gap = mean(image − direct) over the block, ± "
-              "its standard error (frame-to-frame sd of the difference / √frames).", "",
-              "| direct θm reference | frames averaged | mean \\|gap\\| | max \\|gap\\| | "
-              "mean SE | blocks with \\|gap\\| > 2 SE |", "|---|---:|---:|---:|---:|---:|"]
-    for ref in ("contact forces, peak", "soil σrr, top band"):
-        for block in (8, 16, 32):
-            gaps, ses = [], []
-            for direct, img, _, field in data.values():
-                d_m = direct[:, 1] if ref.startswith("contact") else field
-                diff = img["rim band 0.5 px"][:, 1] - d_m
-                for b in range(0, 32, block):
-                    blk = diff[b:b + block]
-                    blk = blk[np.isfinite(blk)]
-                    gaps.append(blk.mean())
-                    ses.append(blk.std(ddof=1) / np.sqrt(blk.size))
-            gaps, ses = np.abs(gaps), np.array(ses)
-            lines.append(f"| {ref} | {block} | {gaps.mean():.2f} | {gaps.max():.2f} | "
-                         f"{ses.mean():.2f} | {int((gaps > 2 * ses).sum())}/{gaps.size} |")
+        for ref in REFS:
+            g, _ = block_gaps(data, label, ref, KEPT)
+            cells = [f"{m:+.2f} ± {s:.2f}" for m, s in
+                     zip(g.mean(0), g.std(0, ddof=1) / np.sqrt(len(g)))]
+            lines.append(f"| {label} | {ref} | " + " | ".join(cells) + " |")
+    lines += ["", "| image settings | direct reference | per frame \\|image − direct\\| | "
+              "rejected |", "|---|---|---|---:|"]
+    for label in BANDS:
+        for ref in REFS:
+            fr = np.concatenate([np.abs(img[label] - direct[ref])
+                                 for direct, img, _ in data.values()])
+            lines.append(f"| {label} | {ref} | {fmt(np.nanmean(fr, 0))} | "
+                         f"{int(np.isnan(fr[:, 0]).sum())}/{len(fr)} |")
+    lines += ["", "| load [N] | slip | sinkage [mm] | steady | frame std, contact forces | "
+              "frame std, σrr field | frame std, image (0.5 px) | 32-frame gap to σrr field "
+              "(0.5 px) |", "|---:|---:|---:|---|---|---|---|---|"]
+    for (load, slip), (direct, img, summary) in data.items():
+        gap = np.nanmean(img["rim band 0.5 px"] - direct["soil σrr field"], 0)
+        lines.append(f"| {load:.0f} | {slip:g} | {1e3 * summary['sinkage_m']:.1f} | "
+                     f"{summary['steady']} | {fmt(np.nanstd(direct['contact forces'], 0))} | "
+                     f"{fmt(np.nanstd(direct['soil σrr field'], 0))} | "
+                     f"{fmt(np.nanstd(img['rim band 0.5 px'], 0))} | {fmt(gap)} |")
     write_report(lines, args.out)
 
 

@@ -262,11 +262,18 @@ def _predict(model, rows):
 
 
 def _errors(preds, rows):
-    """Relative errors |model − SPH| / |SPH| per held-out row and quantity (NaN: no solution)."""
+    """Relative errors |model − SPH| / |SPH| per row and quantity (NaN: no solution), and
+    "drawbar_pull_per_load": |ΔDP| / W, the error of the drawbar-pull coefficient DP/W. The
+    relative pull error is ill-conditioned where the pull crosses zero (a −7 N pull makes any
+    model look 100 % off); DP/W stays finite there. It is reported beside, not instead of,
+    the relative error the paper's 6.8–13.6 % are stated in."""
     errs = {}
     for q in ("drawbar_pull_N", "torque_Nm", "sinkage_m"):
         errs[q] = [abs(p[q] - r[q]) / abs(r[q]) if p is not None else math.nan
                    for p, r in zip(preds, rows)]
+    errs["drawbar_pull_per_load"] = [
+        abs(p["drawbar_pull_N"] - r["drawbar_pull_N"]) / r["load_N"] if p is not None
+        else math.nan for p, r in zip(preds, rows)]
     return errs
 
 
@@ -332,12 +339,14 @@ def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True
     fits = {angles: _fits(o, plates, plan.soil, plan.free) for angles, o in obs.items()}
     timing["inversion"] = time.perf_counter() - t
     t = time.perf_counter()
-    predictions, errors = {}, {}
+    predictions, errors, fit_errors = {}, {}, {}
     for angles, by_method in fits.items():
         for method, f in by_method.items():
             key = f"{method}/{angles}"
             predictions[key] = _predict(f["model"], heldout)
             errors[key] = _errors(predictions[key], heldout)
+            # in-sample: the same model at the fitted grid, the floor under the held-out error
+            fit_errors[key] = _errors(_predict(f["model"], rows), rows)
     timing["prediction"] = time.perf_counter() - t
     angle_error = None
     if plan.image:
@@ -357,6 +366,9 @@ def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True
             "predictions": predictions, "errors": errors,
             "summary": {k: {q: float(np.nanmean(v)) for q, v in e.items()}
                         for k, e in errors.items()},
+            "fit_errors": fit_errors,
+            "fit_summary": {k: {q: float(np.nanmean(v)) for q, v in e.items()}
+                            for k, e in fit_errors.items()},
             "image_vs_direct": angle_error, "timing_s": timing, "_obs": obs,
             "_plates": plates, "_models": {a: {m: f["model"] for m, f in by.items()}
                                            for a, by in fits.items()}}
@@ -535,12 +547,20 @@ def _report(result, plots):
     lines += ["", "## 5. Held-out prediction (Bekker–Wong with each parameter set vs fresh SPH "
               "runs)", "", "Mean relative error |model − SPH| / |SPH| over "
               + ", ".join(f"{r['load_N']:.0f} N / s = {r['slip']:g}" for r in result["heldout"])
-              + ":", "", "| parameter set | drawbar pull | torque | sinkage |",
-              "|---|---:|---:|---:|"]
+              + "; in-sample: the same parameter set at the fitted grid (the runs of section 3 "
+              "without the held-out ones), the floor the held-out error cannot beat unless "
+              "the model form fits the SPH wheel. |ΔDP| / W: the drawbar-pull error over the "
+              "load (the error of the pull coefficient DP/W; the relative pull error blows up "
+              "where the pull crosses zero):", "",
+              "| parameter set | drawbar pull | torque | sinkage | \\|ΔDP\\| / W | in-sample: "
+              "drawbar pull | torque | sinkage | \\|ΔDP\\| / W |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    pct = lambda v: "n/a" if not math.isfinite(v) else f"{100 * v:.1f} %"  # noqa: E731
+    quantities = ("drawbar_pull_N", "torque_Nm", "sinkage_m", "drawbar_pull_per_load")
     for k, s in result["summary"].items():
-        lines.append(f"| {k} | " + " | ".join(
-            "n/a" if not math.isfinite(s[q]) else f"{100 * s[q]:.1f} %"
-            for q in ("drawbar_pull_N", "torque_Nm", "sinkage_m")) + " |")
+        fit = result.get("fit_summary", {}).get(k, {})
+        lines.append(f"| {k} | " + " | ".join(pct(s[q]) for q in quantities) + " | "
+                     + " | ".join(pct(fit.get(q, math.nan)) for q in quantities) + " |")
     lines += ["", "## Timing [s]", "", "| stage | wall |", "|---|---:|"]
     lines += [f"| {k} | {v:.1f} |" for k, v in result["timing_s"].items()]
     lines += ["", "(The stage rows are this call's wall time, where cached SPH runs only load; "
@@ -665,7 +685,13 @@ def main(argv=None) -> int:
     for k, v in s.items():
         print(f"  held-out mean relative error, {k:16s}: drawbar pull "
               f"{100 * v['drawbar_pull_N']:.1f} %, torque {100 * v['torque_Nm']:.1f} %, "
-              f"sinkage {100 * v['sinkage_m']:.1f} %")
+              f"sinkage {100 * v['sinkage_m']:.1f} % (|ΔDP|/W "
+              f"{100 * v['drawbar_pull_per_load']:.1f} %)")
+    for k, v in result["fit_summary"].items():
+        print(f"  in-sample mean relative error, {k:15s}: drawbar pull "
+              f"{100 * v['drawbar_pull_N']:.1f} %, torque {100 * v['torque_Nm']:.1f} %, "
+              f"sinkage {100 * v['sinkage_m']:.1f} % (|ΔDP|/W "
+              f"{100 * v['drawbar_pull_per_load']:.1f} %)")
     return 0
 
 

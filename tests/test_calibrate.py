@@ -64,6 +64,12 @@ def test_quick_fits_inside_wong_reece_ranges_and_joint_not_worse(quick):
         # a linear-fit set without a solution at a held-out point counts as worse
         if math.isfinite(linear["drawbar_pull_N"]):
             assert joint["drawbar_pull_N"] <= linear["drawbar_pull_N"], s
+        # in-sample: the joint fit minimises the pull residuals, the linear fit never sees them
+        fit = result["fit_summary"]
+        assert len(result["fit_errors"][f"joint/{angles}"]["drawbar_pull_N"]) == len(
+            result["wheel"])
+        assert fit[f"joint/{angles}"]["drawbar_pull_N"] <= fit[f"linear/{angles}"][
+            "drawbar_pull_N"], fit
 
 
 def test_quick_outputs_and_cache(quick):

@@ -107,6 +107,8 @@ def test_neighbour_list_matches_brute_force_and_flags_overflow():
         truth = set(np.flatnonzero((d2[i] <= cfg.cutoff**2) & (np.arange(len(x)) != i)))
         got = set(nbr[i][nbr[i] < len(x)])
         assert got == truth
+        # compacted: the neighbours first, each once, then the ghost index only
+        assert (nbr[i][: len(truth)] < len(x)).all() and (nbr[i][len(truth):] == len(x)).all()
     import dataclasses
 
     small = dataclasses.replace(cfg, capacity=8)
