@@ -112,7 +112,12 @@ def main(argv=None):
              "next to the rim, the field the image is coloured by, read with the image's own "
              "levels: θf / θr above the lowest of 12 bands, θm the top band's centroid). Gap = "
              "mean(image − direct) over a block of consecutive frames; SE = frame-to-frame sd "
-             "of the difference / √frames.", "",
+             "of the difference / √frames. The σrr field is the matched reference for θm "
+             "only: its rim particles lie up to 0.75 dx (15 mm, 7.5 px) outside the rim, where "
+             "the bow wave ahead and the rebounding clay behind carry compressive σrr above "
+             "1/12 of the peak without touching the wheel, so its θf / θr run 5–25° wide of "
+             "any contact; the image's A and loaded C are read in a 0.5–1.5 px band at the "
+             "rim, like the contact forces.", "",
              "| image settings | direct reference | frames averaged | mean \\|gap\\| | "
              "max \\|gap\\| | mean SE | blocks \\|gap\\| > 2 SE |",
              "|---|---|---:|---|---|---|---|"]

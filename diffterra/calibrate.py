@@ -45,8 +45,9 @@ class Plan:
     wheel_speed: float = 0.5
     wheel_travel: float = 0.8
     cfl: float = 0.2               # time-step safety factor of every SPH run
-    wheel_frames: int = 40
-    wheel_snapshots: int = 8
+    wheel_frames: int = 80         # 11.8 mm of travel per frame at the defaults
+    wheel_snapshots: int = 32      # the last 32 frames' particle states, for the angles (θm
+    #                                scatters 2–8° per frame: benchmarks/results/frames.md)
     loads: tuple = (5000.0, 7000.0)
     slips: tuple = (0.1, 0.2, 0.3, 0.4)
     heldout: tuple = ((6000.0, 0.08), (5000.0, 0.25), (7000.0, 0.15), (6000.0, 0.35))
@@ -136,14 +137,28 @@ def _image_angles(run):
     blue, and the paper's blue rule rejects nearly every frame. Exit point by the stress
     colours (`exit_rule="loaded"`), the definition the direct θr uses: the clay behind the
     wheel stays within a fraction of a millimetre of the rim, and the paper's geometric exit
-    lands 11° behind the loaded one on these runs (benchmarks/results/vision.md)."""
+    lands 11° behind the loaded one on these runs (benchmarks/results/vision.md). Rim band
+    0.5 px: our renders have exact edges, and the 1.5 px default (for anti-aliased
+    screenshots) reads θf / θr 0.3 / 0.1° further from the contact on SPH frames
+    (benchmarks/results/frames.md)."""
     from . import vision
 
-    settings = vision.ExtractionSettings(soil_colour="any", exit_rule="loaded")
+    settings = vision.ExtractionSettings(soil_colour="any", exit_rule="loaded", rim_band_px=0.5)
     got = [(r.theta_f_deg, r.theta_m_deg, r.theta_r_deg)
            for r in run.image_angles(settings) if r.valid]
     mean = np.mean(got, axis=0) if got else np.full(3, np.nan)
     return tuple(float(a) for a in mean), len(got)
+
+
+def _field_theta_m(run):
+    """Mean over the snapshots of θm [deg] read from the soil's own radial stress next to the
+    rim, centroid of its top 1/12 (`theta_m_rule="top_band"`): the direct counterpart of the
+    image's B (the hottest of 12 colour bands of the same field)."""
+    from . import sph
+
+    got = [sph.contact_angles_from_rim(run.stress_profile(k), theta_m_rule="top_band")[1]
+           for k in range(len(run.snapshots))]
+    return float(np.nanmean(got)) if got else math.nan
 
 
 def _wheel_rows(plan, conditions, cache, bar, image, progress=False):
@@ -167,7 +182,8 @@ def _wheel_rows(plan, conditions, cache, bar, image, progress=False):
             (tf, tm, tr), ok = _image_angles(run)
             row.update(image_theta_f_deg=tf, image_theta_m_deg=tm, image_theta_r_deg=tr,
                        image_frames=ok, image_of=len(run.snapshots),
-                       image_s=time.perf_counter() - t0)
+                       image_s=time.perf_counter() - t0,
+                       field_theta_m_deg=_field_theta_m(run))
         rows.append(row)
         bar()
     return rows
@@ -354,6 +370,8 @@ def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True
                       for r in rows])
         angle_error = {f"theta_{a}_deg": float(np.nanmean(np.abs(d[:, i])))
                        for i, a in enumerate("fmr")}
+        angle_error["theta_m_deg_vs_field"] = float(np.nanmean(
+            [abs(r["image_theta_m_deg"] - r["field_theta_m_deg"]) for r in rows]))
         angle_error["frames_rejected"] = int(sum(r["image_of"] - r["image_frames"] for r in rows))
         angle_error["frames"] = int(sum(r["image_of"] for r in rows))
 
@@ -525,7 +543,12 @@ def _report(result, plots):
         lines += ["", f"Image path against direct extraction (mean |Δ| over the runs): θf "
                   f"{e['theta_f_deg']:.2f}°, θm {e['theta_m_deg']:.2f}°, θr "
                   f"{e['theta_r_deg']:.2f}°; frames rejected {e['frames_rejected']}/"
-                  f"{e['frames']}."]
+                  f"{e['frames']}. θm against its direct counterpart in the field the image "
+                  f"shows (centroid of the top 1/12 of the soil's radial stress at the rim): "
+                  f"{e['theta_m_deg_vs_field']:.2f}°. A run mean over "
+                  f"{result['plan']['wheel_snapshots']} frames; θm scatters 2–8° from frame "
+                  "to frame in both paths (benchmarks/results/frames.md: 32 frames per run "
+                  "bring the gaps to 0.7 / 0.9 / 0.95°)."]
     lines += ["", "End wall moved: the largest displacement of the soil within r/2 of the bin's "
               "far wall; well below dx (20 mm at the default) means the bow wave did not reach "
               "it.",
@@ -622,8 +645,9 @@ def write_default_dataset(result, out_dir):
             "clay, see diffterra/sph/_material.py), 2D plane strain, rigid paper wheel "
             f"r = 0.4154 m, b = 0.285 m, {wheel} × slips "
             f"{', '.join(f'{s:g}' for s in plan['slips'])}, dx = {plan['wheel_spacing']:g} m, "
-            f"{plan['wheel_travel']:g} m of travel; steady means of sinkage, drawbar pull, "
-            "torque and the rim-contact-force angles (2 % threshold); strip plates at "
+            f"{plan['wheel_travel']:g} m of travel in {plan['wheel_frames']} frames; steady "
+            "means of sinkage, drawbar pull, torque, and the rim-contact-force angles (2 % "
+            f"threshold) averaged over the last {plan['wheel_snapshots']} frames; strip plates at "
             f"{', '.join(f'{b:g}' for b in plan['plate_widths'])} m, dx = "
             f"{plan['plate_spacing']:g} m. Virtual, not measured; no known truth. "
             f"Regenerate with `{command}`."),
