@@ -362,7 +362,13 @@ def fit(observations: Observations, plates: PlateCurves | None = None, *,
                 u1[i] = float(u0[i])
         retry = jax.device_get(run(jnp.asarray(u1, u0.dtype), data))
         iterations = int(out["iterations"]) + int(retry["iterations"])
-        if float(np.sum(retry["residuals"] ** 2)) < float(np.sum(out["residuals"] ** 2)):
+        cost0 = float(np.sum(out["residuals"] ** 2))
+        cost1 = float(np.sum(retry["residuals"] ** 2))
+        # the retry wins when it is lower beyond rounding; at the same cost, the converged one
+        # (a bound approached through exp(u) → 0 never meets the tolerance, at no gain)
+        same = abs(cost1 - cost0) <= 1e-8 * max(cost0, 1e-300)
+        if (cost1 < cost0 and not same) or (same and bool(retry["converged"])
+                                            and not bool(out["converged"])):
             out = retry
         out["iterations"] = iterations
     return _analyse(out, config, observations, plates, mask, values0, absolute_scales,
@@ -536,8 +542,14 @@ def _on_bounds(v, free, tol=1e-4):
     return edges
 
 
-def _bound_warnings(v, free, warnings):
-    for name, rng, _ in _on_bounds(v, free):
-        warnings.append(f"{name} sits on the edge of its Wong–Reece range ({rng}): the data "
+def _bound_warnings(v, free, warnings, tol=1e-4):
+    edges = _on_bounds(v, free)
+    # not a restart trigger (`fit`): n → 0 is approached through exp(u) and a restart from the
+    # start only walks the same way for as many iterations again
+    if "n" in free and v["n"] < tol:
+        edges.append(("n", "n > 0, Bekker's exponent: the pressure no longer grows with "
+                      "sinkage", ("n",)))
+    for name, rng, _ in edges:
+        warnings.append(f"{name} sits on the edge of its range ({rng}): the data "
                         "pulls it outside; its standard error assumes an interior minimum and "
                         "is not reliable.")

@@ -203,9 +203,11 @@ class Transform:
 
 def typical_scale(name: str, values: dict, b_ref: float) -> float:
     """A scale per parameter for the scaled Jacobian (condition number, rank test): the
-    magnitude for dimensional parameters, 1 for the dimensionless angle coefficients. kc and
-    kφ are measured against each other at the reference width (kc/b_ref ~ kφ)."""
-    if name in ("a0", "a1", "b0", "b1"):
+    magnitude for dimensional parameters, 1 for the dimensionless angle coefficients and the
+    sinkage exponent n (its range is 0–1.3; scaled by its own magnitude, an n fitted towards
+    its bound 0 would look unidentifiable although the data pins it there). kc and kφ are
+    measured against each other at the reference width (kc/b_ref ~ kφ)."""
+    if name in ("a0", "a1", "b0", "b1", "n"):
         return 1.0
     if name == "kc":
         return max(abs(values["kc"]), b_ref * abs(values["kphi"]))

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import math
 import os
 import subprocess
 import sys
@@ -28,6 +29,12 @@ def test_default_run_end_to_end(tmp_path):
     assert CONTRACT_KEYS <= out.keys() and out["converged"]
     assert "truth" not in out and "SPH virtual tests" in out["dataset"]
     assert out["params"]["b1"] == 0.0 and out["linear"]["params"]["b1"] == 0.0
+    # every free parameter gets a value and a standard error (n driven to its bound 0 by the
+    # plateauing plates is still determined there: a warning says so, no NaN)
+    for p in out["free"]:
+        assert math.isfinite(out["params"][p]) and math.isfinite(out["stderr"][p]), p
+    if out["params"]["n"] < 1e-4:
+        assert any(w.startswith("n sits on the edge") for w in out["warnings"]), out["warnings"]
     assert sorted(os.listdir(tmp_path)) == ["fit.png", "residuals.csv", "results.json"]
     assert json.loads((tmp_path / "results.json").read_text()) == out
     with open(tmp_path / "residuals.csv") as f:

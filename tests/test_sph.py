@@ -427,11 +427,11 @@ def wheel_matrix():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="measured (python -m diffterra.calibrate --soil clay-w20, "
-                   "report.md, solver 2026-12-13d): the orderings hold (sinkage 28 / 58 / 59 / "
-                   "97 mm for 5000 N 0.1/0.4, 7000 N 0.1/0.4; pull −309 → +87 N and −1194 → "
-                   "−787 N; Fz within 1.2 %) and three of the four are steady, but 7000 N / 0.4 "
-                   "is not after 0.8 m: at 7000 N the plane-strain wheel still bulldozes "
-                   "(θf 54–62°); open in the SPH issue")
+                   "report.md, solver 2026-12-13d, 80 frames): the orderings hold (sinkage "
+                   "28 / 58 / 59 / 97 mm for 5000 N 0.1/0.4, 7000 N 0.1/0.4; pull −304 → +79 N "
+                   "and −1179 → −804 N; Fz within 1.6 %) and three of the four are steady, but "
+                   "7000 N / 0.4 is not after 0.8 m: at 7000 N the plane-strain wheel still "
+                   "bulldozes (θf 52–60°); open in the SPH issue")
 def test_wheel_physical_sanity(wheel_matrix):
     """20 % clay: sinkage grows with load and with slip, drawbar pull grows with slip, the
     vertical force balances the load within 5 % in the steady window."""

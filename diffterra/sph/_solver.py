@@ -221,15 +221,8 @@ def build_neighbours(x, cfg: Config):
     cz = _pad(x[:, 1], 1e9)[cand] - x[:, 1:2]
     d2 = cx * cx + cz * cz
     ok = (cand < n) & (cand != jnp.arange(n)[:, None]) & (d2 <= c * c)
-    # compact each row: the k-th valid candidate goes to column k (scatter, no sort). The
-    # running count is a product with an upper-triangular matrix of ones, exact in float32
-    # (at most 9·cell_capacity ≪ 2^24): XLA:CPU lowers `jnp.cumsum` over the 9·cell_capacity
-    # candidates as a quadratic reduce-window, the largest part of a rebuild
-    # (benchmarks/bench_neighbours.py); the lists are identical either way.
-    width = ok.shape[1]
-    upper = jnp.triu(jnp.ones((width, width), jnp.float32))
-    pos = jnp.matmul(ok.astype(jnp.float32), upper,
-                     precision=jax.lax.Precision.HIGHEST).astype(jnp.int32) - 1
+    # compact each row: the k-th valid candidate goes to column k (scatter, no sort)
+    pos = jnp.cumsum(ok, axis=1) - 1
     col = jnp.where(ok & (pos < cfg.capacity), pos, cfg.capacity)      # overflow → dropped
     rows = jnp.broadcast_to(jnp.arange(n)[:, None], col.shape)
     nbr = jnp.full((n, cfg.capacity + 1), n, jnp.int32).at[rows, col].set(
