@@ -1,5 +1,5 @@
 """A sweep of single-wheel SPH runs: one at a time against one batched (vmapped) rollout, and
-the batch split over several devices, and two processes with one core each.
+the batch split over several devices.
 
 The quick calibration grid (`python -m diffterra.calibrate --quick`: 20 % clay, loads 5000 /
 7000 N × slips 0.1–0.4, dx 40 mm, 0.3 m travel, CFL 0.3, float64), no cache. Rows: wall time,
@@ -28,16 +28,14 @@ KW = dict(spacing=0.04, speed=0.5, travel=0.3, cfl=0.3, frames=20, snapshots=5)
 CONDITIONS = [(w, s) for w in (5000.0, 7000.0) for s in (0.1, 0.2, 0.3, 0.4)]
 
 
-def measure(batch: bool, part=None) -> dict:
-    """The sweep (or its conditions `part::2`, for the one-process-per-core row)."""
+def measure(batch: bool) -> dict:
     import jax
 
     jax.config.update("jax_enable_x64", True)
     from diffterra import sph
 
-    conditions = CONDITIONS if part is None else CONDITIONS[part::2]
     t0 = time.perf_counter()
-    runs = sph.wheel_runs("clay-w20", conditions, batch=batch, **KW)
+    runs = sph.wheel_runs("clay-w20", CONDITIONS, batch=batch, **KW)
     wall = time.perf_counter() - t0
     return {"wall_s": wall, "devices": len(jax.devices()), "backend": jax.default_backend(),
             "sinkage_m": [r.summary["sinkage_m"] for r in runs],
@@ -56,30 +54,6 @@ def child(batch: bool, devices: int) -> dict:
     return json.loads(out.split("RESULT", 1)[1])
 
 
-def per_core() -> dict:
-    """Two processes side by side, each on one core with single-threaded XLA, each running
-    half of the conditions one at a time: the sweep's wall time is the slower one's."""
-    env = dict(os.environ)
-    env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false "
-                        "intra_op_parallelism_threads=1").strip()
-    procs = []
-    t0 = time.perf_counter()
-    for part in (0, 1):
-        code = (f"import os, json, sys; os.sched_setaffinity(0, {{{part}}}); "
-                f"sys.path.insert(0, {HERE!r}); import bench_sweep as b; "
-                f"print('RESULT' + json.dumps(b.measure(False, {part})))")
-        procs.append(subprocess.Popen([sys.executable, "-c", code], env=env,
-                                      stdout=subprocess.PIPE, text=True))
-    outs = [json.loads(p.communicate()[0].split("RESULT", 1)[1]) for p in procs]
-    wall = time.perf_counter() - t0
-    merged = {"wall_s": wall, "devices": 1, "backend": outs[0]["backend"]}
-    for key in ("sinkage_m", "drawbar_pull_N"):
-        vals = [None] * len(CONDITIONS)
-        vals[0::2], vals[1::2] = outs[0][key], outs[1][key]
-        merged[key] = vals
-    return merged
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--devices", type=int, default=2, help="host devices of the sharded row")
@@ -87,8 +61,6 @@ def main(argv=None):
     args = ap.parse_args(argv)
     rows = [("one at a time", child(False, 1)), ("batched, one device", child(True, 1)),
             (f"batched, split over {args.devices} devices", child(True, args.devices))]
-    if hasattr(os, "sched_setaffinity") and len(os.sched_getaffinity(0)) >= 2:
-        rows.append(("one at a time, two processes, one core each", per_core()))
     base = rows[0][1]
 
     def rel(r, key):
@@ -111,10 +83,7 @@ def main(argv=None):
                      f"{60 * len(CONDITIONS) / r['wall_s']:.2f} | {rel(r, 'sinkage_m'):.1e} | "
                      f"{rel(r, 'drawbar_pull_N'):.1e} |")
     lines += ["", "`diffterra.sph.wheel_runs(batch=None)` (the calibration's default) batches "
-              "only on an accelerator: on this CPU one at a time is faster. The last row "
-              "(when the machine has two cores to pin) runs half of the conditions in each of "
-              "two processes, each pinned to one core with single-threaded XLA: a measurement "
-              "of what a process pool in `wheel_runs` would give, not yet what it does."]
+              "only on an accelerator: on this CPU one at a time is faster."]
     write_report(lines, args.out)
 
 

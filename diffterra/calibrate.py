@@ -295,6 +295,11 @@ def _errors(preds, rows):
     return errs
 
 
+def _means(errors):
+    """{parameter set: {quantity: mean over the rows (NaN rows skipped)}}."""
+    return {k: {q: float(np.nanmean(v)) for q, v in e.items()} for k, e in errors.items()}
+
+
 # ---------------------------------------------------------------------------------------------
 # pipeline
 
@@ -384,11 +389,8 @@ def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True
             "heldout": heldout,
             "fits": {a: {m: clean(f) for m, f in by.items()} for a, by in fits.items()},
             "predictions": predictions, "errors": errors,
-            "summary": {k: {q: float(np.nanmean(v)) for q, v in e.items()}
-                        for k, e in errors.items()},
-            "fit_errors": fit_errors,
-            "fit_summary": {k: {q: float(np.nanmean(v)) for q, v in e.items()}
-                            for k, e in fit_errors.items()},
+            "summary": _means(errors), "fit_errors": fit_errors,
+            "fit_summary": _means(fit_errors),
             "image_vs_direct": angle_error, "timing_s": timing, "_obs": obs,
             "_plates": plates, "_models": {a: {m: f["model"] for m, f in by.items()}
                                            for a, by in fits.items()}}
@@ -706,18 +708,13 @@ def main(argv=None) -> int:
     if args.export_default:
         write_default_dataset(result, args.export_default)
         print(f"wrote the default dataset to {args.export_default}")
-    s = result["summary"]
     print(f"wrote {os.path.join(args.out, 'report.md')} ({time.perf_counter() - t0:.0f} s)")
-    for k, v in s.items():
-        print(f"  held-out mean relative error, {k:16s}: drawbar pull "
-              f"{100 * v['drawbar_pull_N']:.1f} %, torque {100 * v['torque_Nm']:.1f} %, "
-              f"sinkage {100 * v['sinkage_m']:.1f} % (|ΔDP|/W "
-              f"{100 * v['drawbar_pull_per_load']:.1f} %)")
-    for k, v in result["fit_summary"].items():
-        print(f"  in-sample mean relative error, {k:15s}: drawbar pull "
-              f"{100 * v['drawbar_pull_N']:.1f} %, torque {100 * v['torque_Nm']:.1f} %, "
-              f"sinkage {100 * v['sinkage_m']:.1f} % (|ΔDP|/W "
-              f"{100 * v['drawbar_pull_per_load']:.1f} %)")
+    for where, key in (("held-out", "summary"), ("in-sample", "fit_summary")):
+        for k, v in result[key].items():
+            print(f"  {where} mean relative error, {k:16s}: drawbar pull "
+                  f"{100 * v['drawbar_pull_N']:.1f} %, torque {100 * v['torque_Nm']:.1f} %, "
+                  f"sinkage {100 * v['sinkage_m']:.1f} % (|ΔDP|/W "
+                  f"{100 * v['drawbar_pull_per_load']:.1f} %)")
     return 0
 
 
