@@ -8,10 +8,11 @@ and the default 1.5 px) against two direct references read from the same particl
 - **contact forces**: `contact_angles_from_rim(run.profile(k))`, the solver's rim contact
   forces (θf / θr: front- / rear-most rim particle above 2 % of the peak; θm: smoothed peak),
   the default direct angles of `diffterra.sph` and of the calibration;
-- **soil σrr field**: `contact_angles_from_rim(run.stress_profile(k), threshold=1/12,
-  theta_m_rule="top_band")`, the soil's own radial stress next to the rim, the field the
-  image is coloured by, with the image's own levels (θr: the rear-most rim particle above the
-  lowest of 12 colour bands, as `exit_rule="loaded"`; θm: centroid of the top band, as B).
+- **soil σrr field**: `run.stress_angles(k)` (`contact_angles_from_rim` on
+  `run.stress_profile(k)`, threshold 1/12, `theta_m_rule="top_band"`), the soil's own radial
+  stress next to the rim, the field the image is coloured by, with the image's own levels
+  (θr: the rear-most rim particle above the lowest of 12 colour bands, as
+  `exit_rule="loaded"`; θm: centroid of the top band, as B).
 
 Reported per angle: the gap (image − direct) averaged over blocks of 8, 16 and 32 consecutive
 frames, its standard error (frame-to-frame sd of the difference / √frames), and how many
@@ -43,8 +44,6 @@ SLIPS = (0.1, 0.2, 0.3, 0.4)
 KEPT = 32
 BANDS = {"rim band 0.5 px": 0.5, "rim band 1.5 px (default)": 1.5}
 REFS = ("contact forces", "soil σrr field")
-ANGLES = ("θf", "θm", "θr")
-LEVELS = 12  # colour bands of the default render (RenderSettings.levels)
 
 
 def angles(cache):
@@ -59,10 +58,7 @@ def angles(cache):
             direct = {
                 "contact forces": np.array(
                     [sph.contact_angles_from_rim(run.profile(k)) for k in frames], float),
-                "soil σrr field": np.array(
-                    [sph.contact_angles_from_rim(run.stress_profile(k), threshold=1 / LEVELS,
-                                                 theta_m_rule="top_band") for k in frames],
-                    float)}
+                "soil σrr field": np.array([run.stress_angles(k) for k in frames], float)}
             images = {}
             for label, band in BANDS.items():
                 settings = vision.ExtractionSettings(soil_colour="any", exit_rule="loaded",
@@ -115,9 +111,9 @@ def main(argv=None):
              "of the difference / √frames. The σrr field is the matched reference for θm "
              "only: its rim particles lie up to 0.75 dx (15 mm, 7.5 px) outside the rim, where "
              "the bow wave ahead and the rebounding clay behind carry compressive σrr above "
-             "1/12 of the peak without touching the wheel, so its θf / θr run 5–25° wide of "
-             "any contact; the image's A and loaded C are read in a 0.5–1.5 px band at the "
-             "rim, like the contact forces.", "",
+             "1/12 of the peak without touching the wheel, so its θf / θr run up to 25° wide "
+             "of any contact (12–13° on average); the image's A and loaded C are read in a "
+             "0.5–1.5 px band at the rim, like the contact forces.", "",
              "| image settings | direct reference | frames averaged | mean \\|gap\\| | "
              "max \\|gap\\| | mean SE | blocks \\|gap\\| > 2 SE |",
              "|---|---|---:|---|---|---|---|"]

@@ -28,6 +28,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 from _report import write_report  # noqa: E402
+from bench_sph import throughput  # noqa: E402
 
 from diffterra import sph  # noqa: E402
 
@@ -36,16 +37,10 @@ CLAY = sph.SPH_SOILS["clay-w20"]
 STEPS = 200
 
 
-def per_step(state, soil, cfg, repeat=3):
-    state = sph.advance(state, soil, cfg, STEPS)
-    jax.block_until_ready(state.x)
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = sph.advance(state, soil, cfg, STEPS)
-        jax.block_until_ready(out.x)
-        best = min(best, time.perf_counter() - t0)
-    return best / STEPS
+def per_step(scene, state, soil, cfg):
+    """Seconds per step (`bench_sph.throughput`, best of 3) of `cfg` from `state`."""
+    return throughput(dataclasses.replace(scene, state=state, soil=soil, cfg=cfg), STEPS,
+                      repeat=3)[1]
 
 
 def main(argv=None):
@@ -69,10 +64,10 @@ def main(argv=None):
     binsc = sph.geostatic_bin(CLAY, width=2 * side, depth=side / 2, spacing=0.01)
     out = []
     for label, s, soil, c in rows:
-        t = per_step(s, soil, c)
+        t = per_step(sc, s, soil, c)
         out.append((label, c.n, t))
         print(f"{label}: {1e3 * t:.2f} ms/step", flush=True)
-    tb = per_step(binsc.state, binsc.soil, binsc.cfg)
+    tb = per_step(binsc, binsc.state, binsc.soil, binsc.cfg)
     out.append(("geostatic bin (bench_sph row), float64", binsc.cfg.n, tb))
     base = out[0][2]
     travel_steps = int(round(sc.meta["duration"] / cfg.dt))

@@ -154,12 +154,8 @@ def _field_theta_m(run):
     """Mean over the snapshots of θm [deg] read from the soil's own radial stress next to the
     rim, centroid of its top 1/12 (`theta_m_rule="top_band"`) on the arc above the lowest of
     12 bands: the direct counterpart of the image's B (the hottest of 12 colour bands of the
-    same field), as in benchmarks/bench_frames.py."""
-    from . import sph
-
-    got = [sph.contact_angles_from_rim(run.stress_profile(k), threshold=1 / 12,
-                                       theta_m_rule="top_band")[1]
-           for k in range(len(run.snapshots))]
+    same field; `WheelRun.stress_angles`)."""
+    got = [run.stress_angles(k)[1] for k in range(len(run.snapshots))]
     return float(np.nanmean(got)) if got else math.nan
 
 

@@ -105,6 +105,18 @@ class WheelRun:
         return rim_stress_profile(snap["positions"], snap["stress"], snap["wheel_centre"],
                                   self.radius, self.spacing)
 
+    def stress_angles(self, k: int, levels: int = 12):
+        """(θf, θm, θr) [deg] of snapshot `k` read from the soil's own radial stress next to
+        the rim (`stress_profile`) with the image's levels: the arc above the lowest of
+        `levels` colour bands, θm the centroid of the top band (`theta_m_rule="top_band"`) —
+        the direct counterpart of the image's B. Only θm is matched to the image: the shell's
+        particles reach 0.75 dx off the rim, so θf / θr read soil that does not touch it
+        (benchmarks/results/frames.md)."""
+        from ._rim import contact_angles_from_rim
+
+        return contact_angles_from_rim(self.stress_profile(k), threshold=1.0 / levels,
+                                       theta_m_rule="top_band")
+
     def profile(self, k: int | None = None):
         """Rim contact profile of snapshot `k`, or the mean over all snapshots (None)."""
         from ._results import mean_profile, rim_profile_from_forces
