@@ -207,7 +207,7 @@ def build_neighbours(x, cfg: Config):
     sorted_cell = cell[order]
     ids = jnp.arange(nx * nz)
     start = jnp.searchsorted(sorted_cell, ids, side="left")
-    count = jnp.searchsorted(sorted_cell, ids, side="right") - start
+    in_cell = jnp.searchsorted(sorted_cell, ids, side="right") - start
     di, dj = jnp.meshgrid(jnp.arange(-1, 2), jnp.arange(-1, 2), indexing="ij")
     ni = ci[:, None] + di.ravel()[None]
     nj = cj[:, None] + dj.ravel()[None]
@@ -215,20 +215,49 @@ def build_neighbours(x, cfg: Config):
     ncell = jnp.where(inside, ni * nz + nj, 0)
     slot = jnp.arange(cfg.cell_capacity)
     cand_pos = start[ncell][..., None] + slot                          # (N, 9, S)
-    cand_ok = inside[..., None] & (slot < count[ncell][..., None])
+    cand_ok = inside[..., None] & (slot < in_cell[ncell][..., None])
     cand = jnp.where(cand_ok, order[jnp.clip(cand_pos, 0, n - 1)], n).reshape(n, -1)
     cx = _pad(x[:, 0], 1e9)[cand] - x[:, 0:1]
     cz = _pad(x[:, 1], 1e9)[cand] - x[:, 1:2]
     d2 = cx * cx + cz * cz
     ok = (cand < n) & (cand != jnp.arange(n)[:, None]) & (d2 <= c * c)
-    # compact each row: the k-th valid candidate goes to column k (scatter, no sort)
-    pos = jnp.cumsum(ok, axis=1) - 1
-    col = jnp.where(ok & (pos < cfg.capacity), pos, cfg.capacity)      # overflow → dropped
-    rows = jnp.broadcast_to(jnp.arange(n)[:, None], col.shape)
-    nbr = jnp.full((n, cfg.capacity + 1), n, jnp.int32).at[rows, col].set(
-        cand.astype(jnp.int32), mode="drop")[:, : cfg.capacity]
-    overflow = (ok.sum(axis=1).max() > cfg.capacity) | (count.max() > cfg.cell_capacity)
+    # compact each row: column k takes the candidate where the running count of valid ones
+    # reaches k + 1. The count is a scan over the candidate columns and the column is found
+    # by binary search, both in a (candidates, N) layout: `jnp.cumsum` along a row (XLA:
+    # a window reduction, quadratic in the row length) and a scatter cost twice as much
+    # (benchmarks/bench_neighbours.py); the lists are the same, neighbours in candidate order.
+    count = _running_count(ok.T)                                       # (C, N)
+    col = _first_reaching(count, cfg.capacity)                         # (K, N)
+    nbr = jnp.take_along_axis(_pad(cand.T, n), col, axis=0).T
+    overflow = (count[-1].max() > cfg.capacity) | (in_cell.max() > cfg.cell_capacity)
     return nbr.astype(jnp.int32), overflow
+
+
+def _running_count(ok_t):
+    """Running count of the True entries down the columns of `ok_t` (C, N) → int32 (C, N)."""
+    def add(total, column):
+        total = total + column.astype(jnp.int32)
+        return total, total
+    return jax.lax.scan(add, jnp.zeros(ok_t.shape[1], jnp.int32), ok_t)[1]
+
+
+def _first_reaching(count, k_max):
+    """For k = 1 … k_max, the first row where each column of the non-decreasing `count`
+    (C, N) reaches k (C where it never does): a binary search, (k_max, N) int32."""
+    c, n = count.shape
+    flat = count.reshape(-1)
+    target = jnp.arange(1, k_max + 1, dtype=jnp.int32)[:, None]
+    column = jnp.arange(n, dtype=jnp.int32)[None]
+    lo = jnp.zeros((k_max, n), jnp.int32)
+    hi = jnp.full((k_max, n), c, jnp.int32)
+
+    def halve(_, bounds):
+        lo, hi = bounds
+        mid = (lo + hi) // 2
+        below = (flat[jnp.minimum(mid, c - 1) * n + column] < target) & (mid < hi)
+        return jnp.where(below, mid + 1, lo), jnp.where(below, hi, mid)
+
+    return jax.lax.fori_loop(0, int(math.ceil(math.log2(c + 1))), halve, (lo, hi))[0]
 
 
 # ---------------------------------------------------------------------------------------------
