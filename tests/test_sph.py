@@ -1,6 +1,7 @@
 """SPH clay solver: kernel, constitutive return, neighbour list, geostatic column, failure
 reporting, forward-mode derivatives (fast); column collapse, plate and wheel (slow)."""
 
+import math
 
 import jax
 import jax.numpy as jnp
@@ -212,6 +213,37 @@ def test_rut_and_bow_wave_of_a_lattice_with_known_surface():
     assert abs(flat["rut_depth_m"]) <= 1e-9 and abs(flat["bow_wave_m"]) <= 1e-9
 
 
+def test_column_deposit_toe_and_tip_of_a_known_wedge():
+    """A lattice deposit (dx 5 mm) of height min(H, tan 14° · (0.36 m − x)) with a one-particle
+    sheet ahead of it to 0.42 m: the runout (toe of the front slope) is 0.36 m within dx (the
+    surface is the highest particle within ±dx of each abscissa: on a slope it reads up to
+    dx·tan 14° high) and the slope 14° within 1°, whatever the sheet; the tip is the sheet's
+    end, 0.42 m."""
+    import types
+
+    from diffterra.sph._results import column_result
+
+    dx, h0, toe, slope = 0.005, 0.1, 0.36, math.tan(math.radians(14.0))
+
+    def deposit(sheet_end):
+        pts = []
+        for x in np.arange(dx / 2, 0.5, dx):
+            top = max(min(h0, slope * (toe - x)), dx if x < sheet_end else 0.0)
+            pts += [(x, z) for z in np.arange(dx / 2, top, dx)]
+        return np.array(pts)
+
+    for sheet_end, tip in ((0.42, 0.42), (toe, None)):
+        x = deposit(sheet_end)
+        scene = types.SimpleNamespace(cfg=types.SimpleNamespace(spacing=dx, n_soil=len(x)),
+                                      meta={"length": 0.2, "height": h0})
+        got = column_result(scene, types.SimpleNamespace(x=x))
+        assert abs(got["runout_m"] - toe) <= dx
+        assert abs(got["slope_deg"] - 14.0) <= 1.0
+        assert abs(got["relative_runout"] - (got["runout_m"] - 0.2) / 0.2) <= 1e-12
+        if tip is not None:
+            assert abs(got["tip_m"] - tip) <= 1e-9
+
+
 # ---------------------------------------------------------------------------------------------
 # CLI (tiny scene: contract keys and files; physics is checked by the slow tests below)
 
@@ -323,16 +355,21 @@ def test_column_collapse_keeps_an_undisturbed_core(collapse_runs):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured runout 0.384 / 0.403 / 0.433 m at dx = 10 / 5 / "
-                   "2.5 mm (visc_alpha 0.1): above the 0.32–0.38 m band and growing with "
-                   "refinement (the deposit's one-particle tip); open in the SPH issue")
 def test_column_collapse_runout_in_scaling_band_and_converges(collapse_runs):
     """(L∞ − L0)/L0 = λ·a, λ 1.2–1.8 (Lube et al. 2005, Lajeunesse et al. 2005), a = 0.5, i.e.
-    L∞ 0.32–0.38 m, and the runout changes less from dx = 5 → 2.5 mm than from 10 → 5 mm."""
+    L∞ 0.32–0.38 m, and the runout changes less from dx = 5 → 2.5 mm than from 10 → 5 mm.
+    L∞ is the toe of the deposit's front slope (`column_result`); the deposit's surface itself
+    converges: within 2 % of H between dx = 5 and 2.5 mm wherever both are above 0.1 H."""
     run = {dx: r["runout_m"] for dx, r in collapse_runs.items()}
     for dx in (0.005, 0.0025):
         assert 0.32 <= run[dx] <= 0.38
     assert abs(run[0.0025] - run[0.005]) < abs(run[0.005] - run[0.01])
+    a, b = collapse_runs[0.005], collapse_runs[0.0025]
+    x = a["profile_x_m"]
+    hb = np.interp(x, b["profile_x_m"], b["profile_h_m"])
+    body = (a["profile_h_m"] > 0.01) & (hb > 0.01)
+    assert body.sum() >= 50                      # ≥ 0.25 m of deposit compared
+    assert np.mean(np.abs(a["profile_h_m"][body] - hb[body])) <= 0.02 * 0.1
 
 
 @pytest.mark.slow

@@ -127,11 +127,14 @@ def main(argv=None) -> int:
             state, series = _scenes.run(scene, args.duration, frames=args.frames,
                                         progress=not (args.quiet or args.json))
             out = _results.column_result(scene, state)
+            profile = out.pop("profile_x_m"), out.pop("profile_h_m")
             out.update(particles=scene.cfg.n_soil, steps=int(state.steps),
                        wall_s=time.perf_counter() - t0, soil=args.soil)
             if args.out:
                 x = np.asarray(state.x[: scene.cfg.n_soil])
                 _write_csv(os.path.join(args.out, "final_positions.csv"), ["x_m", "z_m"], x)
+                _write_csv(os.path.join(args.out, "surface.csv"), ["x_m", "height_m"],
+                           zip(*profile))
     except (_scenes.SPHError, ValueError) as err:   # ValueError: bad --load, --slip, …
         return _fail(str(err))
     out = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)

@@ -261,22 +261,40 @@ def plate_curve(scene, series, *, min_sinkage: float | None = None) -> dict:
             "pressure": pressure}
 
 
-def column_result(scene, state) -> dict:
-    """Runout L∞ [m] (front of the deposit: the farthest particle with a neighbour within
-    1.5 dx, plus dx/2), final height [m] at the wall, and (L∞ − L0)/L0 against the aspect
-    ratio a = H/L0 (Lube et al. 2005; Lajeunesse et al. 2005: λ·a with λ 1.2–1.8 for a < 1.8)."""
+def column_result(scene, state, fit=(0.2, 0.8)) -> dict:
+    """Deposit of a column collapse: runout, tip, slope and final height [m, deg].
+
+    `runout_m` is the toe of the deposit: the free surface (`soil_surface`, sampled every dx)
+    fitted by a line where its height lies within `fit` × H (the front slope, between the
+    rounded top edge and the tip) and extrapolated to the floor. `tip_m` is the farthest
+    particle with a neighbour within 1.5 dx, plus dx/2: a sheet about 1.5 dx thick runs ahead
+    of the deposit and grows with refinement (0.36 / 0.40 / 0.43 m at dx 10 / 5 / 2.5 mm),
+    while the surface of the deposit's body converges (tests/test_sph.py), so the toe is the
+    measure that a continuum resolves. `slope_deg` is the fitted slope's angle,
+    `final_height_m` the height at the wall, `relative_runout` (L∞ − L0)/L0 to compare with
+    λ·a for the aspect ratio a = H/L0 (Lube et al. 2005; Lajeunesse et al. 2005: λ 1.2–1.8
+    for a < 1.8); `profile_x_m` / `profile_h_m` the sampled surface."""
     dx = scene.cfg.spacing
     x = np.asarray(state.x[: scene.cfg.n_soil], dtype=float)
+    l0, h0 = scene.meta["length"], scene.meta["height"]
     order = np.argsort(x[:, 0])[::-1]
-    front = math.nan
+    tip = math.nan
     for i in order:
         d2 = np.sum((x - x[i]) ** 2, axis=1)
         d2[i] = np.inf
         if d2.min() < (1.5 * dx) ** 2:
-            front = x[i, 0] + 0.5 * dx
+            tip = x[i, 0] + 0.5 * dx
             break
+    xs = np.arange(0.5 * dx, x[:, 0].max() + dx, dx)
+    hs = soil_surface(x, dx, xs)
+    sel = np.isfinite(hs) & (hs >= fit[0] * h0) & (hs <= fit[1] * h0)
+    toe = slope = math.nan
+    if sel.sum() >= 3:
+        b, a = np.polyfit(xs[sel], hs[sel], 1)
+        if b < 0:
+            toe, slope = -a / b, math.degrees(math.atan(-b))
     near_wall = x[:, 0] < 2 * dx
     height = float(x[near_wall, 1].max() + 0.5 * dx) if near_wall.any() else math.nan
-    l0, h0 = scene.meta["length"], scene.meta["height"]
-    return {"runout_m": float(front), "final_height_m": height, "L0_m": l0, "H_m": h0,
-            "aspect": h0 / l0, "relative_runout": float((front - l0) / l0)}
+    return {"runout_m": float(toe), "tip_m": float(tip), "slope_deg": float(slope),
+            "final_height_m": height, "L0_m": l0, "H_m": h0, "aspect": h0 / l0,
+            "relative_runout": float((toe - l0) / l0), "profile_x_m": xs, "profile_h_m": hs}
