@@ -96,11 +96,13 @@ def jvp_cost(steps=200):
     return t_fwd, rows
 
 
+WHEEL_LOAD = 5000.0   # N
 WHEEL_SETTINGS = [
     ("default (dx 20 mm, 0.5 m/s, CFL 0.2, float64, 0.8 m)", {}),
     ("float32", {"float32": True}),
     ("CFL 0.3", {"cfl": 0.3}),
     ("float32, CFL 0.3, travel 0.5 m", {"float32": True, "cfl": 0.3, "travel": 0.5}),
+    ("CFL 0.1 (time-step reference)", {"cfl": 0.1}),
 ]
 
 
@@ -134,7 +136,7 @@ def main(argv=None):
     wheel = []
     if args.wheel:
         for label, kw in WHEEL_SETTINGS:
-            run = sph.wheel_run("clay-w20", load=5000.0, slip=0.2, **kw)
+            run = sph.wheel_run("clay-w20", load=WHEEL_LOAD, slip=0.2, **kw)
             wheel.append((label, kw, run.summary))
             print(f"wheel {label}: {run.summary['wall_s']:.0f} s, "
                   f"z {1e3 * run.summary['sinkage_m']:.1f} mm, "
@@ -165,13 +167,15 @@ def main(argv=None):
         ref = wheel[0][2]
         lines += ["", "Time to a steady single-wheel result (`diffterra.sph.wheel_run`, 20 % clay, "
                   "5000 N, slip 0.2, paper wheel; wall time includes compilation). Δ: change "
-                  "against the default run, relative (drawbar pull: against |default|).", "",
+                  "against the default run, relative (drawbar pull: as a share of the load W, the "
+                  "pull being close to zero here). The CFL 0.1 row is the time-step reference: "
+                  "its Δ is the default's own time-step error.", "",
                   "| settings | particles | steps | wall [s] | sinkage [mm] | drawbar pull [N] | "
-                  "torque [N·m] | θf / θm / θr [deg] | Δ sinkage | Δ pull | Δ torque | "
+                  "torque [N·m] | θf / θm / θr [deg] | Δ sinkage | Δ pull / W | Δ torque | "
                   "steady |", "|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|---|"]
         for label, _, s_ in wheel:
-            rel = {k: (s_[k] - ref[k]) / abs(ref[k]) for k in ("sinkage_m", "drawbar_pull_N",
-                                                               "torque_Nm")}
+            rel = {k: (s_[k] - ref[k]) / abs(ref[k]) for k in ("sinkage_m", "torque_Nm")}
+            rel["drawbar_pull_N"] = (s_["drawbar_pull_N"] - ref["drawbar_pull_N"]) / WHEEL_LOAD
             lines.append(
                 f"| {label} | {s_['particles']} | {s_['steps']} | {s_['wall_s']:.0f} | "
                 f"{1e3 * s_['sinkage_m']:.1f} | {s_['drawbar_pull_N']:.0f} | "
