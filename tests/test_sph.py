@@ -1,6 +1,7 @@
 """SPH clay solver: kernel, constitutive return, neighbour list, geostatic column, failure
 reporting, forward-mode derivatives (fast); column collapse, plate and wheel (slow)."""
 
+import dataclasses
 import math
 
 import jax
@@ -164,6 +165,49 @@ def test_forward_derivatives_match_finite_differences():
         assert np.isfinite(float(tangent))
         scale = abs(float(fd)) + 1e-3 * abs(float(value)) / x0
         assert abs(float(tangent) - float(fd)) <= 0.02 * scale, (name, float(tangent), float(fd))
+
+
+def _particle_on_wheel(theta_deg, stick_predictor, dt=1e-4):
+    """One soil particle resting on a fixed, non-rotating wheel (r 0.2 m) at θ from its top,
+    at the penalty contact's equilibrium penetration; returns (state, soil, cfg, tangent)."""
+    from diffterra.sph._scenes import _no_body
+
+    dx, radius, theta = 0.01, 0.2, math.radians(theta_deg)
+    soil = sph.SPHSoil(E=1e6, poisson=0.3, density=1850.0, c=0.0, phi=math.radians(30.0))
+    cfg = _solver.Config(spacing=dx, dt=dt, n_soil=1, n_wall=0, domain=(-0.5, 0.5, -0.5, 0.5),
+                         capacity=4, cell_capacity=4, body="wheel", body_size=(radius, 0.0),
+                         friction=0.4, stick_predictor=stick_predictor)
+    mass = 1850.0 * dx * dx
+    pen = mass * 9.81 * math.cos(theta) / 1e6
+    r = radius + 0.5 * dx - pen
+    x = jnp.array([[r * math.sin(theta), r * math.cos(theta)]])
+    body = dataclasses.replace(_no_body(jnp.float64), mass=jnp.asarray(1e12),
+                               t_start=jnp.asarray(1e9), t_ramp=jnp.asarray(1.0))
+    state = _solver.State(x=x, v=jnp.zeros_like(x), sigma=jnp.zeros((1, 4)),
+                          rho=jnp.full((1,), 1850.0), nbr=jnp.ones((1, 4), jnp.int32), x_ref=x,
+                          t=jnp.asarray(0.0), steps=jnp.asarray(0, jnp.int32),
+                          flags=jnp.asarray(0, jnp.int32), body=body)
+    return state, soil, cfg, np.array([math.cos(theta), -math.sin(theta)])
+
+
+def test_contact_friction_sticks_below_and_slides_at_coulomb_rate_above_the_friction_angle():
+    """A particle on a fixed wheel (friction 0.4, i.e. 21.8°) at 10° from the top sticks: with
+    the predictor cap it does not move along the rim (≤ 1e-9 m in 0.05 s), while the plain cap
+    lets it creep by about g sin θ dt per step (≥ 1e-6 m); at 35° it slides by ½ g (sin θ −
+    0.4 cos θ) t² within 3 % (Coulomb), with either cap."""
+    t_end = 0.05
+    for predictor in (True, False):
+        state, soil, cfg, tangent = _particle_on_wheel(10.0, predictor)
+        end = _solver.advance(state, soil, cfg, int(round(t_end / cfg.dt)))
+        creep = abs(float(np.dot(np.asarray(end.x[0] - state.x[0]), tangent)))
+        assert int(end.flags) == 0
+        assert creep <= 1e-9 if predictor else creep >= 1e-6
+        state, soil, cfg, tangent = _particle_on_wheel(35.0, predictor)
+        end = _solver.advance(state, soil, cfg, int(round(t_end / cfg.dt)))
+        slid = float(np.dot(np.asarray(end.x[0] - state.x[0]), tangent))
+        th = math.radians(35.0)
+        expected = 0.5 * 9.81 * (math.sin(th) - 0.4 * math.cos(th)) * t_end**2
+        assert abs(slid - expected) <= 0.03 * expected
 
 
 def test_steady_window_is_stated_per_travel_not_per_frame():

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from ._rim import RimProfile, contact_angles_from_rim
-from ._solver import _contact
+from ._solver import _contact, _stress_forces
 
 __all__ = ["WheelResult", "contact_forces", "frame_mean_angles", "mean_profile",
            "rim_contact_profile", "rim_profile_from_forces", "rut_and_bow_wave", "savgol",
@@ -80,8 +80,9 @@ def contact_forces(state, cfg, soil) -> np.ndarray:
 
     x = state.x[: cfg.n_soil]
     mass = soil.density * cfg.spacing**2
+    acc = _stress_forces(state, soil, cfg)[0][: cfg.n_soil] if cfg.stick_predictor else None
     f, _, _ = _contact(x, state.v[: cfg.n_soil], mass, state.body, soil, cfg,
-                       jnp.ones(cfg.n_soil, bool))
+                       jnp.ones(cfg.n_soil, bool), acc)
     return np.asarray(f, dtype=float)
 
 

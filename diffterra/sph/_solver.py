@@ -79,6 +79,8 @@ class Config:
     body_size: tuple[float, float] = (0.0, 0.0)   # wheel (r, 0); plate (half width, half height)
     contact_stiffness: float = 1.0     # penalty stiffness / E [-]
     friction: float = 0.4              # body–soil Coulomb friction coefficient
+    stick_predictor: bool = False      # friction cap on the slip predicted with the step's
+                                       # other forces (see `_contact`)
     v_max: float = 20.0                # runaway velocity [m/s]
     cap: bool = False                  # compaction cap (SPHSoil.cap_pressure > 0)
 
@@ -359,9 +361,16 @@ def _body_kinematics(body: Body, cfg: Config, t):
     return jnp.zeros_like(body.rate), jnp.zeros_like(body.rate)
 
 
-def _contact(x, v, mass, body: Body, soil: SPHSoil, cfg: Config, active):
+def _contact(x, v, mass, body: Body, soil: SPHSoil, cfg: Config, active, acc_other=None):
     """Penalty contact forces on the particles [N/m] (`active` ones: soil) and the resultant
-    on the body. The particle surface sits dx/2 from its centre."""
+    on the body. The particle surface sits dx/2 from its centre.
+
+    Friction: Coulomb, capped at the force that stops the tangential slip within the step.
+    With `cfg.stick_predictor` the slip is the one the step would leave with every other
+    force applied (`acc_other` [m/s²]: stresses, gravity; plus the normal contact force), so a
+    sticking particle sticks exactly; without it, the slip at the start of the step, which
+    lets a "sticking" particle creep at about |a_other|·dt (the cached runs' law; it makes
+    the wheel's sinkage depend on the time step: benchmarks/bench_stick.py)."""
     d, normal = _body_sdf(x, body, cfg)
     pen = jnp.maximum(0.5 * cfg.spacing - d, 0.0)
     touching = (pen > 0) & active
@@ -372,7 +381,11 @@ def _contact(x, v, mass, body: Body, soil: SPHSoil, cfg: Config, active):
     vn = jnp.sum(v_rel * normal, axis=1)
     damping = 2.0 * 0.5 * jnp.sqrt(k * mass)
     fn = jnp.where(touching, jnp.maximum(k * pen - damping * vn, 0.0), 0.0)
-    vt = v_rel - vn[:, None] * normal
+    if cfg.stick_predictor:
+        v_pred = v_rel + cfg.dt * (acc_other + (fn / mass)[:, None] * normal)
+        vt = v_pred - jnp.sum(v_pred * normal, axis=1)[:, None] * normal
+    else:
+        vt = v_rel - vn[:, None] * normal
     speed = _safe_sqrt(jnp.sum(vt * vt, axis=1))
     direction = vt / jnp.maximum(speed, 1e-12)[:, None]
     # Coulomb friction, capped at the force that stops the relative sliding within one step
@@ -396,21 +409,19 @@ def _pad(a, fill=0.0):
     return jnp.concatenate([a, jnp.full((1,) + a.shape[1:], fill, a.dtype)])
 
 
-def step(state: State, soil: SPHSoil, cfg: Config) -> State:
-    """One symplectic-Euler step of the soil, the walls' stress and the rigid body.
+def _stress_forces(state: State, soil: SPHSoil, cfg: Config):
+    """Acceleration of every particle from the stresses, viscosity and gravity (no body)
+    [m/s²], the walls' extrapolated stress, and the pair terms the stress rate reuses.
 
     Pair quantities are (N, K) arrays, one per component (structure of arrays: an (N, K, 2)
     layout runs several times slower on CPU)."""
     ns, n = cfg.n_soil, cfg.n
-    h, dt = cfg.h, cfg.dt
+    h = cfg.h
     rho0 = soil.density
     mass = rho0 * cfg.spacing**2
-    dp = plane_strain_drucker_prager(soil.c, soil.phi, flow="non-dilatant")
     grav = cfg.gravity
     x, v, sigma, rho, nbr = state.x, state.v, state.sigma, state.rho, state.nbr
     is_wall = jnp.arange(n) >= ns
-    soil_mask = ~is_wall
-
     v = jnp.where(is_wall[:, None], 0.0, v)
     rho = jnp.where(is_wall, rho0, rho)
     px, pz, vx, vz = x[:, 0], x[:, 1], v[:, 0], v[:, 1]
@@ -469,10 +480,24 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
     acc_x = mass * jnp.sum(axx * gx + axz * gz, axis=1)
     acc_z = mass * jnp.sum(axz * gx + azz * gz, axis=1) - grav
     acc = jnp.stack([acc_x, acc_z], axis=1)
+    return acc, wall_sigma, (v, rho, valid, gx, gz, rj)
+
+
+def step(state: State, soil: SPHSoil, cfg: Config) -> State:
+    """One symplectic-Euler step of the soil, the walls' stress and the rigid body."""
+    ns, n = cfg.n_soil, cfg.n
+    dt = cfg.dt
+    rho0 = soil.density
+    mass = rho0 * cfg.spacing**2
+    dp = plane_strain_drucker_prager(soil.c, soil.phi, flow="non-dilatant")
+    x, sigma, nbr = state.x, state.sigma, state.nbr
+    is_wall = jnp.arange(n) >= ns
+    soil_mask = ~is_wall
+    acc, wall_sigma, (v, rho, valid, gx, gz, rj) = _stress_forces(state, soil, cfg)
 
     body = state.body
     if cfg.body != "none":
-        f_contact, force, moment = _contact(x, v, mass, body, soil, cfg, ~is_wall)
+        f_contact, force, moment = _contact(x, v, mass, body, soil, cfg, ~is_wall, acc)
         acc = acc + f_contact / mass
     new_v = v + dt * acc
     new_v = jnp.where(soil_mask[:, None], new_v, 0.0)
