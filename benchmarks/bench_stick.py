@@ -2,8 +2,8 @@
 
 The default wheel scene (20 % clay, 5000 N, slip 0.2, dx 20 mm, float64) over a shorter
 travel (0.4 m, 20 frames) at CFL 0.1, 0.2 and 0.3, with the friction cap on the slip at the
-start of the step (`Config.stick_predictor=False`, the solver's default and the law of the
-cached runs) and on the slip predicted with the step's other forces (`True`). Reported: the
+start of the step (`Config.stick_predictor=False`, the law before solver version 2026-12-14a)
+and on the slip predicted with the step's other forces (`True`, the default since). Reported: the
 mean sinkage and drawbar pull of the last 6 frames (`sph.wheel_series`), their change against
 CFL 0.1 of the same law, and the wall time (compilation included). Six runs, ~6 min.
 
@@ -65,7 +65,7 @@ def main(argv=None):
              "Δ sinkage | Δ pull / W |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for predictor, cfl, r in rows:
         ref = next(q for p, c, q in rows if p == predictor and c == CFLS[0])
-        name = "predicted slip (stick_predictor)" if predictor else "slip at step start (default)"
+        name = "predicted slip (default)" if predictor else "slip at step start (before 12-14a)"
         lines.append(f"| {name} | {cfl} | {r['steps']} | {r['wall_s']:.0f} | "
                      f"{r['sinkage_mm']:.2f} | {r['pull_N']:.0f} | "
                      f"{100 * (r['sinkage_mm'] / ref['sinkage_mm'] - 1):+.1f} % | "

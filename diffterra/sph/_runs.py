@@ -26,8 +26,9 @@ __all__ = ["SOLVER_VERSION", "WheelRun", "default_cache_dir", "plate_run", "whee
 
 # bump when the solver's physics or the scene set-up changes: cached runs then miss
 # b: no vertical damping after settling; c: longer bin; d: non-dilatant plane-strain cone
-# match and the paper-simulated clay presets
-SOLVER_VERSION = "2026-12-13d"
+# match and the paper-simulated clay presets; 2026-12-14a: friction stick cap on the predicted
+# slip (`Config.stick_predictor`)
+SOLVER_VERSION = "2026-12-14a"
 
 _SERIES = ("t", "x", "sinkage", "drawbar_pull", "vertical_force", "torque", "omega")
 

@@ -79,7 +79,7 @@ class Config:
     body_size: tuple[float, float] = (0.0, 0.0)   # wheel (r, 0); plate (half width, half height)
     contact_stiffness: float = 1.0     # penalty stiffness / E [-]
     friction: float = 0.4              # body–soil Coulomb friction coefficient
-    stick_predictor: bool = False      # friction cap on the slip predicted with the step's
+    stick_predictor: bool = True       # friction cap on the slip predicted with the step's
                                        # other forces (see `_contact`)
     v_max: float = 20.0                # runaway velocity [m/s]
     cap: bool = False                  # compaction cap (SPHSoil.cap_pressure > 0)
@@ -368,9 +368,10 @@ def _contact(x, v, mass, body: Body, soil: SPHSoil, cfg: Config, active, acc_oth
     Friction: Coulomb, capped at the force that stops the tangential slip within the step.
     With `cfg.stick_predictor` the slip is the one the step would leave with every other
     force applied (`acc_other` [m/s²]: stresses, gravity; plus the normal contact force), so a
-    sticking particle sticks exactly; without it, the slip at the start of the step, which
-    lets a "sticking" particle creep at about |a_other|·dt (the cached runs' law; it makes
-    the wheel's sinkage depend on the time step: benchmarks/bench_stick.py)."""
+    sticking particle sticks exactly (the default since solver version 2026-12-14a); without
+    it, the slip at the start of the step, which lets a "sticking" particle creep at about
+    |a_other|·dt and made the wheel's sinkage depend on the time step (4 % lower at CFL 0.2
+    than at 0.1: benchmarks/bench_stick.py)."""
     d, normal = _body_sdf(x, body, cfg)
     pen = jnp.maximum(0.5 * cfg.spacing - d, 0.0)
     touching = (pen > 0) & active
