@@ -546,9 +546,9 @@ def _report(result, plots):
                   f"{e['frames']}. θm against its direct counterpart in the field the image "
                   f"shows (centroid of the top 1/12 of the soil's radial stress at the rim): "
                   f"{e['theta_m_deg_vs_field']:.2f}°. A run mean over "
-                  f"{result['plan']['wheel_snapshots']} frames; θm scatters 2–8° from frame "
-                  "to frame in both paths (benchmarks/results/frames.md: 32 frames per run "
-                  "bring the gaps to 0.7 / 0.9 / 0.95°)."]
+                  f"{result['plan']['wheel_snapshots']} frames; θm and θr scatter 2–8° from "
+                  "frame to frame in both paths (benchmarks/results/frames.md: the gaps against "
+                  "the number of frames averaged)."]
     lines += ["", "End wall moved: the largest displacement of the soil within r/2 of the bin's "
               "far wall; well below dx (20 mm at the default) means the bow wave did not reach "
               "it.",
