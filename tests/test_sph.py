@@ -531,7 +531,12 @@ def test_wheel_physical_sanity(wheel_matrix):
 @pytest.mark.slow
 def test_wheel_sinkage_jvp_matches_finite_differences():
     """Forward-mode derivative of the sinkage through a whole (short) wheel rollout, ~2900
-    steps with neighbour rebuilds and contact, w.r.t. c and φ: finite and within 2 % of FD."""
+    steps with neighbour rebuilds and contact, w.r.t. c and φ: finite and within 2 % of
+    central FD at a step of 1e-4 of the value. The rollout is piecewise smooth (contact and
+    stick/slip switches), so wider steps average over its kinks (measured, solver 2026-12-14a,
+    d sinkage / dc: jvp −6.003e-6; FD −5.77e-6 / −5.84e-6 / −6.008e-6 m/Pa at 1e-2 / 1e-3 /
+    1e-4; φ: −0.1259 against −0.1186 / −0.1195 / −0.1259 m/rad; the earlier friction law
+    likewise, 5 % off at 1e-3): the jvp is the limit the FD quotients approach."""
     sc = sph.wheel_test(CLAY, spacing=0.04, travel=0.05, depth=0.2)
 
     def sinkage(value, name):
@@ -542,7 +547,7 @@ def test_wheel_sinkage_jvp_matches_finite_differences():
     for name in ("c", "phi"):
         x0 = float(getattr(CLAY, name))
         _, tangent = jax.jvp(lambda v: sinkage(v, name), (jnp.asarray(x0),), (jnp.asarray(1.0),))
-        h = 1e-3 * x0
+        h = 1e-4 * x0
         fd = (float(sinkage(x0 + h, name)) - float(sinkage(x0 - h, name))) / (2 * h)
         assert np.isfinite(float(tangent))
         assert abs(float(tangent) - fd) <= 0.02 * abs(fd), (name, float(tangent), fd)
