@@ -232,6 +232,30 @@ def test_steady_window_is_stated_per_travel_not_per_frame():
         assert sph.steady_window(np.full_like(x, z_inf), x, t, t[-2])[1] is False
 
 
+def test_scenes_fill_their_bins_to_the_stated_surface():
+    """The soil lattice's top (last row + dx/2) is the surface the sinkage, the geostatic stress
+    and the plate and column heights are measured from, also where the bin is not a whole
+    number of rows (a 0.4 m bin at dx 28 mm held 14 rows = 0.392 m, and at 14 mm 29 rows =
+    0.406 m, while the wheel's sinkage was read from 0.4 m: 8 mm too deep, 6 mm too shallow);
+    whole-row bins are unchanged (the default wheel's 0.4 m at 20 mm)."""
+    for dx in (0.02, 0.028, 0.014):
+        sc = sph.wheel_test(CLAY, spacing=dx, travel=0.1)
+        z = np.asarray(sc.state.x[: sc.cfg.n_soil, 1])
+        assert abs(z.max() + 0.5 * dx - sc.meta["surface"]) <= 1e-12, dx
+        s_top = -float(np.asarray(sc.state.sigma[int(np.argmax(z)), 1]))
+        assert abs(s_top - float(CLAY.density) * 9.81 * 0.5 * dx) <= 1e-6 * s_top
+        bottom = float(sc.state.body.centre[1]) - sc.meta["radius"]
+        assert abs(bottom - sc.meta["surface"] - 0.5 * dx) <= 1e-12
+    assert sph.wheel_test(CLAY, spacing=0.02, travel=0.1).meta["surface"] == 0.4
+    for dx in (0.01, 0.013):
+        sc = sph.plate_test(CLAY, plate_width=0.1, spacing=dx)
+        z = np.asarray(sc.state.x[: sc.cfg.n_soil, 1])
+        assert abs(z.max() + 0.5 * dx - sc.meta["surface"]) <= 1e-12, dx
+    sc = sph.column_collapse(sph.SPH_SOILS["dry-sand"], spacing=0.003)
+    z = np.asarray(sc.state.x[: sc.cfg.n_soil, 1])
+    assert abs(z.max() + 0.5 * 0.003 - sc.meta["height"]) <= 1e-12
+
+
 def test_rut_and_bow_wave_of_a_lattice_with_known_surface():
     """A particle lattice (dx 10 mm) whose surface is 0.3 m, lowered by 30 mm up to half a
     radius behind a wheel at x = 1 m (r 0.2 m; the rut is read from 1 to 3 radii behind) and
@@ -417,7 +441,8 @@ def test_column_collapse_runout_in_scaling_band_and_converges(collapse_runs):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="perfectly plastic Drucker–Prager (the paper's soil, no "
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="perfectly plastic Drucker–Prager (the paper's soil, no "
                    "hardening): the pressure saturates at the bearing capacity after a few mm "
                    "(clay-w20: n 0.18 / 0.10, R² 0.94 / 0.72 at b = 0.1 / 0.2 m, plateau "
                    "85–100 kPa; python -m diffterra.calibrate, report.md; the plateau is "
@@ -496,36 +521,37 @@ def test_strip_plate_reaches_prandtl_bearing_capacity():
 
 @pytest.fixture(scope="module")
 def wheel_matrix():
-    results = {}
-    for load in (5000.0, 7000.0):
-        for slip in (0.1, 0.4):
-            sc = sph.wheel_test(CLAY, load=load, slip=slip)
-            state, series = sph.run(sc, sc.meta["duration"], frames=40, keep_states=True)
-            states = series.pop("states")
-            results[(load, slip)] = sph.wheel_result(sc, series, states[-8:])
-    return results
+    """The four corner runs of the calibration grid with the calibration's wheel settings
+    (`diffterra.calibrate.Plan`: 80 frames, angles over the last 32), run here (no cache)."""
+    from diffterra.calibrate import Plan
+
+    plan = Plan()
+    kw = dict(spacing=plan.wheel_spacing, speed=plan.wheel_speed, travel=plan.wheel_travel,
+              cfl=plan.cfl, frames=plan.wheel_frames, snapshots=plan.wheel_snapshots)
+    return {(load, slip): sph.wheel_run("clay-w20", load=load, slip=slip, **kw).summary
+            for load in (5000.0, 7000.0) for slip in (0.1, 0.4)}
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured (python -m diffterra.calibrate --soil clay-w20, "
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="measured (python -m diffterra.calibrate --soil clay-w20, "
                    "report.md, solver 2026-12-14a, 80 frames): the orderings hold (sinkage "
                    "34 / 61 / 67 / 106 mm for 5000 N 0.1/0.4, 7000 N 0.1/0.4; pull −257 → +106 N "
                    "and −1181 → −756 N; Fz within 1.8 %), but 5000 N / 0.4 and 7000 N / 0.1 are "
                    "not steady after 0.8 m (2026-12-13d: 7000 N / 0.4): the plane-strain wheel "
-                   "bulldozes (θf 53–60° at 7000 N); open in the SPH issue; not re-run at 40 "
-                   "frames with 2026-12-14a")
+                   "bulldozes (θf 53–60° at 7000 N); open in the SPH issue")
 def test_wheel_physical_sanity(wheel_matrix):
     """20 % clay: sinkage grows with load and with slip, drawbar pull grows with slip, the
     vertical force balances the load within 5 % in the steady window."""
     r = wheel_matrix
     for slip in (0.1, 0.4):
-        assert r[(7000.0, slip)].sinkage_m > r[(5000.0, slip)].sinkage_m
+        assert r[(7000.0, slip)]["sinkage_m"] > r[(5000.0, slip)]["sinkage_m"]
     for load in (5000.0, 7000.0):
-        assert r[(load, 0.4)].sinkage_m > r[(load, 0.1)].sinkage_m
-        assert r[(load, 0.4)].drawbar_pull_N > r[(load, 0.1)].drawbar_pull_N
+        assert r[(load, 0.4)]["sinkage_m"] > r[(load, 0.1)]["sinkage_m"]
+        assert r[(load, 0.4)]["drawbar_pull_N"] > r[(load, 0.1)]["drawbar_pull_N"]
     for (load, _), res in r.items():
-        assert res.steady
-        assert abs(res.vertical_force_N - load) <= 0.05 * load
+        assert res["steady"], (load, res)
+        assert abs(res["vertical_force_N"] - load) <= 0.05 * load
 
 
 @pytest.mark.slow

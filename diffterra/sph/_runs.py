@@ -169,6 +169,9 @@ def _soil_of(soil) -> tuple[str, SPHSoil]:
 
 def _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius, width,
                   frames, snapshots, float32):
+    from ._scenes import whole_rows
+
+    depth = whole_rows(depth, spacing)     # the bin's actual depth (part of the cache key)
     return dict(soil=name, soil_values=_soil_values(sp),
                 load=float(load), slip=float(slip), spacing=float(spacing),
                 speed=float(speed), travel=float(travel), depth=float(depth),
@@ -361,6 +364,13 @@ def plate_run(soil="clay-w20", *, plate_width: float = 0.1, spacing: float = 0.0
                   plate_width=float(plate_width), spacing=float(spacing), rate=float(rate),
                   max_sinkage=float(max_sinkage), cfl=float(cfl), frames=int(frames),
                   float32=bool(float32), version=SOLVER_VERSION)
+    from ._scenes import whole_rows
+
+    # bins that are not whole rows of dx get rounded (`whole_rows`): key them by the bin used
+    nominal = (6 * plate_width, max(4 * plate_width, 3 * max_sinkage))
+    snapped = tuple(whole_rows(e, spacing) for e in nominal)
+    if snapped != nominal:
+        params["bin_m"] = list(snapped)
     path = _cache_path(cache_dir, "plate", params)
     if path is not None and os.path.exists(path):
         with np.load(path) as z:

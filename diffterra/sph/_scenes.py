@@ -73,6 +73,14 @@ def _config(soil=None, **kwargs):
     return Config(**kwargs)
 
 
+def whole_rows(extent: float, dx: float) -> float:
+    """`extent` [m] rounded to a whole number of lattice rows of spacing `dx` [m] (unchanged
+    when it already is one, to 1e-9 dx), so that the particles of a bin fill it to its stated
+    surface: a 0.4 m deep bin at dx 28 mm holds 14 rows (0.392 m), not 0.4 m."""
+    n = max(1, int(round(extent / dx)))
+    return float(extent) if abs(extent / dx - n) <= 1e-9 * n else n * float(dx)
+
+
 def _lattice(x0, x1, z0, z1, dx):
     xs = np.arange(x0 + 0.5 * dx, x1 - 1e-9 * dx, dx)
     zs = np.arange(z0 + 0.5 * dx, z1 - 1e-9 * dx, dx)
@@ -145,7 +153,9 @@ def _box_scene(soil, soil_x, wall_x, extent, surface, spacing, dtype, wall_layer
 
 def geostatic_bin(soil: SPHSoil, *, width=0.4, depth=0.3, spacing=0.01, dtype=jnp.float64,
                   wall_layers=3, cfl=0.2, **config):
-    """Soil at rest in a box (floor and two side walls), geostatic initial stress."""
+    """Soil at rest in a box (floor and two side walls), geostatic initial stress; `width` and
+    `depth` rounded to whole rows of `spacing` (`whole_rows`)."""
+    width, depth = whole_rows(width, spacing), whole_rows(depth, spacing)
     soil_x = _lattice(0.0, width, 0.0, depth, spacing)
     wall_x = _walls(width, depth + 2 * spacing, spacing, wall_layers)
     return _box_scene(soil, soil_x, wall_x, (width, depth), depth, spacing, dtype, wall_layers,
@@ -155,7 +165,9 @@ def geostatic_bin(soil: SPHSoil, *, width=0.4, depth=0.3, spacing=0.01, dtype=jn
 def column_collapse(soil: SPHSoil, *, length=0.2, height=0.1, floor=0.6, spacing=0.005,
                     dtype=jnp.float64, wall_layers=3, cfl=0.2, **config):
     """Granular column collapse: a column L0 × H against a left wall, released at t = 0 on a
-    floor of length `floor` (no right wall). Geostatic initial stress."""
+    floor of length `floor` (no right wall). Geostatic initial stress. `length` and `height`
+    are rounded to whole rows of `spacing` (`whole_rows`)."""
+    length, height = whole_rows(length, spacing), whole_rows(height, spacing)
     soil_x = _lattice(0.0, length, 0.0, height, spacing)
     wall_x = _walls(floor, height + 2 * spacing, spacing, wall_layers, right=False)
     return _box_scene(soil, soil_x, wall_x, (floor, height), height, spacing, dtype,
@@ -169,8 +181,8 @@ def plate_test(soil: SPHSoil, *, plate_width=0.1, rate=0.05, max_sinkage=0.05, s
     """Rigid strip plate of `plate_width` [m] pushed into the soil at `rate` [m/s] after a
     settling time `settle` [s], to `max_sinkage` [m]. Bin 6 plate widths wide and 4 deep by
     default (the stress bulb of a strip footing decays within ~2–3 widths)."""
-    bw = 6 * plate_width if bin_width is None else bin_width
-    dd = max(4 * plate_width, 3 * max_sinkage) if depth is None else depth
+    bw = whole_rows(6 * plate_width if bin_width is None else bin_width, spacing)
+    dd = whole_rows(max(4 * plate_width, 3 * max_sinkage) if depth is None else depth, spacing)
     soil_x = _lattice(0.0, bw, 0.0, dd, spacing)
     wall_x = _walls(bw, dd + 2 * spacing, spacing, wall_layers)
     pad = (wall_layers + 4) * spacing
@@ -203,7 +215,10 @@ def wheel_test(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0
     """Single-wheel test: rigid wheel of `radius` [m], `width` [m] under `load` [N] (vertical
     motion free), ω ramped over `ramp` [s] after settling for `settle` [s], forward speed
     v = r ω (1 − s) (eq. 2) with steady v = `speed` [m/s]; travels `travel` [m] at speed.
-    Bin: `depth` deep, long enough for the start, the travel and one radius to spare."""
+    Bin: `depth` deep (rounded to whole rows of `spacing`, `whole_rows`; `meta["surface"]` is
+    the soil surface the sinkage is measured from), long enough for the start, the travel and
+    2.5 radii ahead."""
+    depth = whole_rows(depth, spacing)
     x_start = radius + 0.1
     # room ahead for the bow wave: with plane-strain sinkage of 60–170 mm the heap reaches
     # about 1.5 r ahead of the centre; 0.3 m past the rim let it touch the end wall
