@@ -40,15 +40,10 @@ CFLS = (0.2, 0.3)
 TOL = dict(sinkage_rel=0.02, sinkage_mm=1.0, pull_of_w=0.01, torque_rel=0.02, angle_deg=2.0)
 
 
-def settings(plan: Plan, cfl: float) -> dict:
-    return dict(spacing=plan.wheel_spacing, speed=plan.wheel_speed, travel=plan.wheel_travel,
-                cfl=cfl, frames=plan.wheel_frames, snapshots=plan.wheel_snapshots)
-
-
 def one(soil, load, slip, cfl, args, plan):
     t0 = time.perf_counter()
     run = sph.wheel_run(soil, load=load, slip=slip, cache_dir=None if args.fresh else args.cache,
-                        progress=True, **settings(plan, cfl))
+                        progress=True, **plan.wheel_settings(cfl=cfl))
     s = dict(run.summary)
     s["cached"] = (time.perf_counter() - t0) < 0.5 * s["wall_s"]
     return s

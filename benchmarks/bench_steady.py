@@ -42,8 +42,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 SLOPE = sph.steady_window.__kwdefaults__["slope"]
 T_DRIVE = WHEEL_SETTLE_S + WHEEL_RAMP_S
 _PLAN = Plan()
-DEFAULTS = dict(spacing=_PLAN.wheel_spacing, speed=_PLAN.wheel_speed, travel=_PLAN.wheel_travel,
-                cfl=_PLAN.cfl, frames=_PLAN.wheel_frames, snapshots=_PLAN.wheel_snapshots)
+DEFAULTS = _PLAN.wheel_settings()
 LAST = 16                               # frames of the trend columns: 0.19 m of travel
 
 

@@ -61,6 +61,15 @@ class Plan:
     #                                None: on an accelerator only)
     free: str = "a0,a1,b0,kc,kphi,n"   # the joint fit's free parameters (`inverse.fit`)
 
+    def wheel_settings(self, **change) -> dict:
+        """The keyword arguments of `sph.wheel_run` / `sph.wheel_runs` for this plan's wheel
+        runs (spacing, speed, travel, cfl, frames, snapshots), with `change` applied: the one
+        place the benchmarks and tests take them from, so that they share the run cache."""
+        kw = dict(spacing=self.wheel_spacing, speed=self.wheel_speed, travel=self.wheel_travel,
+                  cfl=self.cfl, frames=self.wheel_frames, snapshots=self.wheel_snapshots)
+        kw.update(change)
+        return kw
+
 
 def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True) -> Plan:
     """The default plan, or the coarse `quick` one (dx 40 mm wheels, 20 mm plates, 0.3 m of
@@ -164,10 +173,8 @@ def _wheel_rows(plan, conditions, cache, bar, image, progress=False):
 
     rows = []
     # one batched (vmapped, device-sharded) rollout for the uncached runs of the sweep
-    runs = sph.wheel_runs(plan.soil, conditions, spacing=plan.wheel_spacing,
-                          speed=plan.wheel_speed, travel=plan.wheel_travel, cfl=plan.cfl,
-                          frames=plan.wheel_frames, snapshots=plan.wheel_snapshots,
-                          cache_dir=cache, batch=plan.batch, progress=progress)
+    runs = sph.wheel_runs(plan.soil, conditions, **plan.wheel_settings(), cache_dir=cache,
+                          batch=plan.batch, progress=progress)
     for (load, slip), run in zip(conditions, runs):
         s = run.summary
         row = {"load_N": load, "slip": slip, **{k: s.get(k, math.nan) for k in (

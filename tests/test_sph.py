@@ -525,9 +525,7 @@ def wheel_matrix():
     (`diffterra.calibrate.Plan`: 80 frames, angles over the last 32), run here (no cache)."""
     from diffterra.calibrate import Plan
 
-    plan = Plan()
-    kw = dict(spacing=plan.wheel_spacing, speed=plan.wheel_speed, travel=plan.wheel_travel,
-              cfl=plan.cfl, frames=plan.wheel_frames, snapshots=plan.wheel_snapshots)
+    kw = Plan().wheel_settings()
     return {(load, slip): sph.wheel_run("clay-w20", load=load, slip=slip, **kw).summary
             for load in (5000.0, 7000.0) for slip in (0.1, 0.4)}
 
