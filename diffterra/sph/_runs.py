@@ -364,10 +364,10 @@ def plate_run(soil="clay-w20", *, plate_width: float = 0.1, spacing: float = 0.0
                   plate_width=float(plate_width), spacing=float(spacing), rate=float(rate),
                   max_sinkage=float(max_sinkage), cfl=float(cfl), frames=int(frames),
                   float32=bool(float32), version=SOLVER_VERSION)
-    from ._scenes import whole_rows
+    from ._scenes import plate_bin, whole_rows
 
     # bins that are not whole rows of dx get rounded (`whole_rows`): key them by the bin used
-    nominal = (6 * plate_width, max(4 * plate_width, 3 * max_sinkage))
+    nominal = plate_bin(plate_width, max_sinkage)
     snapped = tuple(whole_rows(e, spacing) for e in nominal)
     if snapped != nominal:
         params["bin_m"] = list(snapped)

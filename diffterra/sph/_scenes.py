@@ -175,14 +175,21 @@ def column_collapse(soil: SPHSoil, *, length=0.2, height=0.1, floor=0.6, spacing
                       config)
 
 
+def plate_bin(plate_width: float, max_sinkage: float) -> tuple[float, float]:
+    """Default strip-plate bin (width, depth) [m] before rounding to whole rows: 6 plate widths
+    wide, 4 deep (at least 3 × the final sinkage)."""
+    return 6 * plate_width, max(4 * plate_width, 3 * max_sinkage)
+
+
 def plate_test(soil: SPHSoil, *, plate_width=0.1, rate=0.05, max_sinkage=0.05, spacing=0.01,
                bin_width=None, depth=None, settle=0.05, dtype=jnp.float64, wall_layers=3,
                cfl=0.2, **config):
     """Rigid strip plate of `plate_width` [m] pushed into the soil at `rate` [m/s] after a
     settling time `settle` [s], to `max_sinkage` [m]. Bin 6 plate widths wide and 4 deep by
     default (the stress bulb of a strip footing decays within ~2–3 widths)."""
-    bw = whole_rows(6 * plate_width if bin_width is None else bin_width, spacing)
-    dd = whole_rows(max(4 * plate_width, 3 * max_sinkage) if depth is None else depth, spacing)
+    nominal = plate_bin(plate_width, max_sinkage)
+    bw = whole_rows(nominal[0] if bin_width is None else bin_width, spacing)
+    dd = whole_rows(nominal[1] if depth is None else depth, spacing)
     soil_x = _lattice(0.0, bw, 0.0, dd, spacing)
     wall_x = _walls(bw, dd + 2 * spacing, spacing, wall_layers)
     pad = (wall_layers + 4) * spacing
