@@ -2,7 +2,7 @@
 
 For each condition (clay-w15 / clay-w20, 5000 / 7000 N, slip 0.1–0.4) with the calibration's
 wheel settings (`diffterra.calibrate.Plan`: dx 20 mm, 0.8 m travel at 0.5 m/s, 80 frames over
-settling, ramp and travel = 11.8 mm of travel per frame; so the runs are the calibration's own,
+settling, ramp and travel = 11.9 mm of travel per frame; so the runs are the calibration's own,
 shared through the cache): the steady flag of the run (`diffterra.sph.steady_window`:
 Savitzky–Golay smoothed sinkage changing by less than 2 % of the travel between frames,
 0.24 mm per frame here), where the steady window opens (travel from the start of the drive),
@@ -51,7 +51,7 @@ LONG = ((5000.0, 0.2), (7000.0, 0.4))   # the two least steady 20 % clay runs, o
 
 def cached(soil, load, slip, cache, settings=DEFAULTS):
     name, sp = _soil_of(soil)
-    kw = dict(depth=0.4, radius=0.4154, width=0.285, float32=False)
+    kw = {k: sph.wheel_run.__kwdefaults__[k] for k in ("depth", "radius", "width", "float32")}
     kw.update(settings)
     params = _wheel_params(name, sp, load, slip, **kw)
     return os.path.exists(_cache_path(cache, "wheel", params))
@@ -101,8 +101,8 @@ def main(argv=None):
         for load in (5000.0, 7000.0):
             for slip in (0.1, 0.2, 0.3, 0.4):
                 lines.append(row(soil, load, slip, DEFAULTS, args))
-    lines += ["", "Longer travel (1.6 m, 160 frames, 10.9 mm per frame; ~4 min per run on two "
-              "cores uncached):", "", lines[header], lines[header + 1]]
+    lines += ["", "Longer travel (1.6 m, 160 frames, 10.9 mm per frame; 3.5 min per run on two "
+              "cores uncached, 2026-12-14):", "", lines[header], lines[header + 1]]
     for load, slip in LONG:
         lines.append(row("clay-w20", load, slip, dict(DEFAULTS, travel=1.6, frames=160), args))
     write_report(lines, args.out)

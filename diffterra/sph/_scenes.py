@@ -75,8 +75,8 @@ def _config(soil=None, **kwargs):
 
 def whole_rows(extent: float, dx: float) -> float:
     """`extent` [m] rounded to a whole number of lattice rows of spacing `dx` [m] (unchanged
-    when it already is one, to 1e-9 dx), so that the particles of a bin fill it to its stated
-    surface: a 0.4 m deep bin at dx 28 mm holds 14 rows (0.392 m), not 0.4 m."""
+    when it already is one, to a relative 1e-9), so that the particles of a bin fill it to its
+    stated surface: a 0.4 m deep bin at dx 28 mm holds 14 rows (0.392 m), not 0.4 m."""
     n = max(1, int(round(extent / dx)))
     return float(extent) if abs(extent / dx - n) <= 1e-9 * n else n * float(dx)
 
