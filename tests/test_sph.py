@@ -232,6 +232,37 @@ def test_steady_window_is_stated_per_travel_not_per_frame():
         assert sph.steady_window(np.full_like(x, z_inf), x, t, t[-2])[1] is False
 
 
+def test_savgol_edges_are_not_noisier_than_the_interior():
+    """The steady rule reads the change of the smoothed sinkage between the *last* frames, so
+    the smoother's ends must not be noisier than its middle. On white noise (4000 series of 80
+    samples), the standard deviation of the last and first change is within 1.5× an interior
+    one for the default edge handling at 7 and 15 samples (the shrinking one-sided window
+    gives 2.2× and 2.8×: it fails the same bound); the default agrees with
+    scipy.signal.savgol_filter(mode="interp") and keeps a quadratic exactly, also on series
+    shorter than one window."""
+    from scipy.signal import savgol_filter
+
+    rng = np.random.default_rng(0)
+    noise = rng.standard_normal((4000, 80))
+    for window in (7, 15):
+        for edge, ok in (("interp", True), ("shrink", False)):
+            change = np.diff([sph.savgol(y, window, edge=edge) for y in noise], axis=1)
+            sd = change.std(axis=0)
+            interior = sd[30:50].mean()
+            quiet_ends = bool(max(sd[0], sd[-1]) <= 1.5 * interior)
+            assert quiet_ends == ok, (window, edge, sd[-1] / interior)
+        y = noise[0]
+        assert np.allclose(sph.savgol(y, window), savgol_filter(y, window, 2, mode="interp"),
+                           rtol=0, atol=1e-12)
+    x = np.arange(30.0)
+    quad = 1.0 + 0.3 * x - 0.01 * x**2
+    for edge in ("interp", "shrink"):
+        assert np.allclose(sph.savgol(quad, 15, edge=edge), quad, rtol=0, atol=1e-12)
+        assert np.allclose(sph.savgol(quad[:9], 15, edge=edge), quad[:9], rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="edge"):
+        sph.savgol(quad, 7, edge="mirror")
+
+
 def test_scenes_fill_their_bins_to_the_stated_surface():
     """The soil lattice's top (last row + dx/2) is the surface the sinkage, the geostatic stress
     and the plate and column heights are measured from, also where the bin is not a whole

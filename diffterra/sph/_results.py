@@ -16,18 +16,43 @@ __all__ = ["WheelResult", "contact_forces", "frame_mean_angles", "mean_profile",
            "soil_surface", "steady_means", "steady_window", "wheel_result"]
 
 
-def savgol(y, window: int = 7, order: int = 2):
-    """Savitzky–Golay smoothing (least-squares polynomial of `order` in a centred window of
-    `window` samples, shrunk at the ends); NumPy only."""
+def savgol(y, window: int = 7, order: int = 2, *, edge: str = "interp"):
+    """Savitzky–Golay smoothing: the least-squares polynomial of `order` over a centred window
+    of `window` samples (odd), evaluated at its centre; NumPy only.
+
+    `edge` sets the first and last `window // 2` samples, where no centred window fits:
+    "interp" (default; scipy.signal.savgol_filter's mode of that name) evaluates there the one
+    polynomial fitted over the first (last) full window; "shrink" fits a shorter, one-sided
+    window at each of them. The steady detector (`steady_window`) tests the *change* between
+    the last frames, and on white noise the last change under "shrink" scatters 2.8× as much as
+    an interior one (15-sample quadratic) against 1.2× under "interp" (see
+    `test_savgol_edges_are_not_noisier_than_the_interior`). Series shorter than a window get
+    one polynomial of degree ≤ order over all samples.
+    """
+    if edge not in ("interp", "shrink"):
+        raise ValueError(f"edge must be 'interp' or 'shrink', got {edge!r}")
     y = np.asarray(y, dtype=float)
     n = y.size
     half = max(1, window // 2)
+    width = 2 * half + 1
+    if n == 0:
+        return y.copy()
+    if n <= width:
+        t = np.arange(n, dtype=float)
+        deg = min(order, n - 1)
+        return np.polyval(np.polyfit(t, y, deg), t) if deg > 0 else np.full(n, y.mean())
     out = np.empty_like(y)
     for i in range(n):
         lo, hi = max(0, i - half), min(n, i + half + 1)
+        if edge == "interp" and hi - lo < width:
+            continue
         t = np.arange(lo, hi) - i
         deg = min(order, hi - lo - 1)
         out[i] = np.polyval(np.polyfit(t, y[lo:hi], deg), 0.0) if deg > 0 else y[lo:hi].mean()
+    if edge == "interp":
+        t = np.arange(width, dtype=float)
+        out[:half] = np.polyval(np.polyfit(t, y[:width], order), t[:half])
+        out[n - half:] = np.polyval(np.polyfit(t, y[n - width:], order), t[width - half:])
     return out
 
 
@@ -43,8 +68,10 @@ def steady_window(sinkage, travel, t, t_from, *, slope: float = 0.02,
     changes by less than `slope` × (travel between the frames), from that frame to the end.
     The default 0.02 is 0.5 mm per 25 mm of travel, close to the paper's 0.5 mm at our default
     frame spacing (40 frames over settling, ramp and 0.8 m at 0.5 m/s: 23.6 mm per frame,
-    0.47 mm). Smoothing: quadratic Savitzky–Golay over a window of `smooth_travel` [m] of
-    travel (an odd number of frames, at least 5: 7 at the defaults); the window must span at
+    0.47 mm). Smoothing: quadratic Savitzky–Golay (`savgol`, its default "interp" ends, so
+    the last frames, which decide the verdict, are not noisier than the others) over a window
+    of `smooth_travel` [m] of travel (an odd number of frames, at least 5: 7 at 40 frames, 15
+    at the calibration's 80); the window must span at
     least `min_travel` [m] (and 4 frames). When none does, returns (start of the last
     `min_travel`, False).
 
