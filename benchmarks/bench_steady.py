@@ -7,7 +7,9 @@ shared through the cache): the steady flag of the run (`diffterra.sph.steady_win
 Savitzky–Golay smoothed sinkage changing by less than 2 % of the travel between frames,
 0.24 mm per frame here), where the steady window opens (travel from the start of the drive),
 the mean sinkage change per frame over the last 16 frames (0.19 m of travel; negative: the
-wheel rises) and the largest |change| between two of those frames; in the last frame, the rut
+wheel rises), the largest |change| between two of those frames and the range (max − min) of
+the smoothed sinkage over them (the steady rule's smoother; in brackets, of their mean: how
+far a run that is not steady wanders around the mean it reports); in the last frame, the rut
 left 1–3 wheel radii behind the centre and the bow wave within 2 radii ahead, against the
 undisturbed surface (`WheelRun.rut`, `sph.rut_and_bow_wave`). Runs load from the cache (`--cache`,
 default `diffterra.sph.default_cache_dir()`); missing ones run (~1.5–2 min each on 2 cores)
@@ -40,6 +42,7 @@ from diffterra.sph._scenes import WHEEL_RAMP_S, WHEEL_SETTLE_S  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SLOPE = sph.steady_window.__kwdefaults__["slope"]
+SMOOTH = sph.steady_window.__kwdefaults__["smooth_travel"]     # [m] of travel
 T_DRIVE = WHEEL_SETTLE_S + WHEEL_RAMP_S
 _PLAN = Plan()
 DEFAULTS = _PLAN.wheel_settings()
@@ -60,18 +63,22 @@ def cached(soil, load, slip, cache, settings=DEFAULTS):
 def row(soil, load, slip, settings, args):
     """One table row: steady verdict, window, sinkage trend, rut and bow wave."""
     if args.cached_only and not cached(soil, load, slip, args.cache, settings):
-        return f"| {soil} | {load:.0f} | {slip:g} | not cached | | | | | | | | |"
+        return f"| {soil} | {load:.0f} | {slip:g} | not cached | | | | | | | | | |"
     run = sph.wheel_run(soil, load=load, slip=slip, cache_dir=args.cache, progress=True,
                         **settings)
     z = 1e3 * np.asarray(run.series["sinkage"])
     dz = np.diff(z[-(LAST + 1):])
+    x_all = np.asarray(run.series["x"])
+    window = max(5, int(round(SMOOTH / np.median(np.diff(x_all[-LAST:])))) | 1)
+    band = np.ptp(sph.savgol(z, window)[-LAST:])     # smoothed sinkage range, last frames
     x = np.asarray(run.series["x"])
     t = np.asarray(run.series["t"])
     rut = run.rut()
     opens = np.interp(run.summary["steady_from_s"], t, x) - np.interp(T_DRIVE, t, x)
     return (f"| {soil} | {load:.0f} | {slip:g} | {run.summary['steady']} | {opens:.2f} | "
             f"{1e3 * run.summary['sinkage_m']:.1f} | {dz.mean():+.2f} | "
-            f"{np.abs(dz).max():.2f} | {1e3 * rut['rut_depth_m']:.1f} | "
+            f"{np.abs(dz).max():.2f} | {band:.1f} ({100 * band / abs(z[-LAST:].mean()):.0f} %) | "
+            f"{1e3 * rut['rut_depth_m']:.1f} | "
             f"{1e3 * rut['bow_wave_m']:.1f} | {run.summary['drawbar_pull_N']:.0f} | "
             f"{run.summary['theta_f_deg']:.1f} |")
 
@@ -94,9 +101,10 @@ def main(argv=None):
              f"Trend columns: the last {LAST} of {DEFAULTS['frames']} frames "
              f"({1e3 * per_frame:.1f} mm of wheel travel per frame).", "",
              "| soil | load [N] | slip | steady | window opens at [m] | sinkage [mm] | "
-             "mean Δz per frame [mm] | max \\|Δz\\| [mm] | rut behind [mm] | "
+             "mean Δz per frame [mm] | max \\|Δz\\| [mm] | smoothed range [mm] | "
+             "rut behind [mm] | "
              "bow wave ahead [mm] | drawbar pull [N] | θf [deg] |",
-             "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for soil in args.soils.split(","):
         for load in (5000.0, 7000.0):
             for slip in (0.1, 0.2, 0.3, 0.4):
