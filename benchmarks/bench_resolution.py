@@ -15,6 +15,7 @@ within 5 % of the finest dx in sinkage and torque, 2 % of W in drawbar pull and 
 change 20 → 14 mm should be smaller than 28 → 20 mm (the result converges).
 
     python benchmarks/bench_resolution.py [--cache DIR] [--fresh] [--soils A,B]
+                                          [--conditions SOIL:LOAD:SLIP,...]
                                           [--spacings 0.04,...] [--out ...resolution.md]
     (~15 min on 2 cores; a dx 14 mm run takes ~4–5 min, dx 10 mm ~15 min). The finest spacing
     given is the reference.
@@ -65,12 +66,21 @@ def main(argv=None):
     ap.add_argument("--fresh", action="store_true", help="ignore the cache: run everything")
     ap.add_argument("--soils", default=",".join(c[0] for c in CONDITIONS),
                     help="which of the conditions' soils to run")
+    ap.add_argument("--conditions", default=None,
+                    help="soil:load:slip triples, comma separated (e.g. clay-w15:7000:0.2); "
+                         "replaces the default conditions and --soils")
     ap.add_argument("--spacings", default=",".join(f"{dx:g}" for dx in SPACINGS),
                     help="particle spacings dx [m], comma separated; the finest is the reference")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "resolution.md"))
     args = ap.parse_args(argv)
     spacings = sorted((float(v) for v in args.spacings.split(",")), reverse=True)
-    conditions = [c for c in CONDITIONS if c[0] in args.soils.split(",")]
+    if args.conditions:
+        conditions = []
+        for item in args.conditions.split(","):
+            soil, load, slip = item.split(":")
+            conditions.append((soil, float(load), float(slip)))
+    else:
+        conditions = [c for c in CONDITIONS if c[0] in args.soils.split(",")]
     fine = spacings[-1]
     plan = Plan()
     lines = ["# Wheel runs against the particle spacing", "",
