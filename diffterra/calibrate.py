@@ -1,7 +1,8 @@
 """Virtual calibration, end to end: lab parameters → SPH tests → angles and traction →
 inversion → held-out prediction.
 
-    python -m diffterra.calibrate --soil clay-w20 [--quick] [--out DIR] [--cache DIR]
+    python -m diffterra.calibrate --soil clay-w20 [--quick] [--wheel-spacing M] [--out DIR]
+                                  [--cache DIR]
 
 1. Lab parameters (c, φ, E, ν, density; `diffterra.sph.SPH_SOILS`) → Drucker–Prager
    (`diffterra.soil`: the solver's plane-strain match and the paper's Table 2 form).
@@ -604,6 +605,9 @@ def _command(plan: dict) -> str:
     """The command line that runs `plan` (a `Plan` as a dict)."""
     return (f"python -m diffterra.calibrate --soil {plan['soil']}"
             + (" --quick" if plan["quick"] else "")
+            + (f" --wheel-spacing {plan['wheel_spacing']:g}"
+               if plan["wheel_spacing"] != plan_for(plan["soil"], quick=plan["quick"]).wheel_spacing
+               else "")
             + (f" --free {plan['free']}" if plan["free"] != Plan.free else ""))
 
 
@@ -680,6 +684,10 @@ def main(argv=None) -> int:
                          "(simulated clay with an assumed compaction cap)")
     ap.add_argument("--quick", action="store_true",
                     help="coarse version (dx 40 mm wheels): a few minutes on 2 cores")
+    ap.add_argument("--wheel-spacing", type=float, metavar="M",
+                    help="particle spacing of the wheel runs [m] (default 0.02; 0.014 is "
+                         "converged within 1 %% in sinkage on the 15 %% clay, where 0.02 reads "
+                         "it 8 %% low, at 2.6x the run time: benchmarks/results/resolution.md)")
     ap.add_argument("--out", default="calibration", help="output directory (report.md, ...)")
     ap.add_argument("--cache", help="SPH run cache (default: diffterra.sph.default_cache_dir())")
     ap.add_argument("--no-image", action="store_true", help="skip the image path")
@@ -702,9 +710,13 @@ def main(argv=None) -> int:
         free = ",".join(canonical(args.free))
     except ValueError as err:
         ap.error(f"--free: {err}")
+    if args.wheel_spacing is not None and not 0.002 <= args.wheel_spacing <= 0.1:
+        ap.error(f"--wheel-spacing: {args.wheel_spacing} m is outside 0.002–0.1 m")
     plan = dataclasses.replace(plan_for(args.soil, quick=args.quick, image=not args.no_image),
                                batch={"auto": None, "always": True, "never": False}[args.batch],
                                free=free)
+    if args.wheel_spacing is not None:
+        plan = dataclasses.replace(plan, wheel_spacing=args.wheel_spacing)
     t0 = time.perf_counter()
     result = calibrate(plan, cache_dir=args.cache, progress=not args.quiet)
     write_outputs(result, args.out)

@@ -138,3 +138,21 @@ def test_quick_free_set_reaches_the_fit_report_and_export(quick, tmp_path):
     calibrate.write_default_dataset(result, str(tmp_path / "data"))
     meta = json.loads((tmp_path / "data" / "default_dataset.json").read_text())
     assert meta["free"] == ["a0", "a1", "b0", "kc", "kphi", "n", "K"]
+
+
+def test_wheel_spacing_flag_reaches_the_plan_and_the_report_command(capsys):
+    """`--wheel-spacing M`: out-of-range spacings stop with a message before any run; a
+    spacing other than the plan's default is written into the report's command line (so the
+    report says how to reproduce it), the default one is not."""
+    import dataclasses
+
+    from diffterra import calibrate
+
+    with pytest.raises(SystemExit):
+        calibrate.main(["--wheel-spacing", "0.5", "--quiet"])
+    assert "--wheel-spacing: 0.5 m is outside" in capsys.readouterr().err
+    plan = calibrate.plan_for("clay-w15")
+    assert "--wheel-spacing" not in calibrate._command(dataclasses.asdict(plan))
+    fine = dataclasses.asdict(dataclasses.replace(plan, wheel_spacing=0.014))
+    assert calibrate._command(fine) == "python -m diffterra.calibrate --soil clay-w15 " \
+                                       "--wheel-spacing 0.014"
