@@ -56,11 +56,11 @@ def angles(cache, frames=80, kept=KEPT):
         for slip in SLIPS:
             run = sph.wheel_run("clay-w20", load=load, slip=slip, frames=frames, snapshots=kept,
                                 cache_dir=cache, progress=True)
-            frames = range(len(run.snapshots))
+            kept_frames = range(len(run.snapshots))
             direct = {
                 "contact forces": np.array(
-                    [sph.contact_angles_from_rim(run.profile(k)) for k in frames], float),
-                "soil σrr field": np.array([run.stress_angles(k) for k in frames], float)}
+                    [sph.contact_angles_from_rim(run.profile(k)) for k in kept_frames], float),
+                "soil σrr field": np.array([run.stress_angles(k) for k in kept_frames], float)}
             images = {}
             for label, band in BANDS.items():
                 settings = vision.ExtractionSettings(soil_colour="any", exit_rule="loaded",
