@@ -263,6 +263,30 @@ def test_savgol_edges_are_not_noisier_than_the_interior():
         sph.savgol(quad, 7, edge="mirror")
 
 
+def test_wheel_ramp_is_a_run_parameter_keyed_only_off_its_default():
+    """`wheel_run(ramp=...)`: the ω ramp reaches the scene (its duration and the start of the
+    steady search grow with it) and the run-cache key, but the default ramp (None or the
+    scene's own 0.15 s) leaves the key as it was before ramp was a parameter, so cached runs
+    stay valid; a non-positive ramp is refused."""
+    from diffterra.sph import _runs, _scenes
+
+    name, sp = _runs._soil_of("clay-w20")
+    args = (name, sp, 5000.0, 0.2, 0.02, 0.5, 0.8, 0.4, 0.2, 0.4154, 0.285, 80, 32, False)
+    default = _runs._wheel_params(*args)
+    assert "ramp" not in default
+    assert _runs._wheel_params(*args, _scenes.WHEEL_RAMP_S) == default
+    slow = _runs._wheel_params(*args, 0.5)
+    assert slow["ramp"] == 0.5 and {k: v for k, v in slow.items() if k != "ramp"} == default
+    assert _runs._cache_path("/c", "wheel", slow) != _runs._cache_path("/c", "wheel", default)
+    base, ramped = _runs._wheel_scene(sp, default), _runs._wheel_scene(sp, slow)
+    assert base.meta["ramp"] == _scenes.WHEEL_RAMP_S and ramped.meta["ramp"] == 0.5
+    assert math.isclose(ramped.meta["duration"] - base.meta["duration"],
+                        0.5 - _scenes.WHEEL_RAMP_S, rel_tol=1e-12)
+    assert float(ramped.state.body.t_ramp) == 0.5
+    with pytest.raises(ValueError, match="ramp must be positive"):
+        sph.wheel_run("clay-w20", ramp=0.0)
+
+
 def test_scenes_fill_their_bins_to_the_stated_surface():
     """The soil lattice's top (last row + dx/2) is the surface the sinkage, the geostatic stress
     and the plate and column heights are measured from, also where the bin is not a whole

@@ -168,11 +168,14 @@ def _soil_of(soil) -> tuple[str, SPHSoil]:
 
 
 def _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius, width,
-                  frames, snapshots, float32):
-    from ._scenes import whole_rows
+                  frames, snapshots, float32, ramp=None):
+    from ._scenes import WHEEL_RAMP_S, whole_rows
 
     depth = whole_rows(depth, spacing)     # the bin's actual depth (part of the cache key)
-    return dict(soil=name, soil_values=_soil_values(sp),
+    # the ω ramp [s] enters the key only where it is not the default, so that the runs made
+    # before it was a parameter keep their keys
+    extra = {} if ramp is None or float(ramp) == WHEEL_RAMP_S else {"ramp": float(ramp)}
+    return dict(soil=name, soil_values=_soil_values(sp), **extra,
                 load=float(load), slip=float(slip), spacing=float(spacing),
                 speed=float(speed), travel=float(travel), depth=float(depth),
                 cfl=float(cfl), radius=float(radius), width=float(width),
@@ -198,8 +201,15 @@ def _wheel_scene(sp, params):
     return _scenes.wheel_test(sp, radius=params["radius"], width=params["width"], load=load,
                               slip=slip, speed=params["speed"], spacing=params["spacing"],
                               travel=params["travel"], depth=params["depth"],
-                              cfl=params["cfl"],
+                              cfl=params["cfl"], ramp=_ramp(params),
                               dtype=jnp.float32 if params["float32"] else jnp.float64)
+
+
+def _ramp(params) -> float:
+    """The ω ramp [s] of a wheel run's parameters (the default where the key has none)."""
+    from ._scenes import WHEEL_RAMP_S
+
+    return float(params.get("ramp", WHEEL_RAMP_S))
 
 
 def _finish_wheel(scene, state, series, params, wall_s, path, batch=1) -> WheelRun:
@@ -234,18 +244,22 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
               spacing: float = 0.02, speed: float = 0.5, travel: float = 0.8,
               depth: float = 0.4, cfl: float = 0.2, radius: float = 0.4154,
               width: float = 0.285, frames: int = 40, snapshots: int = 8,
-              float32: bool = False, cache_dir: str | None = None,
+              float32: bool = False, ramp: float | None = None, cache_dir: str | None = None,
               progress: bool = False) -> WheelRun:
     """Run (or load from `cache_dir`) one single-wheel test; see `wheel_test` for the scene.
 
     `soil`: a preset name of `SPH_SOILS` or an `SPHSoil`; `load` [N], `slip` [-] (eq. 2),
     `spacing` dx [m], `speed` [m/s], `travel` [m], `depth` [m], `cfl` [-], `radius`, `width`
     [m]; `frames` output frames, of which the last `snapshots` are kept (and averaged for the
-    contact angles). float64 unless `float32`.
+    contact angles). float64 unless `float32`. `ramp` [s]: the time over which ω (and with it
+    the forward speed) rises from 0 to its target after settling (None: the scene default
+    `WHEEL_RAMP_S`, 0.15 s; the paper ramps ω "over a designated period" it does not state).
     """
     name, sp = _soil_of(soil)
+    if ramp is not None and not ramp > 0:
+        raise ValueError(f"ramp must be positive [s], got {ramp}")
     params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius,
-                           width, frames, snapshots, float32)
+                           width, frames, snapshots, float32, ramp)
     path = _cache_path(cache_dir, "wheel", params)
     if path is not None and os.path.exists(path):
         return _load(path, params)
@@ -262,8 +276,9 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
 def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float = 0.02,
                speed: float = 0.5, travel: float = 0.8, depth: float = 0.4, cfl: float = 0.2,
                radius: float = 0.4154, width: float = 0.285, frames: int = 40,
-               snapshots: int = 8, float32: bool = False, cache_dir: str | None = None,
-               progress: bool = False, batch: bool | None = None) -> list:
+               snapshots: int = 8, float32: bool = False, ramp: float | None = None,
+               cache_dir: str | None = None, progress: bool = False,
+               batch: bool | None = None) -> list:
     """Several single-wheel tests, `conditions` a sequence of (load [N], slip [-]); the other
     arguments as `wheel_run`. Returns the `WheelRun`s in the order of `conditions`.
 
@@ -284,7 +299,7 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
     runs, todo = [None] * len(conditions), []
     for i, (load, slip) in enumerate(conditions):
         params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl,
-                               radius, width, frames, snapshots, float32)
+                               radius, width, frames, snapshots, float32, ramp)
         path = _cache_path(cache_dir, "wheel", params)
         if path is not None and os.path.exists(path):
             runs[i] = _load(path, params)
@@ -343,7 +358,7 @@ def _load(path, params) -> WheelRun:
     from . import _results, _scenes
 
     mean, steady, steady_from = _results.steady_means(
-        series, _scenes.WHEEL_SETTLE_S + _scenes.WHEEL_RAMP_S)
+        series, _scenes.WHEEL_SETTLE_S + _ramp(params))
     summary.update(sinkage_m=mean["sinkage"], drawbar_pull_N=mean["drawbar_pull"],
                    torque_Nm=mean["torque"], vertical_force_N=mean["vertical_force"],
                    steady=steady, steady_from_s=steady_from)
