@@ -15,3 +15,40 @@ def write_report(lines, path: str, *, echo: bool = True) -> None:
     with open(path, "w") as f:
         f.write(text)
     print(f"wrote {path}")
+
+
+def parse_conditions(text: str) -> list:
+    """`soil:load:slip` triples, comma separated (the benchmarks' `--conditions`) →
+    [(soil, load [N], slip [-])]; a malformed item raises ValueError naming it."""
+    out = []
+    for item in text.split(","):
+        parts = item.split(":")
+        if len(parts) != 3:
+            raise ValueError(f"condition {item!r}: expected soil:load:slip")
+        out.append((parts[0], float(parts[1]), float(parts[2])))
+    return out
+
+
+def smoothed_range(run, last: int) -> float:
+    """Max − min [mm] of a wheel run's sinkage over its `last` frames, smoothed as the steady
+    rule smooths it (`sph.savgol` over `smooth_travel` of travel)."""
+    import numpy as np
+
+    from diffterra import sph
+
+    z = 1e3 * np.asarray(run.series["sinkage"])
+    x = np.asarray(run.series["x"])
+    smooth = sph.steady_window.__kwdefaults__["smooth_travel"]
+    window = max(5, int(round(smooth / np.median(np.diff(x[-last:])))) | 1)
+    return float(np.ptp(sph.savgol(z, window)[-last:]))
+
+
+def pair_cells(a: dict, b: dict, load: float) -> str:
+    """Table cells comparing two wheel-run summaries (`a` the reference): sinkage, drawbar
+    pull (its change as a share of the load W [N]) and torque, each "a / b | change"."""
+    return (f"{1e3 * a['sinkage_m']:.1f} / {1e3 * b['sinkage_m']:.1f} | "
+            f"{100 * (b['sinkage_m'] / a['sinkage_m'] - 1):+.1f} % | "
+            f"{a['drawbar_pull_N']:.0f} / {b['drawbar_pull_N']:.0f} | "
+            f"{100 * (b['drawbar_pull_N'] - a['drawbar_pull_N']) / load:+.2f} % | "
+            f"{a['torque_Nm']:.0f} / {b['torque_Nm']:.0f} | "
+            f"{100 * (b['torque_Nm'] / a['torque_Nm'] - 1):+.1f} % | ")

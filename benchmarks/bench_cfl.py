@@ -30,7 +30,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-from _report import write_report  # noqa: E402
+from _report import pair_cells, write_report  # noqa: E402
 
 from diffterra import sph  # noqa: E402
 from diffterra.calibrate import Plan  # noqa: E402
@@ -106,13 +106,8 @@ def main(argv=None):
         lines.append(
             f"| {soil} | {load:.0f} | {slip:g} | {a['steps']} / {b['steps']} | "
             f"{wall(a)} / {wall(b)} | {a['steady']} / {b['steady']} | "
-            f"{1e3 * a['sinkage_m']:.1f} / {1e3 * b['sinkage_m']:.1f} | "
-            f"{100 * (b['sinkage_m'] / a['sinkage_m'] - 1):+.1f} % | "
-            f"{a['drawbar_pull_N']:.0f} / {b['drawbar_pull_N']:.0f} | "
-            f"{100 * (b['drawbar_pull_N'] - a['drawbar_pull_N']) / load:+.2f} % | "
-            f"{a['torque_Nm']:.0f} / {b['torque_Nm']:.0f} | "
-            f"{100 * (b['torque_Nm'] / a['torque_Nm'] - 1):+.1f} % | "
-            f"{a['theta_f_deg']:.1f} / {b['theta_f_deg']:.1f} | "
+            + pair_cells(a, b, load)
+            + f"{a['theta_f_deg']:.1f} / {b['theta_f_deg']:.1f} | "
             f"{a['theta_m_deg']:.1f} / {b['theta_m_deg']:.1f} | "
             f"{a['theta_r_deg']:.1f} / {b['theta_r_deg']:.1f} | {'yes' if ok else 'no'} |")
     steps = np.array([[r[0]["steps"], r[1]["steps"]] for *_, r in rows], float)

@@ -32,7 +32,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-from _report import write_report  # noqa: E402
+from _report import parse_conditions, write_report  # noqa: E402
 
 from diffterra import sph  # noqa: E402
 from diffterra.calibrate import Plan  # noqa: E402
@@ -75,10 +75,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     spacings = sorted((float(v) for v in args.spacings.split(",")), reverse=True)
     if args.conditions:
-        conditions = []
-        for item in args.conditions.split(","):
-            soil, load, slip = item.split(":")
-            conditions.append((soil, float(load), float(slip)))
+        conditions = parse_conditions(args.conditions)
     else:
         conditions = [c for c in CONDITIONS if c[0] in args.soils.split(",")]
     fine = spacings[-1]

@@ -33,7 +33,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-from _report import write_report  # noqa: E402
+from _report import smoothed_range, write_report  # noqa: E402
 
 from diffterra import sph  # noqa: E402
 from diffterra.calibrate import Plan  # noqa: E402
@@ -42,7 +42,6 @@ from diffterra.sph._scenes import WHEEL_RAMP_S, WHEEL_SETTLE_S  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SLOPE = sph.steady_window.__kwdefaults__["slope"]
-SMOOTH = sph.steady_window.__kwdefaults__["smooth_travel"]     # [m] of travel
 T_DRIVE = WHEEL_SETTLE_S + WHEEL_RAMP_S
 _PLAN = Plan()
 DEFAULTS = _PLAN.wheel_settings()
@@ -68,9 +67,7 @@ def row(soil, load, slip, settings, args):
                         **settings)
     z = 1e3 * np.asarray(run.series["sinkage"])
     dz = np.diff(z[-(LAST + 1):])
-    x_all = np.asarray(run.series["x"])
-    window = max(5, int(round(SMOOTH / np.median(np.diff(x_all[-LAST:])))) | 1)
-    band = np.ptp(sph.savgol(z, window)[-LAST:])     # smoothed sinkage range, last frames
+    band = smoothed_range(run, LAST)
     x = np.asarray(run.series["x"])
     t = np.asarray(run.series["t"])
     rut = run.rut()
