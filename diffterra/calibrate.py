@@ -687,7 +687,8 @@ def main(argv=None) -> int:
     ap.add_argument("--wheel-spacing", type=float, metavar="M",
                     help="particle spacing of the wheel runs [m] (default 0.02; 0.014 is "
                          "converged within 1 %% in sinkage on the 15 %% clay, where 0.02 reads "
-                         "it 8 %% low, at 2.6x the run time: benchmarks/results/resolution.md)")
+                         "it 7-8 %% low, at 2.6-3x the run time: benchmarks/results/"
+                         "resolution*.md)")
     ap.add_argument("--out", default="calibration", help="output directory (report.md, ...)")
     ap.add_argument("--cache", help="SPH run cache (default: diffterra.sph.default_cache_dir())")
     ap.add_argument("--no-image", action="store_true", help="skip the image path")

@@ -25,7 +25,7 @@ def savgol(y, window: int = 7, order: int = 2, *, edge: str = "interp"):
     polynomial fitted over the first (last) full window; "shrink" fits a shorter, one-sided
     window at each of them. The steady detector (`steady_window`) tests the *change* between
     the last frames, and on white noise the last change under "shrink" scatters 2.8× as much as
-    an interior one (15-sample quadratic) against 1.2× under "interp" (see
+    an interior one (15-sample quadratic) against 1.25× under "interp" (see
     `test_savgol_edges_are_not_noisier_than_the_interior`). Series shorter than a window get
     one polynomial of degree ≤ order over all samples.
     """
