@@ -2,9 +2,10 @@
 conditions must run to a steady state").
 
 The sinkage curves of the default runs (`benchmarks/results/steady.md`) overshoot 0.15–0.2 m
-into the drive and then oscillate with a 0.25–0.35 m wavelength — the wheel's heave on the
-soil, excited when ω (and the forward speed, eq. 2) rise from zero to their targets over the
-default 0.15 s. The paper ramps ω up "over a designated period" it does not state. This bench
+into the drive and then oscillate with a 0.25–0.35 m wavelength — presumably the wheel's heave
+on the soil, excited when ω (and the forward speed, eq. 2) rise from zero to their targets over
+the default 0.15 s (a longer ramp settles the 15 % clay, not the 20 % clay: ramp.md,
+ramp_rest.md). The paper ramps ω up "over a designated period" it does not state. This bench
 runs chosen conditions with the calibration's wheel settings (`diffterra.calibrate.Plan`: dx
 20 mm, 0.8 m of travel at 0.5 m/s after the ramp, 80 frames, CFL 0.2, float64) at the default
 ramp and at `--ramp` (default 0.5 s), and reports for each: the steady verdict
