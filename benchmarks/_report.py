@@ -52,3 +52,21 @@ def pair_cells(a: dict, b: dict, load: float) -> str:
             f"{100 * (b['drawbar_pull_N'] - a['drawbar_pull_N']) / load:+.2f} % | "
             f"{a['torque_Nm']:.0f} / {b['torque_Nm']:.0f} | "
             f"{100 * (b['torque_Nm'] / a['torque_Nm'] - 1):+.1f} % | ")
+
+
+def bulldozing(run) -> dict:
+    """How a wheel run's heap and pull evolve over its kept snapshots (the last frames):
+    `heap_m2` the heap's area ahead in the last one [m² per unit width], `heap_growth_m`
+    its least-squares slope against the wheel's travel [m²/m = m: the soil layer gathered
+    per metre, to set against the rut depth], `pull_trend_N_per_m` the slope of the drawbar
+    pull (for the wheel width) against the travel over the same frames [N/m];
+    `sph.rut_and_bow_wave` via `WheelRun.rut`."""
+    import numpy as np
+
+    k = len(run.snapshots)
+    xs = np.array([s["wheel_centre"][0] for s in run.snapshots])
+    areas = np.array([run.rut(i)["bow_wave_area_m2"] for i in range(k)])
+    x = np.asarray(run.series["x"])[-k:]
+    pull = np.asarray(run.series["drawbar_pull"])[-k:]
+    return {"heap_m2": float(areas[-1]), "heap_growth_m": float(np.polyfit(xs, areas, 1)[0]),
+            "pull_trend_N_per_m": float(np.polyfit(x, pull, 1)[0])}

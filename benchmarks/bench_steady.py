@@ -11,15 +11,20 @@ wheel rises), the largest |change| between two of those frames and the range (ma
 the smoothed sinkage over them (the steady rule's smoother; in brackets, of their mean: how
 far a run that is not steady wanders around the mean it reports); in the last frame, the rut
 left 1–3 wheel radii behind the centre and the bow wave within 2 radii ahead, against the
-undisturbed surface (`WheelRun.rut`, `sph.rut_and_bow_wave`). Runs load from the cache (`--cache`,
-default `diffterra.sph.default_cache_dir()`); missing ones run (~1.5–2 min each on 2 cores)
-unless `--cached-only`.
+undisturbed surface (`WheelRun.rut`, `sph.rut_and_bow_wave`; the rut only over soil driven over
+from the end of the ω ramp on); over the kept snapshots (the last 32 frames, 0.37 m), the
+heap's area ahead (soil above the undisturbed level within 3 radii, cm² per unit width), its
+growth per metre of travel (least squares; m²/m, printed in mm: the soil layer gathered per
+metre, which in plane strain at constant volume should match the rut depth) and the drawbar
+pull's trend over the same frames (% of the load W per metre of travel). Runs load from the
+cache (`--cache`, default `diffterra.sph.default_cache_dir()`); missing ones run (~1.5–2 min
+each on 2 cores) unless `--cached-only`.
 
     python benchmarks/bench_steady.py [--cache DIR] [--cached-only] [--soils A,B]
                                       [--out ...steady.md]
 
 Default soils: the paper's two simulated clays and `clay-w20-cap` (the 20 % clay with an
-assumed compaction cap, the calibration what-if); then two 20 % clay runs over 1.6 m.
+assumed compaction cap, the calibration what-if); then five 20 % clay runs over 1.6 m.
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-from _report import smoothed_range, write_report  # noqa: E402
+from _report import bulldozing, smoothed_range, write_report  # noqa: E402
 
 from diffterra import sph  # noqa: E402
 from diffterra.calibrate import Plan  # noqa: E402
@@ -48,7 +53,8 @@ DEFAULTS = _PLAN.wheel_settings()
 LAST = 16                               # frames of the trend columns: 0.19 m of travel
 
 
-LONG = ((5000.0, 0.2), (7000.0, 0.4))   # the two least steady 20 % clay runs, over 1.6 m
+# 20 % clay over 1.6 m: the four 5000 N runs (does the slow heap settle?) and 7000 N / 0.4
+LONG = ((5000.0, 0.1), (5000.0, 0.2), (5000.0, 0.3), (5000.0, 0.4), (7000.0, 0.4))
 
 
 def cached(soil, load, slip, cache, settings=DEFAULTS):
@@ -62,7 +68,7 @@ def cached(soil, load, slip, cache, settings=DEFAULTS):
 def row(soil, load, slip, settings, args):
     """One table row: steady verdict, window, sinkage trend, rut and bow wave."""
     if args.cached_only and not cached(soil, load, slip, args.cache, settings):
-        return f"| {soil} | {load:.0f} | {slip:g} | not cached | | | | | | | | | |"
+        return f"| {soil} | {load:.0f} | {slip:g} | not cached |" + " |" * 12
     run = sph.wheel_run(soil, load=load, slip=slip, cache_dir=args.cache, progress=True,
                         **settings)
     z = 1e3 * np.asarray(run.series["sinkage"])
@@ -71,12 +77,15 @@ def row(soil, load, slip, settings, args):
     x = np.asarray(run.series["x"])
     t = np.asarray(run.series["t"])
     rut = run.rut()
+    heap = bulldozing(run)
     opens = np.interp(run.summary["steady_from_s"], t, x) - np.interp(T_DRIVE, t, x)
     return (f"| {soil} | {load:.0f} | {slip:g} | {run.summary['steady']} | {opens:.2f} | "
             f"{1e3 * run.summary['sinkage_m']:.1f} | {dz.mean():+.2f} | "
             f"{np.abs(dz).max():.2f} | {band:.1f} ({100 * band / abs(z[-LAST:].mean()):.0f} %) | "
             f"{1e3 * rut['rut_depth_m']:.1f} | "
-            f"{1e3 * rut['bow_wave_m']:.1f} | {run.summary['drawbar_pull_N']:.0f} | "
+            f"{1e3 * rut['bow_wave_m']:.1f} | {1e4 * heap['heap_m2']:.0f} | "
+            f"{1e3 * heap['heap_growth_m']:+.1f} | {run.summary['drawbar_pull_N']:.0f} | "
+            f"{100 * heap['pull_trend_N_per_m'] / load:+.1f} | "
             f"{run.summary['theta_f_deg']:.1f} |")
 
 
@@ -100,8 +109,9 @@ def main(argv=None):
              "| soil | load [N] | slip | steady | window opens at [m] | sinkage [mm] | "
              "mean Δz per frame [mm] | max \\|Δz\\| [mm] | smoothed range [mm] | "
              "rut behind [mm] | "
-             "bow wave ahead [mm] | drawbar pull [N] | θf [deg] |",
-             "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "bow wave ahead [mm] | heap [cm²] | heap growth [mm] | drawbar pull [N] | "
+             "pull trend [% W per m] | θf [deg] |",
+             "|---|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for soil in args.soils.split(","):
         for load in (5000.0, 7000.0):
             for slip in (0.1, 0.2, 0.3, 0.4):

@@ -312,10 +312,12 @@ def test_scenes_fill_their_bins_to_the_stated_surface():
 
 
 def test_rut_and_bow_wave_of_a_lattice_with_known_surface():
-    """A particle lattice (dx 10 mm) whose surface is 0.3 m, lowered by 30 mm up to half a
-    radius behind a wheel at x = 1 m (r 0.2 m; the rut is read from 1 to 3 radii behind) and
-    raised by a 50 mm heap 0.1–0.3 m ahead: rut depth 30 mm and bow wave 50 mm exactly
-    (surface rows on the lattice); an untouched bed gives 0."""
+    """A particle lattice (dx 10 mm) whose surface is 0.3 m, lowered by 30 mm from x = 0.58 m
+    up to half a radius behind a wheel at x = 1 m (r 0.2 m; the rut is read from 1 to 3 radii
+    behind), raised by 40 mm before 0.5 m (the soil pushed back at the start) and by a 50 mm
+    heap 0.1–0.3 m ahead: read from the drive's start x = 0.6 m on, rut depth 30 mm, bow wave
+    50 mm and heap area 0.05 × 0.2 m² exactly (surface rows on the lattice); read over the
+    whole 1–3 radii the start's soil lifts the rut; an untouched bed gives 0."""
     dx, r, surface = 0.01, 0.2, 0.3
     xs = np.arange(dx / 2, 2.0, dx)
 
@@ -324,16 +326,22 @@ def test_rut_and_bow_wave_of_a_lattice_with_known_surface():
         return np.array(pts)
 
     def shaped(x):
-        if x < 1.0 - 0.5 * r:
+        if x < 0.5:
+            return surface + 0.04
+        if 0.58 <= x < 1.0 - 0.5 * r:
             return surface - 0.03
         if 1.1 <= x <= 1.3:
             return surface + 0.05
         return surface
 
-    got = sph.rut_and_bow_wave(bed(shaped), (1.0, 0.5), r, surface, dx)
+    got = sph.rut_and_bow_wave(bed(shaped), (1.0, 0.5), r, surface, dx, x_from=0.6)
     assert abs(got["rut_depth_m"] - 0.03) <= 1e-9 and abs(got["bow_wave_m"] - 0.05) <= 1e-9
+    assert abs(got["bow_wave_area_m2"] - 0.05 * 0.2) <= 1e-9
+    whole = sph.rut_and_bow_wave(bed(shaped), (1.0, 0.5), r, surface, dx)
+    assert whole["rut_depth_m"] < 0.02
     flat = sph.rut_and_bow_wave(bed(lambda x: surface), (1.0, 0.5), r, surface, dx)
     assert abs(flat["rut_depth_m"]) <= 1e-9 and abs(flat["bow_wave_m"]) <= 1e-9
+    assert flat["bow_wave_area_m2"] == 0.0
 
 
 def test_column_deposit_toe_and_tip_of_a_known_wedge():

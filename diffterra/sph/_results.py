@@ -248,21 +248,35 @@ def soil_surface(positions, spacing, x) -> np.ndarray:
     return np.asarray(out)
 
 
-def rut_and_bow_wave(positions, wheel_centre, wheel_radius, surface, spacing) -> dict:
+def rut_and_bow_wave(positions, wheel_centre, wheel_radius, surface, spacing, *,
+                     x_from: float | None = None) -> dict:
     """What the wheel left behind and pushes ahead, from one particle state [m].
 
     `rut_depth_m`: mean depth of the free surface below the undisturbed level `surface`
-    between 1 and 3 wheel radii behind the centre (positive: a rut; the Bekker–Wong wheel
-    leaves one as deep as its sinkage: its pressure–sinkage law, eq. 1, compacts the soil);
+    between 1 and 3 wheel radii behind the centre, and not behind `x_from` [m] when given
+    (the wheel's centre where the drive began: behind it lies the soil the wheel pushed back
+    while it sank in and spun up, not a rut) (positive: a rut; the Bekker–Wong wheel leaves
+    one as deep as its sinkage: its pressure–sinkage law, eq. 1, compacts the soil);
     `bow_wave_m`: the highest surface above `surface` within 2 radii ahead of the centre (the
-    bulldozed heap)."""
+    bulldozed heap); `bow_wave_area_m2`: the area of soil above `surface` within 3 radii
+    ahead of the centre [m², per unit width: the particles above `surface` times dx²]. In
+    plane strain, soil that leaves a rut at constant volume can only go there, so the heap
+    grows by about the rut depth per metre of travel. `rut_depth_m` is NaN when `x_from`
+    leaves no soil to read behind the wheel."""
     xc = float(np.asarray(wheel_centre, dtype=float)[0])
     p = np.asarray(positions, dtype=float)
-    lo = max(xc - 3.0 * wheel_radius, float(p[:, 0].min()) + spacing)
+    lo = max(xc - 3.0 * wheel_radius, float(p[:, 0].min()) + spacing,
+             -math.inf if x_from is None else float(x_from))
     behind = np.linspace(lo, xc - wheel_radius, 11)
     ahead = np.linspace(xc, xc + 2.0 * wheel_radius, 21)
-    return {"rut_depth_m": float(np.nanmean(surface - soil_surface(p, spacing, behind))),
-            "bow_wave_m": float(np.nanmax(soil_surface(p, spacing, ahead)) - surface)}
+    # the heap's area: the soil above the undisturbed level, each particle dx² (its share of
+    # the soil at the initial packing: the heap measured as the soil moved into it)
+    heap = (p[:, 0] >= xc) & (p[:, 0] <= xc + 3.0 * wheel_radius) & (p[:, 1] > surface)
+    rut = (float(np.nanmean(surface - soil_surface(p, spacing, behind)))
+           if lo < xc - wheel_radius else math.nan)
+    return {"rut_depth_m": rut,
+            "bow_wave_m": float(np.nanmax(soil_surface(p, spacing, ahead)) - surface),
+            "bow_wave_area_m2": float(heap.sum()) * spacing ** 2}
 
 
 def plate_curve(scene, series, *, min_sinkage: float | None = None) -> dict:

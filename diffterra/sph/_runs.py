@@ -89,13 +89,18 @@ class WheelRun:
                 for k in range(len(self.snapshots))]
 
     def rut(self, k: int = -1) -> dict:
-        """Rut depth behind and bow wave ahead of the wheel [m] in snapshot `k` (default the
-        last; `rut_and_bow_wave`, against the undisturbed surface at the bin depth)."""
+        """Rut depth behind and bow wave ahead of the wheel [m] (and the heap's area [m²])
+        in snapshot `k` (default the last; `rut_and_bow_wave`, against the undisturbed surface
+        at the bin depth; the rut is read only over soil the wheel has driven over, from its
+        centre at the end of the ω ramp on)."""
         from ._results import rut_and_bow_wave
+        from ._scenes import WHEEL_SETTLE_S
 
         snap = self.snapshots[k]
+        x_drive = float(np.interp(WHEEL_SETTLE_S + _ramp(self.params),
+                                  np.asarray(self.series["t"]), np.asarray(self.series["x"])))
         return rut_and_bow_wave(snap["positions"], snap["wheel_centre"], self.radius,
-                                self.params["depth"], self.spacing)
+                                self.params["depth"], self.spacing, x_from=x_drive)
 
     def stress_profile(self, k: int):
         """Rim profile of snapshot `k` from the soil's own stresses next to the rim
