@@ -101,6 +101,7 @@ WHEEL_SETTINGS = [
     ("default (dx 20 mm, 0.5 m/s, CFL 0.2, float64, 0.8 m)", {}),
     ("float32", {"float32": True}),
     ("CFL 0.3", {"cfl": 0.3}),
+    ("float32, CFL 0.3", {"float32": True, "cfl": 0.3}),
     ("float32, CFL 0.3, travel 0.5 m", {"float32": True, "cfl": 0.3, "travel": 0.5}),
     ("CFL 0.1 (time-step reference)", {"cfl": 0.1}),
 ]
