@@ -317,7 +317,8 @@ def test_rut_and_bow_wave_of_a_lattice_with_known_surface():
     behind), raised by 40 mm before 0.5 m (the soil pushed back at the start) and by a 50 mm
     heap 0.1–0.3 m ahead: read from the drive's start x = 0.6 m on, rut depth 30 mm, bow wave
     50 mm and heap area 0.05 × 0.2 m² exactly (surface rows on the lattice); read over the
-    whole 1–3 radii the start's soil lifts the rut; an untouched bed gives 0."""
+    whole 1–3 radii the start's soil lifts the rut; from 0.85 m (past 1 radius behind) there is
+    none to read (NaN); an untouched bed gives 0."""
     dx, r, surface = 0.01, 0.2, 0.3
     xs = np.arange(dx / 2, 2.0, dx)
 
@@ -339,6 +340,9 @@ def test_rut_and_bow_wave_of_a_lattice_with_known_surface():
     assert abs(got["bow_wave_area_m2"] - 0.05 * 0.2) <= 1e-9
     whole = sph.rut_and_bow_wave(bed(shaped), (1.0, 0.5), r, surface, dx)
     assert whole["rut_depth_m"] < 0.02
+    # no driven-over soil behind the wheel yet: no rut to read
+    assert np.isnan(sph.rut_and_bow_wave(bed(shaped), (1.0, 0.5), r, surface, dx,
+                                         x_from=0.85)["rut_depth_m"])
     flat = sph.rut_and_bow_wave(bed(lambda x: surface), (1.0, 0.5), r, surface, dx)
     assert abs(flat["rut_depth_m"]) <= 1e-9 and abs(flat["bow_wave_m"]) <= 1e-9
     assert flat["bow_wave_area_m2"] == 0.0
