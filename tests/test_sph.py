@@ -599,12 +599,13 @@ def wheel_matrix():
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="measured (python -m diffterra.calibrate --soil clay-w20, "
-                   "report.md, solver 2026-12-14a, 80 frames): the orderings hold (sinkage "
-                   "34 / 61 / 67 / 106 mm for 5000 N 0.1/0.4, 7000 N 0.1/0.4; pull −257 → +106 N "
-                   "and −1181 → −756 N; Fz within 1.8 %), but 5000 N / 0.4 and 7000 N / 0.1 are "
-                   "not steady after 0.8 m (2026-12-13d: 7000 N / 0.4): the plane-strain wheel "
-                   "bulldozes (θf 53–60° at 7000 N); open in the SPH issue")
+                   reason="measured (benchmarks/results/steady.md, solver 2026-12-14a, 80 "
+                   "frames, steady detector with interp ends): the orderings hold (sinkage "
+                   "34.0 / 60.5 / 68.1 / 105.5 mm for 5000 N 0.1/0.4, 7000 N 0.1/0.4; pull "
+                   "−257 → +106 N and −1004 → −756 N; Fz within 1.8 %), but 5000 N / 0.4 is "
+                   "not steady after 0.8 m (nor over 1.6 m); at 7000 N the plane-strain wheel "
+                   "bulldozes, its heap growing by 27–31 mm of soil per metre; open in the SPH "
+                   "issue")
 def test_wheel_physical_sanity(wheel_matrix):
     """20 % clay: sinkage grows with load and with slip, drawbar pull grows with slip, the
     vertical force balances the load within 5 % in the steady window."""
