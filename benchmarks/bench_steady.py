@@ -24,7 +24,7 @@ each on 2 cores) unless `--cached-only`.
                                       [--ramp S] [--travel M] [--out ...steady.md]
 
 Default soils: the paper's two simulated clays and `clay-w20-cap` (the 20 % clay with an
-assumed compaction cap, the calibration what-if); then five 20 % clay runs over 1.6 m.
+assumed compaction cap, the calibration what-if); then the 20 % clay's 8 over 1.6 m.
 """
 
 from __future__ import annotations
@@ -54,8 +54,8 @@ DEFAULTS = _PLAN.wheel_settings()
 LAST = 16                               # frames of the trend columns: 0.19 m of travel
 
 
-# 20 % clay over 1.6 m: the four 5000 N runs (does the slow heap settle?) and 7000 N / 0.4
-LONG = ((5000.0, 0.1), (5000.0, 0.2), (5000.0, 0.3), (5000.0, 0.4), (7000.0, 0.4))
+# the 20 % clay's eight conditions over 1.6 m (do the slow transient and the heap settle?)
+LONG = tuple((load, slip) for load in (5000.0, 7000.0) for slip in (0.1, 0.2, 0.3, 0.4))
 
 
 def cached(soil, load, slip, cache, settings=DEFAULTS):
@@ -140,7 +140,7 @@ def main(argv=None):
     if settings != DEFAULTS:
         write_report(lines, args.out)
         return
-    lines += ["", "Longer travel (1.6 m, 160 frames, 10.9 mm per frame; 3.5 min per run on two "
+    lines += ["", "Longer travel (1.6 m, 160 frames, 10.9 mm per frame; 3.5–5 min per run on two "
               "cores uncached, 2026-12-14):", "", lines[header], lines[header + 1]]
     for load, slip in LONG:
         lines.append(row("clay-w20", load, slip, dict(DEFAULTS, travel=1.6, frames=160), args))
