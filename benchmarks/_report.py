@@ -54,6 +54,19 @@ def pair_cells(a: dict, b: dict, load: float) -> str:
             f"{100 * (b['torque_Nm'] / a['torque_Nm'] - 1):+.1f} % | ")
 
 
+def plan_settings(travel: float | None = None) -> dict:
+    """The calibration's wheel settings (`Plan().wheel_settings()`), over `travel` [m] (None:
+    its own 0.8 m) with the frames scaled to keep the travel per frame (160 at 1.6 m), so
+    that the benchmarks' longer runs share one cache key."""
+    from diffterra.calibrate import Plan
+
+    out = Plan().wheel_settings()
+    if travel is not None:
+        out["frames"] = int(round(out["frames"] * travel / out["travel"]))
+        out["travel"] = float(travel)
+    return out
+
+
 def bulldozing(run) -> dict:
     """How a wheel run's heap and pull evolve over its kept snapshots (the last frames):
     `heap_m2` the heap's area ahead in the last one [m² per unit width], `heap_growth_m`

@@ -39,7 +39,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-from _report import bulldozing, smoothed_range, write_report  # noqa: E402
+from _report import bulldozing, plan_settings, smoothed_range, write_report  # noqa: E402
 
 from diffterra import sph  # noqa: E402
 from diffterra.calibrate import Plan  # noqa: E402
@@ -109,12 +109,9 @@ def main(argv=None):
         ap.error(f"--ramp must be positive [s], got {args.ramp}")
     if args.travel is not None and not 0 < args.travel <= 5:
         ap.error(f"--travel must be in (0, 5] m, got {args.travel}")
-    settings = dict(DEFAULTS)
+    settings = plan_settings(args.travel)
     if args.ramp is not None:
         settings["ramp"] = args.ramp
-    if args.travel is not None:
-        settings.update(travel=args.travel,
-                        frames=int(round(DEFAULTS["frames"] * args.travel / DEFAULTS["travel"])))
     header = 4
     ramp = settings.get("ramp") or WHEEL_RAMP_S
     per_frame = ((settings["speed"] * (WHEEL_SETTLE_S + ramp) + settings["travel"])
@@ -143,7 +140,7 @@ def main(argv=None):
     lines += ["", "Longer travel (1.6 m, 160 frames, 10.9 mm per frame; 3.5–5 min per run on two "
               "cores uncached, 2026-12-14):", "", lines[header], lines[header + 1]]
     for load, slip in LONG:
-        lines.append(row("clay-w20", load, slip, dict(DEFAULTS, travel=1.6, frames=160), args))
+        lines.append(row("clay-w20", load, slip, plan_settings(1.6), args))
     write_report(lines, args.out)
 
 
