@@ -3,11 +3,13 @@
 Rows, one run, this machine:
 - one four-wheel evaluation (front and rear loads, common slip, warm-started) inside a jitted
   step, cold (eq. 13 start) and warm (previous sinkage);
-- the drive simulation (`diffterra.vehicle.simulate_drive`, backward-Euler wheel spin) in steps
+- the drive simulation (`diffterra.vehicle.simulate_drive`: parked start, transient slip,
+  backward-Euler wheel spin) in steps
   per second, forward only and with `jax.grad` of the distance w.r.t. the torque knots;
 - the same drive loop in plain Python with a SciPy wheel model (quad + brentq per wheel per
   solve, `tests/scipy_reference.py`, epsrel 1e-8) and the same backward-Euler spin solve
-  (brentq), a few steps; its distance is compared with diffterra's over those steps.
+  (brentq), a few steps after the wheels start to turn; its distance is compared with
+  diffterra's over those steps.
 
     python benchmarks/bench_vehicle.py [--steps 100] [--out benchmarks/results/vehicle.md]
 """
@@ -54,26 +56,36 @@ def best(fn, *args, repeat=5):
 
 
 def scipy_drive(knots, steps, epsrel=1e-8):
-    """The drive loop in Python with the SciPy wheel model, backward-Euler spin by brentq."""
+    """The drive loop in Python with the SciPy wheel model: the same parked start, transient
+    slip (`V.SlipRelaxation` defaults) and backward-Euler spin, solved by brentq."""
     car, soil, angles = ex.CAR, ex.SOIL, ex.ANGLES
     front, rear = (float(x) for x in V.axle_loads(car, 0.0))
     p = ref.params(car.wheel, soil, angles)[2:]
     r, b = float(car.wheel.radius), float(car.wheel.width)
+    sigma, tau_d = V.RELAXATION_LENGTH, V.DAMPING_TIME
     torque = np.asarray(V.torque_profile(knots, steps))
     inertia = 4 * float(car.wheel_inertia)
+
+    def axles(s):
+        out = [ref.solve(w, s, r, b, *p, epsrel=epsrel) for w in (front, rear)]
+        return 2 * sum(o[1] for o in out), 2 * sum(o[3] for o in out)
+
+    s0 = optimize.brentq(lambda s: axles(s)[0], V.MIN_SLIP, 0.0, xtol=1e-14)  # parked
     x = v = omega = 0.0
+    kappa = float(V.transient_of_slip(s0))
     for k in range(steps):
-        def wheels(om, v=v):
-            s = float(np.clip(dt.slip_ratio(om, v, r), V.MIN_SLIP, 1.0))
-            out = [ref.solve(w, s, r, b, *p, epsrel=epsrel) for w in (front, rear)]
-            return s, 2 * sum(o[1] for o in out), 2 * sum(o[3] for o in out)
+        def transient(om, v=v, kappa=kappa):
+            kap = (kappa + DT * (r * om - v) / sigma) / (1 + DT * abs(v) / sigma)
+            rate = (r * om - v - abs(v) * kap) / sigma
+            return kap, float(np.clip(V.slip_of_transient(kap + tau_d * rate), V.MIN_SLIP, 1))
 
         def residual(om, omega=omega, tau=torque[k]):
-            return inertia * (om - omega) / DT - tau + wheels(om)[2]
+            return inertia * (om - omega) / DT - tau + axles(transient(om)[1])[1]
 
         hi = omega + DT * (abs(torque[k]) + 4e3 * r * float(car.mass) * V.GRAVITY / 4) / inertia
         omega = 0.0 if residual(0.0) >= 0 else optimize.brentq(residual, 0.0, hi, xtol=1e-12)
-        _, pull, _ = wheels(omega)
+        kappa, s = transient(omega)
+        pull, _ = axles(s)
         v = max(v + DT * pull / float(car.mass), 0.0)
         x += DT * v
     return x
@@ -109,9 +121,10 @@ def main(argv=None):
 
     n = args.scipy_steps
     t0 = time.perf_counter()
-    x_scipy = scipy_drive(knots * 1.0, n)
+    push = jnp.full(6, 2500.0)  # a constant torque: the wheels turn from the first step
+    x_scipy = scipy_drive(push, n)
     t_scipy = time.perf_counter() - t0
-    x_ours = float(jax.jit(lambda k: ex.drive(k, n, DT)[0].x)(knots))
+    x_ours = float(jax.jit(lambda k: ex.drive(k, n, DT)[0].x)(push))
     err = abs(x_ours - x_scipy) / max(abs(x_scipy), 1e-300)
 
     rows = [
@@ -120,7 +133,7 @@ def main(argv=None):
         (f"drive, forward ({steps} steps)", t_fwd / steps, f"{steps / t_fwd:.0f} steps/s"),
         (f"drive, with grad w.r.t. torque knots ({steps} steps)", t_grad / steps,
          f"{steps / t_grad:.0f} steps/s"),
-        (f"drive, Python loop + SciPy wheel model ({n} steps)", t_scipy / n,
+        (f"drive, Python loop + SciPy wheel model ({n} steps, 2500 N·m)", t_scipy / n,
          f"{n / t_scipy:.2f} steps/s; distance rel. diff {err:.1e}"),
     ]
     lines = ["# Vehicle-loop benchmark", "",

@@ -58,26 +58,32 @@ def _objective(kind, wheel, soil, angles, load, slip, quadrature):
 def _golden_max(fn, lo, hi, steps=_GOLDEN_STEPS):
     """Maximiser of a unimodal fn on [lo, hi], elementwise, by golden-section search.
 
-    fn is traced twice only (once on the stacked first points and both ends, once in the
-    loop): each trace inlines a whole sinkage solve, and compile time grows with the copies.
+    fn is traced once: each trace inlines a whole sinkage solve and compile time grows with
+    the copies, so each loop pass evaluates two stacked points — the first pass the two ends,
+    every later one both interior points of the current bracket (none reused). That is twice
+    the evaluations of the classic search (milliseconds) for one trace instead of two.
     """
-    c = hi - _GOLDEN * (hi - lo)
-    d = lo + _GOLDEN * (hi - lo)
-    f_c, f_d, f_lo, f_hi = fn(jnp.stack([c, d, lo, hi]))
+    def points(a, b):
+        return b - _GOLDEN * (b - a), a + _GOLDEN * (b - a)
 
-    def body(_, state):
-        a, b, c, d, fc, fd = state
+    def body(k, state):
+        a, b, fc, fd, f_lo, f_hi = state
+        # shrink on the values the last pass found at points(a, b) (none before pass 2)
+        c, d = points(a, b)
         left = fc >= fd  # the maximum lies in [a, d]
-        a2 = jnp.where(left, a, c)
-        b2 = jnp.where(left, d, b)
-        c2 = jnp.where(left, b2 - _GOLDEN * (b2 - a2), d)
-        d2 = jnp.where(left, c, a2 + _GOLDEN * (b2 - a2))
-        f_new = fn(jnp.where(left, c2, d2))
-        fc2 = jnp.where(left, f_new, fd)
-        fd2 = jnp.where(left, fc, f_new)
-        return a2, b2, c2, d2, fc2, fd2
+        shrink = k >= 2
+        a = jnp.where(shrink & ~left, c, a)
+        b = jnp.where(shrink & left, d, b)
+        c, d = points(a, b)
+        ends = k == 0
+        f_c, f_d = fn(jnp.stack([jnp.where(ends, lo, c), jnp.where(ends, hi, d)]))
+        return (a, b, jnp.where(ends, fc, f_c), jnp.where(ends, fd, f_d),
+                jnp.where(ends, f_c, f_lo), jnp.where(ends, f_d, f_hi))
 
-    a, b, c, d, fc, fd = jax.lax.fori_loop(0, steps, body, (lo, hi, c, d, f_c, f_d))
+    zero = jnp.zeros_like(lo)
+    a, b, fc, fd, f_lo, f_hi = jax.lax.fori_loop(0, steps + 2, body,
+                                                 (lo, hi, zero, zero, zero, zero))
+    c, d = points(a, b)
     x = jnp.where(fc >= fd, c, d)
     # a monotone objective peaks on an end of the interval
     f_x = jnp.maximum(fc, fd)

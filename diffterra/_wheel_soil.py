@@ -250,8 +250,10 @@ def _shear_sign_changes(sin_tf, cos_tf, kappa, span, steps=10):
         sign = jnp.where(decreasing, 1.0, -1.0)  # sign·g > 0 at lo, < 0 at hi when a root
         exists = skid & (hi > lo) & (sign * g(lo) > 0) & (sign * g(hi) < 0)
 
-        d = 0.5 * (lo + hi)
-        for _ in range(steps):  # Newton, bisecting whenever the step leaves the bracket
+        tol = 16 * jnp.finfo(lo.dtype).eps * span
+
+        def newton(_, bracket):  # Newton, bisecting whenever the step leaves the bracket
+            lo, hi, d = bracket
             _, sin_gap, cos_t, _ = _rim_trig(sin_tf, cos_tf, d)
             g_d = d - kappa * sin_gap
             above = sign * g_d > 0
@@ -261,9 +263,12 @@ def _shear_sign_changes(sin_tf, cos_tf, kappa, span, steps=10):
             d_new = d - g_d / jnp.where(ok, slope, 1.0)
             # A converged root sits on the bracket edge, and XLA may round g differently in the
             # sign test than in the step (measured): accept steps a few ulps outside the bracket.
-            tol = 16 * jnp.finfo(d.dtype).eps * span
             inside = (d_new >= lo - tol) & (d_new <= hi + tol)
-            d = jnp.where(ok & inside, d_new, 0.5 * (lo + hi))
+            return lo, hi, jnp.where(ok & inside, d_new, 0.5 * (lo + hi))
+
+        # a loop, not unrolled: the solve inlines this search five times, and each unrolled
+        # copy cost tracing and compile time (benchmarks/bench_compile.py)
+        _, _, d = jax.lax.fori_loop(0, steps, newton, (lo, hi, 0.5 * (lo + hi)))
         return jnp.where(exists, d, span), exists
 
     def both_roots(_):

@@ -673,7 +673,10 @@ def write_default_dataset(result, out_dir):
 
 
 def main(argv=None) -> int:
+    from ._compilation_cache import enable_compilation_cache
     from .sph import SPH_SOILS
+
+    enable_compilation_cache()
 
     ap = argparse.ArgumentParser(prog="python -m diffterra.calibrate",
                                  description=__doc__.splitlines()[0])

@@ -397,6 +397,10 @@ def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     from inverse import DataError
 
+    from ._compilation_cache import enable_compilation_cache
+
+    enable_compilation_cache()
+
     try:
         return _run(args)
     except (InputError, DataError) as err:

@@ -172,10 +172,8 @@ def test_max_climb_slope_and_its_soil_sensitivities():
 STEPS, DT = 90, 0.02
 
 
-# a moving start (1 m/s at slip 0.1): at rest eq. 2 is singular and the distance has kinks
-MOVING = V.DriveState(x=jnp.asarray(0.0), v=jnp.asarray(1.0),
-                      omega=jnp.asarray(1.0 / (WHEEL.radius * 0.9)),
-                      sinkage=jnp.full((2,), jnp.nan))
+# a moving start (1 m/s at slip 0.1, transient slip at its steady value)
+MOVING = V.rolling(1.0, 0.1, WHEEL.radius)
 
 
 def _distance(knots, kphi=SOIL.kphi, c=SOIL.c, state=MOVING):
@@ -191,6 +189,92 @@ trajectory = jax.jit(lambda knots: V.simulate_drive(CAR, SOIL, ANGLES,
                                                     V.torque_profile(knots, STEPS), dt=DT))
 
 
+def test_transient_slip_maps_to_eq2_slip():
+    """slip_of_transient((rω − v)/v) is eq. 2's slip, driving and skidding, and the two maps
+    are inverse."""
+    r = WHEEL.radius
+    v = jnp.array([1.0, 1.0, 1.0, 2.0, 0.5])
+    omega = jnp.array([1.0 / r, 1.25 / r, 4.0 / r, 1.0 / r, 0.1 / r])  # s = 0, 0.2, 0.75, skid
+    kappa = (r * omega - v) / v
+    np.testing.assert_allclose(V.slip_of_transient(kappa), dt.slip_ratio(omega, v, r),
+                               rtol=1e-14, atol=1e-15)
+    s = jnp.array([-0.9, -0.3, 0.0, 0.1, 0.6, 0.97])
+    np.testing.assert_allclose(V.slip_of_transient(V.transient_of_slip(s)), s, rtol=1e-14)
+    # continuous with slope 1 through κ = 0 (no kink in the slip the soil sees)
+    g = jax.vmap(jax.grad(V.slip_of_transient))(jnp.array([-1e-9, 0.0, 1e-9]))
+    np.testing.assert_allclose(g, 1.0, rtol=1e-8)
+
+
+def _flips(series, tol=1e-9):
+    """Sign changes of the step-to-step change of a series (changes below `tol` ignored)."""
+    d = np.diff(np.asarray(series))
+    d = d[np.abs(d) > tol]
+    return int(np.sum(np.sign(d[1:]) != np.sign(d[:-1])))
+
+
+RAMP = jnp.array([0.0, 1500.0, 2500.0, 2500.0, 1500.0, 0.0])  # examples/vehicle.py's ramp
+REST_STEPS, REST_DT = 100, 0.03
+
+
+@jax.jit
+def _from_rest(knots):
+    """Trajectory from the parked state under the ramp, and d(distance)/d(knots) (forward
+    mode), in one compilation."""
+    rest = V.at_rest(CAR, SOIL, ANGLES)
+
+    def run(k):
+        final, traj = V.simulate_drive(CAR, SOIL, ANGLES, V.torque_profile(k, REST_STEPS),
+                                       dt=REST_DT, state=rest)
+        return final.x, traj
+
+    g, traj = jax.jacfwd(run, has_aux=True)(knots)
+    return traj, g
+
+
+def test_drive_from_rest_has_no_stick_slip_chatter_and_exact_gradients():
+    """From rest under the example's torque ramp: slip, speed and sinkage change direction
+    at most once each (when the torque falls), the speed never drops while the torque rises,
+    and the distance gradient w.r.t. the knots matches central differences. Before the
+    transient slip (eq. 2's slip at v → 0) the slip flipped between 0 and −0.06 every step
+    for the first 0.7 s (measured on this ramp: 24 flips in slip, 22 in speed, 13 speed drops
+    while the torque rose)."""
+    traj, g = _from_rest(RAMP)
+    assert bool(jnp.all(traj["converged"]))
+    torque = np.asarray(V.torque_profile(RAMP, REST_STEPS))
+    v, slip, z = (np.asarray(traj[k]) for k in ("v", "slip", "sinkage"))
+    assert _flips(v) <= 1 and _flips(slip) <= 1 and _flips(z[:, 0]) <= 1 and _flips(z[:, 1]) <= 1
+    rising = np.diff(torque) > 0
+    assert np.all(np.diff(v)[rising] >= -1e-12)
+    assert v.max() > 0.3 and float(traj["x"][-1]) > 0.5  # it did drive off
+    # parked: the first step's slip carries no net pull (the rigid wheel pulls at s = 0)
+    assert slip[0] < 0 and abs(float(traj["drawbar_pull"][0])) < 1e-6 * CAR.mass * V.GRAVITY
+    for i in range(1, 6):
+        e = jnp.zeros(6).at[i].set(1.0)
+        fd = (float(_from_rest(RAMP + e)[0]["x"][-1])
+              - float(_from_rest(RAMP - e)[0]["x"][-1])) / 2.0
+        assert float(g[i]) == pytest.approx(fd, rel=1e-5), i
+    assert float(g[0]) == 0.0  # the first knot is at t = 0, where the wheel is parked
+
+
+def test_transient_slip_relaxes_to_the_steady_climb_slip():
+    """Rolling up a slope from a wrong slip under the constant climbing torque, the transient
+    slip relaxes to climb_slip's steady slip, and so does eq. 2's slip of the wheel's ω and
+    v: steady-state results are the model's."""
+    alpha = 0.1
+    climb = V.climb_slip(CAR, SOIL, ANGLES, alpha)
+    tau = 2.0 * float(climb.front.torque + climb.rear.torque)
+    start = V.rolling(1.0, -0.1, WHEEL.radius)  # skidding
+    final, traj = jax.jit(lambda t: V.simulate_drive(CAR, SOIL, ANGLES, t, dt=DT, slope=alpha,
+                                                     state=start))(jnp.full(150, tau))
+    s_star = float(climb.slip)
+    assert float(traj["slip"][0]) < s_star - 0.01  # it starts away from the steady slip
+    assert float(traj["slip"][-1]) == pytest.approx(s_star, abs=1e-6)
+    eq2 = float(dt.slip_ratio(final.omega, final.v, WHEEL.radius))
+    assert eq2 == pytest.approx(s_star, abs=1e-6)
+    m_g = CAR.mass * V.GRAVITY
+    assert float(traj["drawbar_pull"][-1]) == pytest.approx(m_g * np.sin(alpha), rel=1e-5)
+
+
 @pytest.mark.slow  # its own compile (~1 min)
 def test_drive_from_rest_through_slip_zero_and_spin_is_finite():
     # ramp up, cut (the wheels skid, slip < 0, while coasting), then far too much torque
@@ -199,10 +283,11 @@ def test_drive_from_rest_through_slip_zero_and_spin_is_finite():
     for k, v in traj.items():
         assert bool(jnp.all(jnp.isfinite(v))), k
     slip = np.asarray(traj["slip"])
-    assert slip[0] == 0.0  # at rest (eq. 2's 0/0, defined as 0)
-    assert slip.min() < 0 < slip.max() and slip.max() > 0.9
+    assert slip[0] < 0  # parked at the slip of zero net pull
+    assert slip.min() < slip[0] < 0 < slip.max() and slip.max() > 0.9
     assert bool(jnp.all(traj["converged"]))
-    grads = distance_grad(knots, SOIL.kphi, SOIL.c, V.at_rest())
+    rest = V.at_rest(CAR, SOIL, ANGLES)
+    grads = distance_grad(knots, SOIL.kphi, SOIL.c, rest)
     assert all(bool(jnp.all(jnp.isfinite(g))) for g in grads)
 
 

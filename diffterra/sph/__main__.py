@@ -83,6 +83,9 @@ def _write_csv(path, header, rows):
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
+    from .._compilation_cache import enable_compilation_cache
+
+    enable_compilation_cache()
     if not args.float32:
         jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
