@@ -157,8 +157,11 @@ def max_climb_slope(vehicle: Vehicle, soil, angles, *,
 #: (eq. 5) is renewed over one contact length of travel after a change of slip.
 RELAXATION_LENGTH = 0.15
 #: Default damping time τ_d [s] of the transient slip (Kelvin–Voigt: the force follows
-#: κ' + τ_d dκ'/dt). Chosen near critical damping of the vehicle-mass/slip-spring oscillation
-#: at rest for the example vehicle (see `SlipRelaxation`); it vanishes in steady state.
+#: κ' + τ_d dκ'/dt; zero in steady state). For the example vehicle (2400 kg, the paper's tire
+#: on the 20 % clay: total slip stiffness C = 62.5 kN at the parked slip) the oscillation of
+#: the vehicle mass on the slip "spring" at rest has ω_n = √(C/(m σ)) = 13 rad/s, so
+#: ζ = τ_d ω_n/2 ≈ 0.66. Measured on the example's ramp (100 steps of 0.03 s): τ_d = 0 gives
+#: 7 direction changes of the slip, 0.05–0.2 s give one (where the torque falls).
 DAMPING_TIME = 0.1
 
 

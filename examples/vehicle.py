@@ -233,7 +233,7 @@ def main(argv=None):
           f"max slip {best['max_slip']:.3f}; SLSQP {best['iterations']} iterations, "
           f"{best['evaluations']} evaluations: {best['message']}")
     print("optimised knots [N·m]:", np.round(best["knots"]).tolist(),
-          "(interior)" if best["interior"].all() else "(some on a bound)")
+          f"({int(best['interior'].sum())} of {best['interior'].size} inside their bounds)")
     print("gradient at the optimum, AD against central FD (1 N·m):")
     for label, row in (("dx/dknot [m/(N·m)]", 0), ("dE/dknot [J/(N·m)]", 1)):
         err = np.max(np.abs(best["grad"][row] - best["fd"][row])
