@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import subprocess
 
 
 def write_report(lines, path: str, *, echo: bool = True) -> None:
@@ -15,6 +16,13 @@ def write_report(lines, path: str, *, echo: bool = True) -> None:
     with open(path, "w") as f:
         f.write(text)
     print(f"wrote {path}")
+
+
+def commit_of(tree: str) -> str:
+    """The short commit of a checkout (for the report), or "?" outside git."""
+    out = subprocess.run(["git", "-C", tree, "rev-parse", "--short", "HEAD"],
+                         capture_output=True, text=True)
+    return out.stdout.strip() or "?"
 
 
 def parse_conditions(text: str) -> list:

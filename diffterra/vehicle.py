@@ -91,23 +91,32 @@ def climb_slip(vehicle: Vehicle, soil, angles, slope, *,
     Searched on [MIN_SLIP, s_peak] (s_peak: the slip of maximum total pull); `converged` is
     False when the slope is steeper than the vehicle can climb. Differentiable (implicit).
     """
-    required = vehicle.mass * GRAVITY * jnp.sin(slope)
-
-    def total(s):
-        return _total_pull(vehicle, soil, angles, slope, s, quadrature)
-
     s_peak = _peak_slip(*jax.lax.stop_gradient((vehicle, soil, angles, slope)), quadrature)
     # from skid up to the peak: a gentle slope (or flat ground) needs a slightly negative slip,
     # since the rigid-wheel model already pulls at s = 0
-    lo = jnp.full_like(s_peak, MIN_SLIP)
-    s = jax.lax.custom_root(lambda s: total(s) - required, 0.5 * s_peak,
-                            lambda f, s0: _bracketed_root(f, lo, s_peak, 1e-12, 100),
-                            _diagonal_solve)
+    s, f_lo, f_peak, required = _slip_for_slope(vehicle, soil, angles, slope,
+                                                jnp.full_like(s_peak, MIN_SLIP), s_peak,
+                                                quadrature)
     sol = _axles(vehicle, soil, angles, slope, s, quadrature)
     front, rear = (jax.tree.map(lambda x, k=k: x[..., k], sol) for k in (0, 1))
-    f_lo, f_peak = total(jnp.stack([lo, s_peak]))
     ok = (f_lo <= required) & (required <= f_peak) & jnp.all(sol.converged)
     return ClimbResult(slip=s, front=front, rear=rear, converged=ok)
+
+
+def _slip_for_slope(vehicle, soil, angles, slope, lo, hi, quadrature):
+    """The common slip in [lo, hi] where the total pull (increasing there) equals the slope
+    force m g sin α, differentiated implicitly; with the total pulls at the ends (no
+    derivative) and the slope force. Where [lo, hi] holds no root, the end nearer to one."""
+    required = vehicle.mass * GRAVITY * jnp.sin(slope)
+
+    def excess(s):
+        return _total_pull(vehicle, soil, angles, slope, s, quadrature) - required
+
+    f_lo, f_hi = jax.lax.stop_gradient(excess(jnp.stack([lo, hi])))
+    s = jax.lax.custom_root(excess, 0.5 * (lo + hi),
+                            lambda f, s0: _bracketed_root(f, lo, hi, 1e-12, 100, f_lo, f_hi),
+                            _diagonal_solve)
+    return s, f_lo + required, f_hi + required, required
 
 
 def _peak_slip(vehicle, soil, angles, slope, quadrature):
@@ -248,18 +257,10 @@ def at_rest(vehicle: Vehicle, soil, angles, slope=0.0, *,
     """
     dtype = dtype or jnp.result_type(float)
     z = jnp.zeros((), dtype)
-    required = vehicle.mass * GRAVITY * jnp.sin(jnp.asarray(slope, dtype))
-
-    def excess(s):
-        return _total_pull(vehicle, soil, angles, slope, s, quadrature) - required
-
-    lo, hi = jnp.full((), MIN_SLIP, dtype), z
-    f_lo, f_hi = jax.lax.stop_gradient(excess(jnp.stack([lo, hi])))
-    s = jax.lax.custom_root(excess, 0.5 * lo,
-                            lambda f, s0: _bracketed_root(f, lo, hi, 1e-12, 100, f_lo, f_hi),
-                            _diagonal_solve)
-    s = jnp.where(f_hi > 0, s, 0.0)
-    s = jnp.where(f_lo < 0, s, jax.lax.stop_gradient(jnp.full_like(s, MIN_SLIP)))
+    s, f_lo, f_hi, required = _slip_for_slope(vehicle, soil, angles, jnp.asarray(slope, dtype),
+                                              jnp.full((), MIN_SLIP, dtype), z, quadrature)
+    s = jnp.where(f_hi > required, s, 0.0)
+    s = jnp.where(f_lo < required, s, jax.lax.stop_gradient(jnp.full_like(s, MIN_SLIP)))
     return DriveState(x=z, v=z, omega=z, sinkage=jnp.full((2,), jnp.nan, dtype),
                       transient_slip=transient_of_slip(s))
 

@@ -69,7 +69,8 @@ def _steepest(soil):
         alpha, slip = V.max_climb_slope(CAR, s, ANGLES)
         return alpha, (alpha, slip)
 
-    # forward mode (six soil parameters): compiles in about half the time of reverse mode
+    # forward mode: six soil parameters are six tangents, and it compiles faster than the
+    # reverse mode through the nested solves
     grad, (alpha, slip) = jax.jacfwd(steepest, has_aux=True)(soil)
     return alpha, slip, grad
 
@@ -93,8 +94,7 @@ def max_slope_sensitivity():
 def drive(knots, steps, dt, soil=SOIL):
     """Final state and trajectory of a drive from rest (parked, `V.at_rest`) under
     `torque_profile(knots, steps)`. No checkpointing: the example differentiates in forward
-    mode, where rematerialisation only adds compile time (measured: half the trace and compile
-    time without it)."""
+    mode, where rematerialisation saves no memory and only adds trace and compile time."""
     return V.simulate_drive(CAR, soil, ANGLES, V.torque_profile(knots, steps), dt=dt,
                             checkpoint=False)
 
@@ -177,14 +177,28 @@ def least_energy_schedule(steps, dt, distance, slip_limit=0.2, n_knots=6, max_it
             "slip_limit": slip_limit}
 
 
-def scaling_scan(result, steps, dt, factors=np.linspace(0.85, 1.15, 13)):
-    """Distance and energy when the optimal schedule is scaled by λ (a slice through the
-    optimum: below λ = 1 the distance falls short, above it costs more energy)."""
+def distance_slice(result, steps, dt, offsets=(-1.0, -0.5, 0.0, 0.5, 1.0), span=400.0):
+    """A slice through the optimum at the required distance: the optimal knots moved by
+    t·`span` [N·m] along "earlier vs later torque" (a linear tilt over the free knots, its
+    component along dx/dknots removed), then scaled by λ so that the distance is the target
+    again (one Newton step on λ: the distance is nearly linear in λ here). Rows (t, energy
+    [J], distance [m], knots): along it the energy has its minimum at t = 0 if the optimum is
+    interior."""
     fn = drive_jacobian(steps, dt)
+    knots = result["knots"]
+    free = result["interior"]
+    g = np.where(free, result["grad"][0], 0.0)          # dx/dknots on the free knots
+    tilt = np.where(free, np.linspace(1.0, -1.0, knots.size), 0.0)
+    tilt -= g * (tilt @ g) / (g @ g)
+    tilt *= span / np.max(np.abs(tilt))
     rows = []
-    for lam in factors:
-        out = fn(jnp.asarray(np.clip(lam * result["knots"], 0.0, TORQUE_MAX)), SOIL)[0]
-        rows.append((float(lam), float(out[0]), float(out[1])))
+    for t in offsets:
+        k = np.clip(knots + t * tilt, 0.0, TORQUE_MAX)
+        # restore x = D by scaling the schedule
+        out, jk, _, _ = fn(jnp.asarray(k), SOIL)
+        lam = 1.0 - (float(out[0]) - result["target"]) / float(np.asarray(jk[0]) @ k)
+        out = fn(jnp.asarray(np.clip(lam * k, 0.0, TORQUE_MAX)), SOIL)[0]
+        rows.append((float(t), float(out[1]), float(out[0]), np.clip(lam * k, 0, TORQUE_MAX)))
     return rows
 
 
@@ -241,7 +255,11 @@ def main(argv=None):
         print(f"  {label:>20}: AD {np.array2string(best['grad'][row], precision=4)}, "
               f"max rel. diff. {err:.1e}")
     lap("least-energy schedule")
-    scan = scaling_scan(best, steps, dt)
+    cut = distance_slice(best, steps, dt)
+    e_min = min(r[1] for r in cut)
+    print("slice at the required distance (energy − the optimum's, per tilt t): "
+          + ", ".join(f"{t:+.2f}: {e - best['energy']:+.1f} J" for t, e, _, _ in cut)
+          + f"; lowest at t = {[r[0] for r in cut if r[1] == e_min][0]:+.2f}")
     if args.out:
         import matplotlib
 
@@ -250,16 +268,17 @@ def main(argv=None):
 
         os.makedirs(args.out, exist_ok=True)
         fig = plot_drive({"ramp": knots, "least energy": jnp.asarray(best["knots"])}, steps,
-                         dt, best, scan)
+                         dt, best, cut)
         fig.savefig(os.path.join(args.out, "drive.png"), dpi=110)
         plt.close(fig)
         print(f"wrote {os.path.join(args.out, 'drive.png')}")
     print(f"total {time.perf_counter() - t_start:.0f} s")
 
 
-def plot_drive(schedules: dict, steps, dt, best=None, scan=None):
+def plot_drive(schedules: dict, steps, dt, best=None, cut=None):
     """Torque, speed, slip and sinkage over time for each torque schedule (knots); with the
-    least-energy result, its scaling slice (distance and energy against λ)."""
+    least-energy result, its slice at the required distance (`distance_slice`): energy
+    against the tilt, and the schedules along it."""
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(2, 3, figsize=(14, 7))
@@ -278,27 +297,23 @@ def plot_drive(schedules: dict, steps, dt, best=None, scan=None):
         ax.set_xlabel("time t [s]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    if best is not None and scan is not None:
-        lam, x, energy = (np.array(c) for c in zip(*scan))
+    if best is not None and cut is not None:
+        t_cut, energy, _, knot_sets = zip(*cut)
         ax = axes[0, 2]
-        ax.plot(lam, x, "o-", color="C0")
-        ax.axhline(best["target"], color="C0", ls=":", lw=1)
-        ax.set_xlabel("λ (optimal knots × λ)")
-        ax.set_ylabel("distance [m]", color="C0")
-        ax2 = ax.twinx()
-        ax2.plot(lam, energy / 1e3, "s-", color="C1")
-        ax2.set_ylabel("motor energy [kJ]", color="C1")
-        ax.set_title("a slice through the optimum")
-        # energy per metre against distance: the optimum is the cheapest schedule of this
-        # family that reaches the target (below λ = 1 it falls short, above it pays more)
-        ax = axes[1, 2]
-        ax.plot(x, energy / 1e3, "o-", color="C1", label="optimal knots × λ")
-        ax.plot([best["distance"]], [best["energy"] / 1e3], "k*", ms=12, label="optimum")
-        ax.axvline(best["target"], color="C0", ls=":", lw=1, label="distance required")
-        ax.set_xlabel("distance covered [m]")
-        ax.set_ylabel("motor energy [kJ]")
+        ax.plot(t_cut, (np.array(energy) - best["energy"]), "o-", color="C1")
+        ax.plot([0.0], [0.0], "k*", ms=12, label="optimum")
+        ax.set_xlabel("position t along the slice (a tilt of the knots: distance_slice)")
+        ax.set_ylabel("motor energy − optimum [J]")
+        ax.set_title(f"at the required distance {best['target']:.1f} m")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
+        ax = axes[1, 2]
+        knot_t = np.linspace(0.0, steps * dt, len(best["knots"]))
+        for t, k in zip(t_cut, knot_sets):
+            ax.plot(knot_t, k, color="C1" if t == 0 else "0.6", lw=2 if t == 0 else 1)
+        ax.set_xlabel("time t [s]")
+        ax.set_ylabel("torque knots along the slice [N·m]")
+        ax.grid(alpha=0.3)
     else:
         axes[0, 2].axis("off")
         axes[1, 2].axis("off")
