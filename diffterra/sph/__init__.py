@@ -36,6 +36,7 @@ from ._scenes import SPHError as SPHError
 from ._scenes import capacities as capacities
 from ._scenes import column_collapse as column_collapse
 from ._scenes import geostatic_bin as geostatic_bin
+from ._scenes import geostatic_bin_3d as geostatic_bin_3d
 from ._scenes import plate_test as plate_test
 from ._scenes import run as run
 from ._scenes import run_batch as run_batch

@@ -22,8 +22,8 @@ import numpy as np
 from ._material import SPHSoil
 from ._solver import Body, Config, State, advance, describe_flags, lattice_grad_scale
 
-__all__ = ["Scene", "SPHError", "column_collapse", "geostatic_bin", "plate_test", "run",
-           "time_step", "wheel_test"]
+__all__ = ["Scene", "SPHError", "column_collapse", "geostatic_bin", "geostatic_bin_3d",
+           "plate_test", "run", "time_step", "wheel_test"]
 
 
 class SPHError(RuntimeError):
@@ -47,29 +47,31 @@ def time_step(soil: SPHSoil, spacing: float, h_ratio: float = 1.3, cfl: float = 
     return cfl * h_ratio * spacing / (math.sqrt(modulus / rho) + speed)
 
 
-def capacities(h_ratio=1.3, skin=0.3, compacting=False):
-    """(capacity, cell_capacity) for a square lattice: 1.3 × the lattice neighbours within
-    the cutoff 2h + skin (compression and shear add a few), and 2 × the lattice particles per
-    cell; for a `compacting` soil (compaction cap: the density under a wheel grows by tens of
-    per cent, and a 5000 N wheel on `clay-w20-cap` overflowed 1.3×) 1.7 × and 2.6 ×. Overflow
-    is detected and reported by the run either way. The capacities only size the padded
-    lists: they are not part of a run's cache key."""
+def capacities(h_ratio=1.3, skin=0.3, compacting=False, dim=2):
+    """(capacity, cell_capacity) for a square (cubic) lattice: 1.3 × the lattice neighbours
+    within the cutoff 2h + skin (compression and shear add a few), and 2 × the lattice
+    particles per cell; for a `compacting` soil (compaction cap: the density under a wheel
+    grows by tens of per cent, and a 5000 N wheel on `clay-w20-cap` overflowed 1.3×) 1.7 × and
+    2.6 ×. Overflow is detected and reported by the run either way. The capacities only size
+    the padded lists: they are not part of a run's cache key."""
     reach = 2 * h_ratio + skin
     k = int(math.ceil(reach))
     g = np.arange(-k, k + 1)
-    count = int(((g[:, None] ** 2 + g[None] ** 2) <= reach * reach).sum()) - 1
+    axes = np.meshgrid(*([g] * dim), indexing="ij")
+    count = int((sum(a * a for a in axes) <= reach * reach).sum()) - 1
     grow = 1.7 / 1.3 if compacting else 1.0
-    return int(math.ceil(1.3 * grow * count)), int(math.ceil(2 * grow * reach * reach))
+    return int(math.ceil(1.3 * grow * count)), int(math.ceil(2 * grow * reach**dim))
 
 
 def _config(soil=None, **kwargs):
     h_ratio, skin = kwargs.get("h_ratio", 1.3), kwargs.get("skin", 0.3)
+    dim = kwargs.get("dim", 2)
     if soil is not None:
         kwargs.setdefault("cap", float(soil.cap_pressure) > 0)
-    cap, cell = capacities(h_ratio, skin, compacting=kwargs.get("cap", False))
+    cap, cell = capacities(h_ratio, skin, compacting=kwargs.get("cap", False), dim=dim)
     kwargs.setdefault("capacity", cap)
     kwargs.setdefault("cell_capacity", cell)
-    kwargs.setdefault("grad_scale", lattice_grad_scale(h_ratio))
+    kwargs.setdefault("grad_scale", lattice_grad_scale(h_ratio, dim))
     return Config(**kwargs)
 
 
@@ -109,26 +111,32 @@ def geostatic_stress(z, surface, soil: SPHSoil, k0=None):
     return np.stack([k0 * szz, szz, np.zeros_like(szz), k0 * szz], axis=1)
 
 
-def _no_body(dtype):
+def _no_body(dtype, dim=2):
     z = jnp.zeros((), dtype)
-    return Body(centre=jnp.zeros(2, dtype), velocity=jnp.zeros(2, dtype), omega=z, load=z,
+    return Body(centre=jnp.zeros(dim, dtype), velocity=jnp.zeros(dim, dtype), omega=z, load=z,
                 mass=z + 1.0, damping=z, slip=z, omega_target=z, rate=z, t_start=z, t_ramp=z,
-                force=jnp.zeros(2, dtype), moment=z)
+                force=jnp.zeros(dim, dtype), moment=z)
 
 
 def _state(soil_x, wall_x, soil: SPHSoil, cfg: Config, body: Body, dtype, surface):
     """Initial state at rest: geostatic stress below `surface` [m] in the soil and in the walls
     (what the solver's extrapolation gives at rest: the first steps see no spurious jump)."""
+    x_all = np.concatenate([soil_x, wall_x])
+    sigma = geostatic_stress(x_all[:, 1], surface, soil)
+    return _initial_state(x_all, sigma, soil, cfg, body, dtype)
+
+
+def _initial_state(x_all, sigma, soil: SPHSoil, cfg: Config, body: Body, dtype):
+    """State at rest at positions `x_all` (soil first, then walls) with stresses `sigma`."""
     from ._solver import build_neighbours
 
-    x_all = np.concatenate([soil_x, wall_x])
     x = jnp.asarray(x_all, dtype)
-    sigma = jnp.asarray(geostatic_stress(x_all[:, 1], surface, soil), dtype)
+    sigma = jnp.asarray(sigma, dtype)
     n = x.shape[0]
     nbr, _ = build_neighbours(x, cfg)
     # the cap starts at the preconsolidation pressure, or at the geostatic pressure where
     # that is higher (the soil at rest is on or inside its cap)
-    p0 = -(sigma[:, 0] + sigma[:, 1] + sigma[:, 3]) / 3.0
+    p0 = -(sigma[:, 0] + sigma[:, 1] + sigma[:, 3 if cfg.dim == 2 else 2]) / 3.0
     p_cap = jnp.maximum(jnp.asarray(float(soil.cap_pressure), dtype), p0)
     return State(x=x, v=jnp.zeros_like(x), sigma=sigma,
                  rho=jnp.full((n,), float(soil.density), dtype), nbr=nbr, x_ref=x,
@@ -160,6 +168,48 @@ def geostatic_bin(soil: SPHSoil, *, width=0.4, depth=0.3, spacing=0.01, dtype=jn
     wall_x = _walls(width, depth + 2 * spacing, spacing, wall_layers)
     return _box_scene(soil, soil_x, wall_x, (width, depth), depth, spacing, dtype, wall_layers,
                       cfl, {"kind": "geostatic", "width": width, "depth": depth}, config)
+
+
+def _box(lo, hi, dx):
+    """Lattice points (M, d) at cell centres of spacing `dx` in the box [lo, hi] (per axis)."""
+    axes = [np.arange(a + 0.5 * dx, b - 1e-9 * dx, dx) for a, b in zip(lo, hi)]
+    return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+
+
+def _walls_3d(length, breadth, depth, dx, layers):
+    """Dummy wall particles of a 3D box [0, length] × [0, breadth] × [0, depth]: a floor
+    under the box and its wall frame, and four side walls of `layers` rows to `depth`."""
+    t = layers * dx
+    parts = [_box((-t, -t, -t), (length + t, breadth + t, 0.0), dx),              # floor
+             _box((-t, -t, 0.0), (0.0, breadth + t, depth), dx),                  # x = 0
+             _box((length, -t, 0.0), (length + t, breadth + t, depth), dx),       # x = L
+             _box((0.0, -t, 0.0), (length, 0.0, depth), dx),                      # y = 0
+             _box((0.0, breadth, 0.0), (length, breadth + t, depth), dx)]         # y = B
+    return np.concatenate(parts)
+
+
+def geostatic_bin_3d(soil: SPHSoil, *, length=0.2, breadth=0.2, depth=0.15, spacing=0.01,
+                     flow_stress_ratio=1.0, dtype=jnp.float64, wall_layers=3, cfl=0.2,
+                     **config):
+    """Soil at rest in a 3D box (floor and four side walls), geostatic initial stress
+    (σxx = σyy = K0 σzz, K0 = ν/(1 − ν)); sizes rounded to whole rows of `spacing`. The 3D
+    solver (`Config.dim = 3`) with the Abaqus cone of `cone_of(soil, flow_stress_ratio)`."""
+    length, breadth, depth = (whole_rows(e, spacing) for e in (length, breadth, depth))
+    soil_x = _box((0.0, 0.0, 0.0), (length, breadth, depth), spacing)
+    wall_x = _walls_3d(length, breadth, depth + 2 * spacing, spacing, wall_layers)
+    pad = (wall_layers + 4) * spacing
+    cfg = _config(soil, dim=3, flow_stress_ratio=float(flow_stress_ratio), spacing=spacing,
+                  dt=time_step(soil, spacing, cfl=cfl), n_soil=len(soil_x), n_wall=len(wall_x),
+                  domain=(-pad, length + pad, -pad, breadth + pad, -pad, depth + pad), **config)
+    x_all = np.concatenate([soil_x, wall_x])
+    nu = float(soil.poisson)
+    szz = -float(soil.density) * 9.81 * np.maximum(depth - x_all[:, 2], 0.0)
+    zero = np.zeros_like(szz)
+    k0 = nu / (1 - nu)
+    sigma = np.stack([k0 * szz, k0 * szz, szz, zero, zero, zero], axis=1)
+    state = _initial_state(x_all, sigma, soil, cfg, _no_body(dtype, 3), dtype)
+    return Scene(cfg, state, _cast_soil(soil, dtype),
+                 {"kind": "geostatic", "length": length, "breadth": breadth, "depth": depth})
 
 
 def column_collapse(soil: SPHSoil, *, length=0.2, height=0.1, floor=0.6, spacing=0.005,

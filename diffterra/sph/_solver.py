@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import math
 
 import jax
@@ -35,8 +36,8 @@ import numpy as np
 from ..soil import plane_strain_drucker_prager
 from ._material import SPHSoil
 
-__all__ = ["FLAGS", "Body", "Config", "State", "advance", "build_neighbours", "describe_flags",
-           "return_map", "step"]
+__all__ = ["FLAGS", "Body", "Config", "State", "advance", "build_neighbours", "cone_measures",
+           "cone_of", "describe_flags", "return_map", "return_map_3d", "step"]
 
 #: Failure flags (bit → message); the run stops with the message naming the step.
 FLAGS = {
@@ -83,6 +84,19 @@ class Config:
                                        # other forces (see `_contact`)
     v_max: float = 20.0                # runaway velocity [m/s]
     cap: bool = False                  # compaction cap (SPHSoil.cap_pressure > 0)
+    dim: int = 2                       # 2: plane strain (x, z); 3: (x, y, z), z vertical
+    flow_stress_ratio: float = 1.0     # 3D cone's Kt (paper eq. 18; 1: circular); see
+                                       # `cone_of`
+
+    def __post_init__(self):
+        if self.dim not in (2, 3):
+            raise ValueError(f"Config.dim must be 2 or 3, got {self.dim}")
+        if len(self.domain) != 2 * self.dim:
+            raise ValueError(f"Config.domain needs {2 * self.dim} bounds (lo, hi per axis) in "
+                             f"{self.dim}D, got {len(self.domain)}")
+        if self.dim == 3 and (self.body != "none" or self.cap or self.art_stress > 0):
+            raise ValueError("the 3D solver has no rigid bodies, compaction cap or artificial "
+                             "stress yet: body='none', cap=False, art_stress=0")
 
     @property
     def h(self):
@@ -98,9 +112,10 @@ class Config:
 
     @property
     def grid(self):
-        x_lo, x_hi, z_lo, z_hi = self.domain
+        """Cells per axis of the neighbour grid (cells of size `cutoff` over `domain`)."""
         c = self.cutoff
-        return (int(math.ceil((x_hi - x_lo) / c)) + 1, int(math.ceil((z_hi - z_lo) / c)) + 1)
+        return tuple(int(math.ceil((self.domain[2 * a + 1] - self.domain[2 * a]) / c)) + 1
+                     for a in range(self.dim))
 
 
 @jax.tree_util.register_dataclass
@@ -157,34 +172,44 @@ class State:
 # kernel
 
 
-def _kernel(r2, h):
-    """Wendland C2 in 2D: W(q) = 7/(4π h²) (1 − q/2)⁴ (2q + 1), q = r/h ≤ 2; and the factor F
-    with ∇_i W_ij = F · x_ij (F = −35/(4π h⁴) (1 − q/2)³: no division by r)."""
+def _kernel_constants(h, dim):
+    """(value, gradient-factor) constants of Wendland C2: 7/(4π h²), −35/(4π h⁴) in 2D;
+    21/(16π h³), −105/(16π h⁵) in 3D (normalised: ∫ W dV = 1)."""
+    if dim == 2:
+        return 7.0 / (4.0 * math.pi * h * h), -35.0 / (4.0 * math.pi * h**4)
+    return 21.0 / (16.0 * math.pi * h**3), -105.0 / (16.0 * math.pi * h**5)
+
+
+def _kernel(r2, h, dim=2):
+    """Wendland C2: W(q) = C (1 − q/2)⁴ (2q + 1), q = r/h ≤ 2 (C: `_kernel_constants`); and
+    the factor F with ∇_i W_ij = F · x_ij (F = C_F (1 − q/2)³: no division by r)."""
     q = jnp.sqrt(jnp.maximum(r2, 0.0) + 1e-30 * h * h) / h
     t = jnp.maximum(1.0 - 0.5 * q, 0.0)
-    w = 7.0 / (4.0 * math.pi * h * h) * t**4 * (2.0 * q + 1.0)
-    f = -35.0 / (4.0 * math.pi * h**4) * t**3
+    cw, cf = _kernel_constants(h, dim)
+    w = cw * t**4 * (2.0 * q + 1.0)
+    f = cf * t**3
     return w, f
 
 
-def kernel_value(r, h):
-    return _kernel(r * r, h)[0]
+def kernel_value(r, h, dim=2):
+    return _kernel(r * r, h, dim)[0]
 
 
-def lattice_grad_scale(h_ratio: float) -> float:
-    """1 / Σ_j V_j (x_j − x_i)_x ∂_x W_ij on a square lattice (it should be 1).
+def lattice_grad_scale(h_ratio: float, dim: int = 2) -> float:
+    """1 / Σ_j V_j (x_j − x_i)_x ∂_x W_ij on a square (cubic) lattice (it should be 1).
 
-    With h = 1.3 dx the Wendland C2 sum is 0.974: the SPH gradient of a linear field is 2.6 %
-    short, so a column at rest settles at a vertical stress 2.7 % above ρ g depth. Scaling
-    ∇W by this constant makes the bulk gradient exact on the lattice and keeps the pairwise
-    antisymmetry (momentum conservation) that a per-particle correction matrix would break.
+    With h = 1.3 dx the 2D Wendland C2 sum is 0.974: the SPH gradient of a linear field is
+    2.6 % short, so a column at rest settles at a vertical stress 2.7 % above ρ g depth.
+    Scaling ∇W by this constant makes the bulk gradient exact on the lattice and keeps the
+    pairwise antisymmetry (momentum conservation) that a per-particle correction matrix
+    would break.
     """
     k = int(math.ceil(2 * h_ratio)) + 1
     g = np.arange(-k, k + 1, dtype=float)
-    gx, gz = np.meshgrid(g, g, indexing="ij")
-    q = np.sqrt(gx * gx + gz * gz) / h_ratio
-    f = -35.0 / (4.0 * math.pi * h_ratio**4) * np.maximum(1.0 - 0.5 * q, 0.0) ** 3
-    return float(1.0 / np.sum(gx * gx * (-f)))
+    axes = np.meshgrid(*([g] * dim), indexing="ij")
+    q = np.sqrt(sum(a * a for a in axes)) / h_ratio
+    f = _kernel_constants(h_ratio, dim)[1] * np.maximum(1.0 - 0.5 * q, 0.0) ** 3
+    return float(1.0 / np.sum(axes[0] * axes[0] * (-f)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -195,33 +220,40 @@ def build_neighbours(x, cfg: Config):
     """Neighbour indices (N, K) within `cfg.cutoff` (N = none) and an overflow flag.
 
     Cell list on a fixed grid over `cfg.domain` (cells of size cutoff): particles sorted by
-    cell, each particle scans the 3×3 block of cells, up to `cell_capacity` particles each.
+    cell, each particle scans the 3×3 (3D: 3×3×3) block of cells, up to `cell_capacity`
+    particles each.
     """
     x = jax.lax.stop_gradient(x)
     n = x.shape[0]
-    nx, nz = cfg.grid
-    x_lo, _, z_lo, _ = cfg.domain
+    dims = cfg.grid
     c = cfg.cutoff
-    ci = jnp.clip(jnp.floor((x[:, 0] - x_lo) / c).astype(jnp.int32), 0, nx - 1)
-    cj = jnp.clip(jnp.floor((x[:, 1] - z_lo) / c).astype(jnp.int32), 0, nz - 1)
-    cell = ci * nz + cj
+    ci = [jnp.clip(jnp.floor((x[:, a] - cfg.domain[2 * a]) / c).astype(jnp.int32), 0, m - 1)
+          for a, m in enumerate(dims)]
+
+    def flat(idx):  # row-major cell number
+        out = idx[0]
+        for a in range(1, len(dims)):
+            out = out * dims[a] + idx[a]
+        return out
+
+    cell = flat(ci)
     order = jnp.argsort(cell)
     sorted_cell = cell[order]
-    ids = jnp.arange(nx * nz)
+    ids = jnp.arange(math.prod(dims))
     start = jnp.searchsorted(sorted_cell, ids, side="left")
     in_cell = jnp.searchsorted(sorted_cell, ids, side="right") - start
-    di, dj = jnp.meshgrid(jnp.arange(-1, 2), jnp.arange(-1, 2), indexing="ij")
-    ni = ci[:, None] + di.ravel()[None]
-    nj = cj[:, None] + dj.ravel()[None]
-    inside = (ni >= 0) & (ni < nx) & (nj >= 0) & (nj < nz)
-    ncell = jnp.where(inside, ni * nz + nj, 0)
+    offsets = np.array(list(itertools.product(range(-1, 2), repeat=len(dims))))   # (3^d, d)
+    nb = [ci[a][:, None] + offsets[:, a][None] for a in range(len(dims))]
+    inside = functools.reduce(jnp.logical_and, [(i >= 0) & (i < m) for i, m in zip(nb, dims)])
+    ncell = jnp.where(inside, flat(nb), 0)
     slot = jnp.arange(cfg.cell_capacity)
-    cand_pos = start[ncell][..., None] + slot                          # (N, 9, S)
+    cand_pos = start[ncell][..., None] + slot                          # (N, 3^d, S)
     cand_ok = inside[..., None] & (slot < in_cell[ncell][..., None])
     cand = jnp.where(cand_ok, order[jnp.clip(cand_pos, 0, n - 1)], n).reshape(n, -1)
-    cx = _pad(x[:, 0], 1e9)[cand] - x[:, 0:1]
-    cz = _pad(x[:, 1], 1e9)[cand] - x[:, 1:2]
-    d2 = cx * cx + cz * cz
+    d2 = None
+    for a in range(len(dims)):
+        ca = _pad(x[:, a], 1e9)[cand] - x[:, a:a + 1]
+        d2 = ca * ca if d2 is None else d2 + ca * ca
     ok = (cand < n) & (cand != jnp.arange(n)[:, None]) & (d2 <= c * c)
     # compact each row: column k takes the candidate where the running count of valid ones
     # reaches k + 1. The count is a scan over the candidate columns and the column is found
@@ -293,6 +325,55 @@ def return_map(sigma, alpha_phi, k_c):
     over = sq > limit
     scale = jnp.where(over, limit / jnp.where(over, sq, 1.0), 1.0)
     return jnp.stack([p + scale * dxx, p + scale * dzz, scale * sxz, p + scale * dyy], axis=-1)
+
+
+def cone_measures(sigma, flow_stress_ratio):
+    """(p, q, t) [Pa] of 3D stresses `sigma` (..., 6) = (σxx, σyy, σzz, σxy, σxz, σyz),
+    tension positive: pressure p = −I1/3 (compression positive), Mises q = √(3 J2), and the
+    deviatoric measure of Abaqus' linear Drucker–Prager cone (paper eq. 18),
+    t = ½ q [1 + 1/Kt − (1 − 1/Kt)(r/q)³], (r/q)³ = 27 J3 / (2 q³): t = q in triaxial
+    compression, q/Kt in triaxial extension. Finite (t = q = 0) at a hydrostatic stress."""
+    sxx, syy, szz, sxy, sxz, syz = (sigma[..., k] for k in range(6))
+    p = -(sxx + syy + szz) / 3.0
+    dxx, dyy, dzz = sxx + p, syy + p, szz + p
+    j2 = 0.5 * (dxx**2 + dyy**2 + dzz**2) + sxy**2 + sxz**2 + syz**2
+    j3 = (dxx * (dyy * dzz - syz**2) - sxy * (sxy * dzz - syz * sxz)
+          + sxz * (sxy * syz - dyy * sxz))
+    q = _safe_sqrt(3.0 * j2)
+    sheared = q > 0
+    q_safe = jnp.where(sheared, q, 1.0)
+    ratio3 = jnp.where(sheared, jnp.clip(13.5 * j3 / q_safe**3, -1.0, 1.0), 0.0)
+    k = flow_stress_ratio
+    t = 0.5 * q * (1.0 + 1.0 / k - (1.0 - 1.0 / k) * ratio3)
+    return p, q, t
+
+
+def return_map_3d(sigma, beta, flow_stress_ratio, yield_stress):
+    """Return onto the paper's linear Drucker–Prager cone in 3D (Table 2's β, Kt, σ0; ψ = 0),
+    closed form and branch-free, the 3D counterpart of `return_map`.
+
+    `sigma` (..., 6) = (σxx, σyy, σzz, σxy, σxz, σyz) [Pa], tension positive. Yield:
+    F = t − p tan β − d ≤ 0 with d = (1 − tan β/3) σ0 (σ0 given in uniaxial compression,
+    eq. 20). Tension cracking: beyond the apex (p < −d / tan β) the pressure moves back to the
+    apex. Stress scaling: where t > p tan β + d, the deviator is scaled by (p tan β + d)/t.
+    Since t is homogeneous of degree one in the deviator at a fixed Lode angle, the scaled
+    stress lies on the cone exactly, also for Kt ≠ 1 (the cone's cross-section is then
+    rounded-triangular: the return keeps the Lode angle, a radial return in the deviatoric
+    plane, as the 2D `return_map` does on its circular cone; with ψ = 0 the plastic flow is
+    deviatoric). Kt ≥ 0.778 keeps the surface convex (Abaqus' bound).
+    """
+    tan_b = jnp.tan(beta)
+    d = (1.0 - tan_b / 3.0) * yield_stress
+    p, _, t = cone_measures(sigma, flow_stress_ratio)
+    has_apex = tan_b > 0
+    apex = jnp.where(has_apex, -d / jnp.where(has_apex, tan_b, 1.0), -jnp.inf)
+    p_new = jnp.maximum(p, apex)
+    eye = jnp.array([1.0, 1.0, 1.0, 0.0, 0.0, 0.0], sigma.dtype)
+    deviator = sigma + p[..., None] * eye
+    limit = jnp.maximum(p_new * tan_b + d, 0.0)
+    over = t > limit
+    scale = jnp.where(over, limit / jnp.where(over, t, 1.0), 1.0)
+    return scale[..., None] * deviator - p_new[..., None] * eye
 
 
 def cap_return(sigma, p_cap, bulk, compression_index):
@@ -485,7 +566,10 @@ def _stress_forces(state: State, soil: SPHSoil, cfg: Config):
 
 
 def step(state: State, soil: SPHSoil, cfg: Config) -> State:
-    """One symplectic-Euler step of the soil, the walls' stress and the rigid body."""
+    """One symplectic-Euler step of the soil, the walls' stress and the rigid body (3D:
+    `_step_3d`, soil and walls)."""
+    if cfg.dim == 3:
+        return _step_3d(state, soil, cfg)
     ns, n = cfg.n_soil, cfg.n
     dt = cfg.dt
     rho0 = soil.density
@@ -556,20 +640,138 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
     else:
         new_body = body
 
-    x_lo, x_hi, z_lo, z_hi = cfg.domain
+    return _flagged(state, cfg, new_x, new_v, new_sigma, new_rho, new_body, p_cap)
+
+
+# ---------------------------------------------------------------------------------------------
+# 3D: soil and walls (stress layout (σxx, σyy, σzz, σxy, σxz, σyz), z vertical)
+
+#: the stress component k of the tensor entry (a, b) in the 3D layout
+_VOIGT = ((0, 3, 4), (3, 1, 5), (4, 5, 2))
+
+
+def cone_of(soil: SPHSoil, flow_stress_ratio):
+    """The 3D Abaqus cone (β, Kt, σ0) whose strength in non-dilatant plane-strain flow is the
+    soil's Mohr–Coulomb c, φ (`SPHSoil.c`, `.phi` are that strength; the inverse of
+    `diffterra.soil.abaqus_plane_strain_mohr_coulomb`): with J3 = 0 the cone reads
+    √J2 = A p + B, A = 2 tan β / (√3 (1 + 1/Kt)), B = 2 d / (√3 (1 + 1/Kt)), and
+    A = sin φ, B = c cos φ. So the 2D and 3D solvers simulate the same soil, and for the
+    paper's presets the cone is Table 2's (eqs. 21–23) when Kt is the paper's."""
+    from ..soil import AbaqusDruckerPrager
+
+    k = flow_stress_ratio
+    factor = 0.5 * math.sqrt(3.0) * (1.0 + 1.0 / k)
+    tan_b = factor * jnp.sin(soil.phi)
+    d = factor * soil.c * jnp.cos(soil.phi)
+    return AbaqusDruckerPrager(beta=jnp.arctan(tan_b), flow_stress_ratio=k,
+                               yield_stress=d / (1.0 - tan_b / 3.0))
+
+
+def _stress_forces_3d(state: State, soil: SPHSoil, cfg: Config):
+    """3D counterpart of `_stress_forces`: accelerations [m/s²], the walls' extrapolated
+    stress and the pair terms (structure of arrays: one (N, K) array per component)."""
+    ns, n = cfg.n_soil, cfg.n
+    h = cfg.h
+    rho0 = soil.density
+    mass = rho0 * cfg.spacing**3
+    grav = cfg.gravity
+    x, v, sigma, rho, nbr = state.x, state.v, state.sigma, state.rho, state.nbr
+    is_wall = jnp.arange(n) >= ns
+    v = jnp.where(is_wall[:, None], 0.0, v)
+    rho = jnp.where(is_wall, rho0, rho)
+    inv_i = 1.0 / (rho * rho)
+    fields = ([x[:, a] for a in range(3)] + [rho] + [v[:, a] for a in range(3)]
+              + [sigma[:, k] for k in range(6)])
+    fills = [1e9, 1e9, 1e9, 1.0] + [0.0] * 9
+    nb = [_pad(f, fill)[nbr] for f, fill in zip(fields, fills)]
+    dxa = [x[:, a][:, None] - nb[a] for a in range(3)]            # x_ij components (N, K)
+    r2 = dxa[0] * dxa[0] + dxa[1] * dxa[1] + dxa[2] * dxa[2]
+    valid = nbr < n
+    w, fgrad = _kernel(r2, h, 3)
+    w = jnp.where(valid, w, 0.0)
+    fgrad = jnp.where(valid, fgrad, 0.0) * cfg.grad_scale
+    g = [fgrad * d for d in dxa]                                   # ∇_i W_ij (renormalised)
+    rj = nb[3]
+    # walls: extrapolated stress with the hydrostatic correction (Adami et al. 2012)
+    wb = jnp.where(nbr < ns, w, 0.0)
+    wsum = jnp.sum(wb, axis=1)
+    hyd = rj * grav * dxa[2]
+    wall_sigma = []
+    for k in range(6):
+        sk = nb[7 + k] + (hyd if k < 3 else 0.0)
+        ext = jnp.sum(wb * sk, axis=1) / jnp.maximum(wsum, 1e-30)
+        wall_sigma.append(jnp.where(wsum > 0, ext, 0.0))
+    wall_sigma = jnp.stack(wall_sigma, axis=1)
+    vij = [v[:, a][:, None] - nb[4 + a] for a in range(3)]
+    c_sound = jnp.sqrt(soil.E / rho0)
+    vdotx = vij[0] * dxa[0] + vij[1] * dxa[1] + vij[2] * dxa[2]
+    mu = h * vdotx / (r2 + 0.01 * h * h)
+    rho_bar = 0.5 * (rho[:, None] + rj)
+    pi = jnp.where(vdotx < 0,
+                   (-cfg.visc_alpha * c_sound * mu + cfg.visc_beta * mu * mu) / rho_bar, 0.0)
+    inv_j = 1.0 / (rj * rj)
+    a_k = [(sigma[:, k] * inv_i)[:, None] + nb[7 + k] * inv_j - (pi if k < 3 else 0.0)
+           for k in range(6)]
+    acc = [mass * jnp.sum(sum(a_k[_VOIGT[a][b]] * g[b] for b in range(3)), axis=1)
+           for a in range(3)]
+    acc[2] = acc[2] - grav
+    return jnp.stack(acc, axis=1), wall_sigma, (v, valid, g, rj)
+
+
+def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
+    """One symplectic-Euler step in 3D (soil and walls, no body): Jaumann stress rate,
+    isotropic elasticity and the return onto the Abaqus cone `cone_of(soil,
+    cfg.flow_stress_ratio)` (`return_map_3d`)."""
+    ns, n = cfg.n_soil, cfg.n
+    dt = cfg.dt
+    mass = soil.density * cfg.spacing**3
+    soil_mask = jnp.arange(n) < ns
+    acc, wall_sigma, (v, valid, g, rj) = _stress_forces_3d(state, soil, cfg)
+    new_v = jnp.where(soil_mask[:, None], v + dt * acc, 0.0)
+    dv = [jnp.where(valid, _pad(new_v[:, a])[state.nbr] - new_v[:, a][:, None], 0.0)
+          for a in range(3)]                                        # v_j − v_i
+    drho = -mass * jnp.sum(dv[0] * g[0] + dv[1] * g[1] + dv[2] * g[2], axis=1)
+    vg = [(mass / rj) * gb for gb in g]
+    grad_v = [[jnp.sum(dv[a] * vg[b], axis=1) for b in range(3)] for a in range(3)]  # L_ab
+    young, nu = soil.E, soil.poisson
+    shear = young / (2.0 * (1.0 + nu))
+    lam = young / (3.0 * (1.0 - 2.0 * nu)) - 2.0 * shear / 3.0
+    strain = [[0.5 * (grad_v[a][b] + grad_v[b][a]) for b in range(3)] for a in range(3)]
+    spin = [[0.5 * (grad_v[a][b] - grad_v[b][a]) for b in range(3)] for a in range(3)]
+    tr = strain[0][0] + strain[1][1] + strain[2][2]
+    sig = [[state.sigma[:, _VOIGT[a][b]] for b in range(3)] for a in range(3)]
+    pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+    # Jaumann: σ̇ = 2G ε̇ + λ tr(ε̇) I + W σ − σ W
+    rate = jnp.stack([
+        2 * shear * strain[a][b] + (lam * tr if a == b else 0.0)
+        + sum(spin[a][k] * sig[k][b] - sig[a][k] * spin[k][b] for k in range(3))
+        for a, b in pairs], axis=1)
+    cone = cone_of(soil, cfg.flow_stress_ratio)
+    trial = state.sigma + dt * rate
+    new_sigma = return_map_3d(trial, cone.beta, cone.flow_stress_ratio, cone.yield_stress)
+    new_sigma = jnp.where(soil_mask[:, None], new_sigma, wall_sigma)
+    new_x = jnp.where(soil_mask[:, None], state.x + dt * new_v, state.x)
+    new_rho = jnp.where(soil_mask, state.rho + dt * drho, soil.density)
+    return _flagged(state, cfg, new_x, new_v, new_sigma, new_rho, state.body, state.p_cap)
+
+
+def _flagged(state, cfg, new_x, new_v, new_sigma, new_rho, new_body, p_cap):
+    """The stepped state with the failure flags of the step (see FLAGS)."""
     flags = state.flags
     finite = jnp.all(jnp.isfinite(new_x)) & jnp.all(jnp.isfinite(new_sigma)) & jnp.all(
         jnp.isfinite(new_v))
     flags = flags | jnp.where(finite, 0, 2)
-    out = ((new_x[:, 0] < x_lo) | (new_x[:, 0] > x_hi) | (new_x[:, 1] < z_lo)
-           | (new_x[:, 1] > z_hi))
+    out = functools.reduce(jnp.logical_or, [
+        (new_x[:, a] < cfg.domain[2 * a]) | (new_x[:, a] > cfg.domain[2 * a + 1])
+        for a in range(cfg.dim)])
     flags = flags | jnp.where(jnp.any(out), 4, 0)
     vmax = jnp.max(jnp.sum(new_v * new_v, axis=1))
     flags = flags | jnp.where(vmax > cfg.v_max**2, 8, 0)
     moved = jnp.max(jnp.sum((jax.lax.stop_gradient(new_x) - state.x_ref) ** 2, axis=1))
     flags = flags | jnp.where(moved > (0.5 * cfg.skin * cfg.spacing) ** 2, 16, 0)
-    return dataclasses.replace(state, x=new_x, v=new_v, sigma=new_sigma, rho=new_rho, t=t,
-                               steps=state.steps + 1, flags=flags, body=new_body, p_cap=p_cap)
+    return dataclasses.replace(state, x=new_x, v=new_v, sigma=new_sigma, rho=new_rho,
+                               t=state.t + cfg.dt, steps=state.steps + 1, flags=flags,
+                               body=new_body, p_cap=p_cap)
 
 
 def _rebuild(state: State, cfg: Config) -> State:

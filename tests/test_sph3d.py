@@ -1,0 +1,171 @@
+"""3D building blocks of the SPH clay solver (the wheel scene in 3D): the return onto the
+paper's Abaqus Drucker–Prager cone (Table 2: β, Kt, σ0; ψ = 0), checked against the cone's
+definition, the 2D solver's circular-cone return and the plane-strain Mohr–Coulomb match."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from diffterra import soil as S
+from diffterra import sph
+from diffterra.sph import _solver
+
+CLAY = {"c": 4.1e3, "phi": np.radians(17.5)}  # the paper's 20 % clay (Table 3)
+DP = S.abaqus_drucker_prager(CLAY["c"], CLAY["phi"])
+BETA, KT, SIGMA0 = float(DP.beta), float(DP.flow_stress_ratio), float(DP.yield_stress)
+
+
+def _tensor(s6):
+    sxx, syy, szz, sxy, sxz, syz = s6
+    return np.array([[sxx, sxy, sxz], [sxy, syy, syz], [sxz, syz, szz]])
+
+
+def _measures(s6, kt):
+    """p, q, t from the principal stresses (an independent route: eigenvalues, Lode angle)."""
+    lam = np.linalg.eigvalsh(_tensor(s6))
+    p = -lam.mean()
+    dev = lam + p
+    q = np.sqrt(1.5 * np.sum(dev**2))
+    r3 = 13.5 * np.prod(dev)       # r³ = (9/2) tr(S³) = (27/2) det S
+    t = 0.5 * q * (1 + 1 / kt - (1 - 1 / kt) * (r3 / q**3 if q > 0 else 0.0))
+    return p, q, t
+
+
+def test_cone_measures_in_triaxial_compression_and_extension():
+    # tension positive: compression along z (σ3 most compressive) and extension along x
+    compression = jnp.array([-10e3, -10e3, -40e3, 0.0, 0.0, 0.0])
+    extension = jnp.array([-10e3, -40e3, -40e3, 0.0, 0.0, 0.0])
+    for s6, t_over_q in ((compression, 1.0), (extension, 1.0 / KT)):
+        p, q, t = (float(x) for x in _solver.cone_measures(s6, KT))
+        assert q == pytest.approx(30e3, rel=1e-12)
+        assert t == pytest.approx(t_over_q * q, rel=1e-12)
+    assert float(_solver.cone_measures(compression, KT)[0]) == pytest.approx(20e3, rel=1e-12)
+
+
+def test_cone_measures_against_principal_stresses():
+    rng = np.random.default_rng(1)
+    sig = rng.normal(scale=30e3, size=(200, 6)) - np.array([20e3] * 3 + [0] * 3)
+    p, q, t = (np.asarray(x) for x in _solver.cone_measures(jnp.asarray(sig), KT))
+    ref = np.array([_measures(s, KT) for s in sig])
+    np.testing.assert_allclose(np.stack([p, q, t], 1), ref, rtol=1e-9, atol=1e-6)
+
+
+def _yield(sig):
+    p, _, t = (np.asarray(x) for x in _solver.cone_measures(jnp.asarray(sig), KT))
+    tan_b = np.tan(BETA)
+    d = (1 - tan_b / 3) * SIGMA0
+    return t - p * tan_b - d, p, d / tan_b
+
+
+def test_return_map_3d_lands_on_the_cone_keeps_the_lode_angle_and_is_idempotent():
+    rng = np.random.default_rng(0)
+    sig = rng.normal(scale=30e3, size=(3000, 6)) - np.array([20e3] * 3 + [0] * 3)
+    out = np.asarray(_solver.return_map_3d(jnp.asarray(sig), BETA, KT, SIGMA0))
+    f_in, p_in, apex = _yield(sig)
+    f_out, p_out, _ = _yield(out)
+    d = (1 - np.tan(BETA) / 3) * SIGMA0
+    assert f_out.max() < 1e-9 * d
+    assert p_out.min() >= -apex * (1 + 1e-12)                 # tension cut at the apex
+    inside = f_in <= 0
+    np.testing.assert_array_equal(out[inside], sig[inside])
+    plastic = ~inside & (p_in > -apex)
+    np.testing.assert_allclose(f_out[plastic], 0.0, atol=1e-9 * d)
+    np.testing.assert_allclose(p_out[plastic], p_in[plastic], rtol=1e-12)  # ψ = 0: p kept
+    # the Lode angle is kept: (r/q)³ before and after
+    def lode(s):
+        return np.array([13.5 * np.prod(np.linalg.eigvalsh(_tensor(x)) + _measures(x, KT)[0])
+                         / _measures(x, KT)[1] ** 3 for x in s])
+    k = np.flatnonzero(plastic)[:200]
+    np.testing.assert_allclose(lode(out[k]), lode(sig[k]), atol=1e-9)
+    again = np.asarray(_solver.return_map_3d(jnp.asarray(out), BETA, KT, SIGMA0))
+    np.testing.assert_allclose(again, out, rtol=1e-12, atol=1e-6)
+
+
+def test_circular_cone_is_the_2d_return():
+    """Kt = 1 makes the cone circular: q = p tan β + d, i.e. the 2D solver's
+    α_φ I1 + √J2 − k_c = 0 with α_φ = tan β/(3√3), k_c = d/√3 — both returns agree on
+    stresses with σxy = σyz = 0 (the 2D layout is (σxx, σzz, σxz, σyy)), apex included."""
+    rng = np.random.default_rng(2)
+    s4 = rng.normal(scale=30e3, size=(2000, 4)) - np.array([20e3, 20e3, 0.0, 20e3])
+    s6 = np.stack([s4[:, 0], s4[:, 3], s4[:, 1], 0 * s4[:, 0], s4[:, 2], 0 * s4[:, 0]], 1)
+    tan_b = np.tan(BETA)
+    d = (1 - tan_b / 3) * SIGMA0
+    out2 = np.asarray(_solver.return_map(jnp.asarray(s4), tan_b / (3 * np.sqrt(3)),
+                                         d / np.sqrt(3)))
+    out3 = np.asarray(_solver.return_map_3d(jnp.asarray(s6), BETA, 1.0, SIGMA0))
+    np.testing.assert_allclose(out3[:, [0, 2, 4, 1]], out2, rtol=1e-10, atol=1e-6)
+    np.testing.assert_array_equal(out3[:, [3, 5]], 0.0)
+
+
+def test_plane_strain_flow_matches_the_mohr_coulomb_equivalent():
+    """Non-dilatant plane-strain flow keeps s_yy = 0 (J3 = 0); on the cone such a state
+    satisfies √J2 = c' cos φ' + p sin φ' with (c', φ') = abaqus_plane_strain_mohr_coulomb,
+    derived there by hand from the same cone."""
+    c2, phi2 = (float(x) for x in S.abaqus_plane_strain_mohr_coulomb(DP))
+    rng = np.random.default_rng(3)
+    sxx, szz = -20e3 + rng.normal(scale=30e3, size=(2, 500))
+    sxz = rng.normal(scale=20e3, size=500)
+    syy = 0.5 * (sxx + szz)                                     # s_yy = 0
+    s6 = np.stack([sxx, syy, szz, 0 * sxx, sxz, 0 * sxx], 1)
+    out = np.asarray(_solver.return_map_3d(jnp.asarray(s6), BETA, KT, SIGMA0))
+    f_in, p_in, apex = _yield(s6)
+    plastic = (f_in > 0) & (p_in > -apex)
+    assert plastic.sum() > 100
+    o = out[plastic]
+    p = -o[:, :3].sum(1) / 3
+    np.testing.assert_allclose(o[:, 1] + p, 0.0, atol=1e-9 * 1e4)      # still s_yy = 0
+    sqrt_j2 = np.sqrt(0.25 * (o[:, 0] - o[:, 2]) ** 2 + o[:, 4] ** 2)
+    np.testing.assert_allclose(sqrt_j2, c2 * np.cos(phi2) + p * np.sin(phi2), rtol=1e-10)
+
+
+def test_return_map_3d_derivatives_finite_at_hydrostatic_stress():
+    iso = jnp.array([-1e4, -1e4, -1e4, 0.0, 0.0, 0.0])
+    jac = jax.jacfwd(lambda s: _solver.return_map_3d(s, BETA, KT, SIGMA0))(iso)
+    assert np.all(np.isfinite(np.asarray(jac)))
+    g = jax.grad(lambda s0: _solver.return_map_3d(jnp.array([5e4, 0, 0, 1e4, 0, 0]), BETA, KT,
+                                                  s0).sum())(SIGMA0)
+    assert np.isfinite(float(g))
+
+
+def test_cone_of_a_plane_strain_soil_is_the_papers_table2_cone():
+    """`cone_of` inverts `abaqus_plane_strain_mohr_coulomb`; for the 20 % clay preset (whose
+    c, φ are the plane-strain strength of the paper's cone) with the paper's Kt it gives back
+    the cone of eqs. 21–23 from Table 3 (the preset rounds c to 0.1 Pa, φ to 1e-6 rad)."""
+    soil = sph.SPH_SOILS["clay-w20"]
+    cone = _solver.cone_of(soil, KT)
+    c2, phi2 = S.abaqus_plane_strain_mohr_coulomb(cone)
+    assert float(c2) == pytest.approx(float(soil.c), rel=1e-12)
+    assert float(phi2) == pytest.approx(float(soil.phi), rel=1e-12)
+    assert float(cone.beta) == pytest.approx(BETA, rel=1e-5)
+    assert float(cone.yield_stress) == pytest.approx(SIGMA0, rel=1e-5)
+
+
+def test_geostatic_column_at_rest_in_3d():
+    """3D: vertical stress = ρ g depth within 3 % away from the walls after 0.03 s, no drift
+    (the 3D kernel normalisation, lattice gradient scale, cell list, stress divergence and
+    wall extrapolation together; the 2D twin is tests/test_sph.py)."""
+    soil = sph.SPH_SOILS["clay-w20"]
+    sc = sph.geostatic_bin_3d(soil, length=0.1, breadth=0.1, depth=0.1, spacing=0.01,
+                              flow_stress_ratio=KT)
+    state, _ = sph.run(sc, 0.03, frames=1)
+    ns = sc.cfg.n_soil
+    x = np.asarray(state.x[:ns])
+    s = np.asarray(state.sigma[:ns])
+    depth = 0.1 - x[:, 2]
+    away = (np.all((x[:, :2] > 0.03) & (x[:, :2] < 0.07), axis=1) & (depth > 0.02)
+            & (x[:, 2] > 0.03))
+    assert away.sum() >= 50
+    ratio = -s[away, 2] / (float(soil.density) * 9.81 * depth[away])
+    assert np.all(np.abs(ratio - 1.0) < 0.03), (ratio.min(), ratio.max())
+    drift = np.abs(x - np.asarray(sc.state.x[:ns])).max()
+    assert drift < 0.01 * sc.cfg.spacing
+    assert np.abs(np.asarray(state.v[:ns])).max() < 5e-3
+
+
+def test_3d_config_refuses_what_it_does_not_model_yet():
+    with pytest.raises(ValueError, match="no rigid bodies"):
+        _solver.Config(spacing=0.01, dt=1e-5, n_soil=1, n_wall=0, domain=(0, 1) * 3, dim=3,
+                       body="wheel")
+    with pytest.raises(ValueError, match="6 bounds"):
+        _solver.Config(spacing=0.01, dt=1e-5, n_soil=1, n_wall=0, domain=(0, 1, 0, 1), dim=3)
