@@ -16,8 +16,9 @@ EXPECT = {  # text each notebook prints once its own asserts have passed
                           "SPH joint fit: RMS drawbar-pull residual"),
     "vehicle.ipynb": ("steepest slope", "optimised knots"),
 }
-# the vehicle notebook compiles the nested solves of the climbing helpers (minutes): slow suite
-SLOW = {"vehicle.ipynb"}
+# notebooks that take minutes go to the slow suite (the vehicle notebook, since its helpers
+# compile in 10–30 s each, runs in about 1.5 min: benchmarks/results/compile.md)
+SLOW: set = set()
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n
