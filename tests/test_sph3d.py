@@ -164,8 +164,43 @@ def test_geostatic_column_at_rest_in_3d():
 
 
 def test_3d_config_refuses_what_it_does_not_model_yet():
-    with pytest.raises(ValueError, match="no rigid bodies"):
+    with pytest.raises(ValueError, match="no plate"):
         _solver.Config(spacing=0.01, dt=1e-5, n_soil=1, n_wall=0, domain=(0, 1) * 3, dim=3,
-                       body="wheel")
+                       body="plate")
     with pytest.raises(ValueError, match="6 bounds"):
         _solver.Config(spacing=0.01, dt=1e-5, n_soil=1, n_wall=0, domain=(0, 1, 0, 1), dim=3)
+
+
+def test_wheel_sdf_3d_distances_and_normals():
+    """The flat-sided cylinder (axis y, r = 0.4, half width 0.1): distances and normals at
+    points off the tread, off a side, beyond the edge (corner) and inside."""
+    pts = jnp.array([[0.0, 0.0, -0.45],      # under the tread: 5 cm out, normal −z
+                     [0.0, 0.15, 0.0],       # beside a flat side: 5 cm out, normal +y
+                     [0.43, -0.14, 0.0],     # beyond the edge: √(0.03² + 0.04²) = 5 cm
+                     [0.0, 0.05, -0.38],     # inside: 2 cm under the tread, 5 cm from a side
+                     [0.0, -0.09, 0.0]])     # inside: 1 cm from the side y = −0.1
+    d, n = _solver._wheel_sdf_3d(pts, 0.4, 0.1)
+    np.testing.assert_allclose(d, [0.05, 0.05, 0.05, -0.02, -0.01], atol=1e-12)
+    np.testing.assert_allclose(n[0], [0, 0, -1], atol=1e-12)
+    np.testing.assert_allclose(n[1], [0, 1, 0], atol=1e-12)
+    np.testing.assert_allclose(n[2], [0.6, -0.8, 0], atol=1e-12)
+    np.testing.assert_allclose(n[3], [0, 0, -1], atol=1e-12)
+    np.testing.assert_allclose(n[4], [0, -1, 0], atol=1e-12)
+
+
+@pytest.mark.slow  # ~2–4 min on 2 cores: 3D, ~6k particles, 2100 steps
+def test_3d_wheel_settles_on_its_load_symmetrically():
+    """A small 3D wheel (r 0.2 m, b 0.1 m, 300 N) settling on the 20 % clay: no failure flag,
+    no lateral force (the scene is symmetric about the wheel's mid-plane), the soil carries the
+    load (mean vertical contact force over the last third of the settling within 10 % of W)
+    and the wheel sinks in."""
+    soil = sph.SPH_SOILS["clay-w20"]
+    load = 300.0
+    sc = sph.wheel_test_3d(soil, radius=0.2, width=0.1, load=load, spacing=0.02, travel=0.0,
+                           depth=0.12, side=0.04, flow_stress_ratio=KT)
+    _, series = sph.run(sc, sc.meta["settle"], frames=9)
+    force = np.asarray(series["force"])
+    assert np.all(np.abs(force[:, 1]) < 1e-6 * load)
+    assert abs(force[-3:, 2].mean() / load - 1.0) < 0.10, force[:, 2]
+    sinkage = sc.meta["surface"] + 0.2 - float(series["centre"][-1, 2])
+    assert 0.0 < sinkage < 0.1

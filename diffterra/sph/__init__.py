@@ -42,6 +42,7 @@ from ._scenes import run as run
 from ._scenes import run_batch as run_batch
 from ._scenes import time_step as time_step
 from ._scenes import wheel_test as wheel_test
+from ._scenes import wheel_test_3d as wheel_test_3d
 from ._solver import FLAGS as FLAGS
 from ._solver import Body as Body
 from ._solver import Config as Config

@@ -23,7 +23,7 @@ from ._material import SPHSoil
 from ._solver import Body, Config, State, advance, describe_flags, lattice_grad_scale
 
 __all__ = ["Scene", "SPHError", "column_collapse", "geostatic_bin", "geostatic_bin_3d",
-           "plate_test", "run", "time_step", "wheel_test"]
+           "plate_test", "run", "time_step", "wheel_test", "wheel_test_3d"]
 
 
 class SPHError(RuntimeError):
@@ -306,6 +306,52 @@ def wheel_test(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0
                  {"kind": "wheel", "radius": radius, "width": width, "load": load, "slip": slip,
                   "speed": speed, "surface": depth, "settle": settle, "ramp": ramp,
                   "duration": duration})
+
+
+def wheel_test_3d(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0.2,
+                  speed=0.5, spacing=0.02, travel=0.8, depth=0.3, side=None,
+                  settle=WHEEL_SETTLE_S, ramp=WHEEL_RAMP_S, flow_stress_ratio=1.0,
+                  dtype=jnp.float64, wall_layers=3, cfl=0.2, **config):
+    """Single-wheel test in 3D, full width (no symmetry plane yet): a rigid cylinder of
+    `radius` and `width` [m] with flat sides (sharp tread edge) under `load` [N], axis along y
+    at the bin's mid-breadth, driven as `wheel_test` (ω ramped after settling, v = rω(1 − s)).
+    Bin breadth: the width plus `side` [m] of soil on each side (default one width), depth
+    `depth`, length as in 2D. No artificial stress (not built in 3D yet). Forces in N."""
+    depth = whole_rows(depth, spacing)
+    side = width if side is None else side
+    breadth = whole_rows(width + 2 * side, spacing)
+    x_start = radius + 0.1
+    length = whole_rows(x_start + travel + speed * ramp + 2.5 * radius, spacing)
+    soil_x = _box((0.0, 0.0, 0.0), (length, breadth, depth), spacing)
+    wall_x = _walls_3d(length, breadth, depth + 2 * spacing, spacing, wall_layers)
+    pad = (wall_layers + 4) * spacing
+    omega_target = speed / (radius * (1.0 - slip))
+    rim_speed = speed / (1.0 - max(slip, 0.5))
+    cfg_kwargs = dict(body="wheel", body_size=(radius, 0.5 * width))
+    cfg_kwargs.update(config)
+    cfg = _config(soil, dim=3, flow_stress_ratio=float(flow_stress_ratio), spacing=spacing,
+                  dt=time_step(soil, spacing, cfl=cfl, speed=speed + rim_speed),
+                  n_soil=len(soil_x), n_wall=len(wall_x),
+                  domain=(-pad, length + pad, -pad, breadth + pad, -pad,
+                          depth + 2 * radius + pad), **cfg_kwargs)
+    z = jnp.zeros((), dtype)
+    body = Body(centre=jnp.array([x_start, 0.5 * breadth, depth + radius + 0.5 * spacing],
+                                 dtype),
+                velocity=jnp.zeros(3, dtype), omega=z, load=z + load, mass=z + load / 9.81,
+                damping=z + 40.0, slip=z + slip, omega_target=z + omega_target, rate=z,
+                t_start=z + settle, t_ramp=z + ramp, force=jnp.zeros(3, dtype), moment=z)
+    x_all = np.concatenate([soil_x, wall_x])
+    nu = float(soil.poisson)
+    szz = -float(soil.density) * 9.81 * np.maximum(depth - x_all[:, 2], 0.0)
+    zero = np.zeros_like(szz)
+    k0 = nu / (1 - nu)
+    sigma = np.stack([k0 * szz, k0 * szz, szz, zero, zero, zero], axis=1)
+    state = _initial_state(x_all, sigma, soil, cfg, body, dtype)
+    duration = settle + ramp + travel / speed
+    return Scene(cfg, state, _cast_soil(soil, dtype),
+                 {"kind": "wheel", "dim": 3, "radius": radius, "width": width, "load": load,
+                  "slip": slip, "speed": speed, "surface": depth, "breadth": breadth,
+                  "settle": settle, "ramp": ramp, "duration": duration})
 
 
 def _progress(done, total, t0, label):

@@ -94,9 +94,10 @@ class Config:
         if len(self.domain) != 2 * self.dim:
             raise ValueError(f"Config.domain needs {2 * self.dim} bounds (lo, hi per axis) in "
                              f"{self.dim}D, got {len(self.domain)}")
-        if self.dim == 3 and (self.body != "none" or self.cap or self.art_stress > 0):
-            raise ValueError("the 3D solver has no rigid bodies, compaction cap or artificial "
-                             "stress yet: body='none', cap=False, art_stress=0")
+        if self.dim == 3 and (self.body not in ("none", "wheel") or self.cap
+                              or self.art_stress > 0):
+            raise ValueError("the 3D solver has no plate, compaction cap or artificial stress "
+                             "yet: body='none' or 'wheel', cap=False, art_stress=0")
 
     @property
     def h(self):
@@ -411,9 +412,29 @@ def _positive_part(sxx, szz, sxz):
 # rigid body
 
 
+def _wheel_sdf_3d(rel, radius, half_width):
+    """Signed distance [m] and outward normal of a cylinder with flat sides (axis y, radius r,
+    width 2·half_width: the tread's edge is sharp) at offsets `rel` (N, 3) from its centre."""
+    radial = _safe_sqrt(rel[:, 0] ** 2 + rel[:, 2] ** 2)
+    d_r = radial - radius
+    d_a = jnp.abs(rel[:, 1]) - half_width
+    n_r = jnp.stack([rel[:, 0], jnp.zeros_like(radial), rel[:, 2]], 1) / jnp.maximum(
+        radial, 1e-12)[:, None]
+    n_a = jnp.stack([jnp.zeros_like(radial), jnp.where(rel[:, 1] >= 0, 1.0, -1.0),
+                     jnp.zeros_like(radial)], 1)
+    o_r, o_a = jnp.maximum(d_r, 0.0), jnp.maximum(d_a, 0.0)
+    out = _safe_sqrt(o_r * o_r + o_a * o_a)
+    n_out = (o_r[:, None] * n_r + o_a[:, None] * n_a) / jnp.maximum(out, 1e-12)[:, None]
+    n_in = jnp.where((d_r >= d_a)[:, None], n_r, n_a)
+    normal = jnp.where((out > 0)[:, None], n_out, n_in)
+    return out + jnp.minimum(jnp.maximum(d_r, d_a), 0.0), normal
+
+
 def _body_sdf(x, body: Body, cfg: Config):
     """Signed distance [m] from the body surface and outward unit normal, per particle."""
     rel = x - body.centre
+    if cfg.dim == 3:
+        return _wheel_sdf_3d(rel, cfg.body_size[0], cfg.body_size[1])
     if cfg.body == "wheel":
         r2 = jnp.sum(rel * rel, axis=-1)
         d = _safe_sqrt(r2)
@@ -458,7 +479,11 @@ def _contact(x, v, mass, body: Body, soil: SPHSoil, cfg: Config, active, acc_oth
     touching = (pen > 0) & active
     k = cfg.contact_stiffness * soil.E
     rel = x - body.centre
-    v_point = body.velocity + body.omega * jnp.stack([rel[:, 1], -rel[:, 0]], axis=1)
+    if cfg.dim == 2:
+        v_point = body.velocity + body.omega * jnp.stack([rel[:, 1], -rel[:, 0]], axis=1)
+    else:  # ω about the wheel's axis y, positive rolling forward (+x)
+        v_point = body.velocity + body.omega * jnp.stack(
+            [rel[:, 2], jnp.zeros_like(rel[:, 0]), -rel[:, 0]], axis=1)
     v_rel = v - v_point
     vn = jnp.sum(v_rel * normal, axis=1)
     damping = 2.0 * 0.5 * jnp.sqrt(k * mass)
@@ -479,7 +504,8 @@ def _contact(x, v, mass, body: Body, soil: SPHSoil, cfg: Config, active, acc_oth
     force_on_body = -jnp.sum(f, axis=0)
     # moment about the centre of the forces on the body, taken at the surface points
     lever = rel - (d[:, None] * normal)
-    moment = -jnp.sum(lever[:, 0] * f[:, 1] - lever[:, 1] * f[:, 0])
+    zi = cfg.dim - 1  # vertical axis
+    moment = -jnp.sum(lever[:, 0] * f[:, zi] - lever[:, zi] * f[:, 0])
     return f, force_on_body, moment
 
 
@@ -727,6 +753,11 @@ def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
     mass = soil.density * cfg.spacing**3
     soil_mask = jnp.arange(n) < ns
     acc, wall_sigma, (v, valid, g, rj) = _stress_forces_3d(state, soil, cfg)
+    body = state.body
+    if cfg.body == "wheel":
+        f_contact, force, moment = _contact(state.x, v, mass, body, soil, cfg, soil_mask, acc)
+        acc = acc + f_contact / mass
+        body = _wheel_update(body, cfg, state.t + dt, force, moment)
     new_v = jnp.where(soil_mask[:, None], v + dt * acc, 0.0)
     dv = [jnp.where(valid, _pad(new_v[:, a])[state.nbr] - new_v[:, a][:, None], 0.0)
           for a in range(3)]                                        # v_j − v_i
@@ -752,7 +783,20 @@ def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
     new_sigma = jnp.where(soil_mask[:, None], new_sigma, wall_sigma)
     new_x = jnp.where(soil_mask[:, None], state.x + dt * new_v, state.x)
     new_rho = jnp.where(soil_mask, state.rho + dt * drho, soil.density)
-    return _flagged(state, cfg, new_x, new_v, new_sigma, new_rho, state.body, state.p_cap)
+    return _flagged(state, cfg, new_x, new_v, new_sigma, new_rho, body, state.p_cap)
+
+
+def _wheel_update(body: Body, cfg: Config, t, force, moment) -> Body:
+    """The wheel after a step in 3D: horizontal speed and ω prescribed (eq. 2, ramped), the
+    vertical motion free under the load W [N] (damped only while settling), no lateral
+    motion; force (3,) [N] and moment [N·m] from the soil."""
+    vx_b, omega = _body_kinematics(body, cfg, t)
+    damping = jnp.where(t < body.t_start, body.damping, 0.0)
+    az = (force[2] - body.load) / body.mass - damping * body.velocity[2]
+    vz_b = body.velocity[2] + cfg.dt * az
+    vel = jnp.stack([vx_b, jnp.zeros_like(vx_b), vz_b])
+    return dataclasses.replace(body, velocity=vel, omega=omega,
+                               centre=body.centre + cfg.dt * vel, force=force, moment=moment)
 
 
 def _flagged(state, cfg, new_x, new_v, new_sigma, new_rho, new_body, p_cap):
