@@ -27,7 +27,6 @@ from diffterra import sph  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 CLAY = sph.SPH_SOILS["clay-w20"]
-KT = 0.818  # the paper's Table 2 flow-stress ratio of the 20 % clay
 
 
 def main(argv=None):
@@ -41,7 +40,7 @@ def main(argv=None):
     for dtype in (jnp.float64, jnp.float32):
         for h_ratio in (1.3, 1.2):
             sc = sph.geostatic_bin_3d(CLAY, length=args.length, breadth=0.285, depth=0.3,
-                                      spacing=args.spacing, flow_stress_ratio=KT, dtype=dtype,
+                                      spacing=args.spacing, dtype=dtype,
                                       h_ratio=h_ratio)
             rate, per, flags = throughput(sc, args.steps)
             rows.append(("3D", jnp.dtype(dtype).name, h_ratio, sc.cfg.n, sc.cfg.capacity, rate,

@@ -2,6 +2,8 @@
 paper's Abaqus Drucker–Prager cone (Table 2: β, Kt, σ0; ψ = 0), checked against the cone's
 definition, the 2D solver's circular-cone return and the plane-strain Mohr–Coulomb match."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -133,7 +135,8 @@ def test_cone_of_a_plane_strain_soil_is_the_papers_table2_cone():
     c, φ are the plane-strain strength of the paper's cone) with the paper's Kt it gives back
     the cone of eqs. 21–23 from Table 3 (the preset rounds c to 0.1 Pa, φ to 1e-6 rad)."""
     soil = sph.SPH_SOILS["clay-w20"]
-    cone = _solver.cone_of(soil, KT)
+    assert float(soil.flow_stress_ratio) == pytest.approx(KT, abs=1e-6)   # eq. 21, lab φ
+    cone = _solver.cone_of(soil)
     c2, phi2 = S.abaqus_plane_strain_mohr_coulomb(cone)
     assert float(c2) == pytest.approx(float(soil.c), rel=1e-12)
     assert float(phi2) == pytest.approx(float(soil.phi), rel=1e-12)
@@ -146,14 +149,13 @@ def test_geostatic_column_at_rest_in_3d():
     (the 3D kernel normalisation, lattice gradient scale, cell list, stress divergence and
     wall extrapolation together; the 2D twin is tests/test_sph.py)."""
     soil = sph.SPH_SOILS["clay-w20"]
-    sc = sph.geostatic_bin_3d(soil, length=0.1, breadth=0.1, depth=0.1, spacing=0.01,
-                              flow_stress_ratio=KT)
+    sc = sph.geostatic_bin_3d(soil, length=0.1, breadth=0.1, depth=0.1, spacing=0.01)
     state, _ = sph.run(sc, 0.03, frames=1)
     ns = sc.cfg.n_soil
     x = np.asarray(state.x[:ns])
     s = np.asarray(state.sigma[:ns])
     depth = 0.1 - x[:, 2]
-    away = (np.all((x[:, :2] > 0.03) & (x[:, :2] < 0.07), axis=1) & (depth > 0.02)
+    away = ((x[:, 0] > 0.03) & (x[:, 0] < 0.07) & (np.abs(x[:, 1]) < 0.02) & (depth > 0.02)
             & (x[:, 2] > 0.03))
     assert away.sum() >= 50
     ratio = -s[away, 2] / (float(soil.density) * 9.81 * depth[away])
@@ -197,10 +199,99 @@ def test_3d_wheel_settles_on_its_load_symmetrically():
     soil = sph.SPH_SOILS["clay-w20"]
     load = 300.0
     sc = sph.wheel_test_3d(soil, radius=0.2, width=0.1, load=load, spacing=0.02, travel=0.0,
-                           depth=0.12, side=0.04, flow_stress_ratio=KT)
+                           depth=0.12, breadth=0.18)
     _, series = sph.run(sc, sc.meta["settle"], frames=9)
     force = np.asarray(series["force"])
     assert np.all(np.abs(force[:, 1]) < 1e-6 * load)
     assert abs(force[-3:, 2].mean() / load - 1.0) < 0.10, force[:, 2]
     sinkage = sc.meta["surface"] + 0.2 - float(series["centre"][-1, 2])
     assert 0.0 < sinkage < 0.1
+
+
+def _twins(**kw):
+    """A tiny 3D wheel scene, full width and its half-width twin against the symmetry plane,
+    and the full scene's index of each half-scene soil particle (same initial position)."""
+    soil = sph.SPH_SOILS["clay-w20"]
+    full = sph.wheel_test_3d(soil, symmetry=False, **kw)
+    half = sph.wheel_test_3d(soil, symmetry=True, **kw)
+    key = {tuple(k): i for i, k in enumerate(np.round(
+        np.asarray(full.state.x[:full.cfg.n_soil]) / 1e-3).astype(int))}
+    twin = np.array([key[tuple(k)] for k in np.round(
+        np.asarray(half.state.x[:half.cfg.n_soil]) / 1e-3).astype(int)])
+    return full, half, twin
+
+
+def test_half_width_scene_steps_as_its_full_width_twin():
+    """The symmetry plane (mirror images of every particle in the sums, free slip): a tiny
+    wheel pressed into the soil and spun up, 300 steps; each half-scene particle follows its
+    full-scene twin to rounding (position, velocity, stress), and the wheel's force and
+    moment, reported for the whole wheel, are the full scene's. A wrong mirror sign of a
+    shear stress or of v_y, or a missing doubling, fails it."""
+    kw = dict(radius=0.1, width=0.06, load=60.0, spacing=0.02, travel=0.0, depth=0.06,
+              breadth=0.14, settle=0.0, ramp=0.005)
+    full, half, twin = _twins(**kw)
+    assert half.cfg.n_soil * 2 == full.cfg.n_soil
+    out = []
+    for sc in (full, half):   # the wheel starts 0.2 mm into the soil's particle surface
+        body = dataclasses.replace(sc.state.body, centre=sc.state.body.centre
+                                   - jnp.array([0.0, 0.0, 0.0102]))
+        state = dataclasses.replace(sc.state, body=body)
+        out.append(_solver.advance(state, sc.soil, sc.cfg, 300))
+    sf, sh = out
+    assert int(sf.flags) == 0 and int(sh.flags) == 0
+    ns = half.cfg.n_soil
+    for name, scale in (("x", 1.0), ("v", None), ("sigma", None)):
+        a = np.asarray(getattr(sh, name)[:ns])
+        b = np.asarray(getattr(sf, name)[:full.cfg.n_soil])[twin]
+        scale = np.abs(b).max() if scale is None else scale
+        assert np.abs(a - b).max() < 1e-8 * scale, name
+    f_full, f_half = np.asarray(sf.body.force), np.asarray(sh.body.force)
+    assert f_full[2] > 0.2 * kw["load"] and f_full[0] != 0.0        # in contact, rolling
+    np.testing.assert_allclose(f_half, f_full, rtol=1e-8, atol=1e-8 * f_full[2])
+    assert float(sh.body.moment) == pytest.approx(float(sf.body.moment), rel=1e-8)
+
+
+@pytest.mark.slow  # ~3–5 min on 2 cores: 3D, ~6k + 3k particles, 2800 steps each
+def test_half_width_wheel_run_agrees_with_full_width_within_2_percent():
+    """A small driven wheel (r 0.2 m, b 0.1 m, 300 N, slip 0.2) in 3D, full width and its
+    half-width twin: sinkage, drawbar pull and torque averaged over the last third of the
+    drive agree within 2 % (of W for the pull, which crosses zero)."""
+    load = 300.0
+    kw = dict(radius=0.2, width=0.1, load=load, slip=0.2, speed=0.5, spacing=0.02,
+              travel=0.05, depth=0.12, breadth=0.18, settle=0.05, ramp=0.05)
+    full, half, _ = _twins(**kw)
+    res = []
+    for sc in (full, half):
+        _, series = sph.run(sc, sc.meta["duration"], frames=12)
+        last = slice(-4, None)
+        res.append((sc.meta["surface"] + kw["radius"] - np.asarray(series["centre"])[last, 2],
+                    np.asarray(series["force"])[last, 0],
+                    np.asarray(series["moment"])[last]))
+    (z_f, dp_f, t_f), (z_h, dp_h, t_h) = res
+    assert z_f.mean() > 0.0
+    assert abs(z_h.mean() / z_f.mean() - 1.0) < 0.02
+    assert abs(dp_h.mean() - dp_f.mean()) < 0.02 * load
+    assert abs(t_h.mean() / t_f.mean() - 1.0) < 0.02
+
+
+def test_rut_cross_section_reads_a_known_rut_and_berm():
+    """A lattice surface (dx 1 cm, level 0.30 m) with a 4 cm rut over |y| < 6 cm and a 2 cm
+    berm over 8 cm < |y| < 12 cm, laid down behind a wheel at x = 1.5 m (r 0.4 m): the
+    cross-section reads the rut on the mid-plane and the berm, band by band; nothing is read
+    behind `x_from`."""
+    dx, level, r = 0.01, 0.30, 0.4
+    gx, gy = np.meshgrid(np.arange(0.005, 1.5, dx), np.arange(0.005, 0.2, dx), indexing="ij")
+    top = np.where(gy < 0.06, level - 0.04, np.where((gy > 0.08) & (gy < 0.12), level + 0.02,
+                                                      level))
+    cols = [np.stack([gx.ravel(), gy.ravel(), z], 1)
+            for z in (top.ravel() - 0.5 * dx, top.ravel() - 1.5 * dx)]   # two rows deep
+    pts = np.concatenate(cols)
+    out = sph.rut_cross_section(pts, (1.5, 0.0, level + r), r, level, dx)
+    assert out["rut_depth_m"] == pytest.approx(0.04, abs=1e-9)
+    assert out["berm_height_m"] == pytest.approx(0.02, abs=1e-9)
+    y = out["y_m"]
+    np.testing.assert_allclose(out["height_m"], np.where(
+        y < 0.06, level - 0.04, np.where((y > 0.08) & (y < 0.12), level + 0.02, level)),
+        atol=1e-9)
+    behind = sph.rut_cross_section(pts, (1.5, 0.0, level + r), r, level, dx, x_from=1.2)
+    assert np.isnan(behind["rut_depth_m"])

@@ -17,6 +17,7 @@ from ._results import mean_profile as mean_profile
 from ._results import rim_contact_profile as rim_contact_profile
 from ._results import rim_profile_from_forces as rim_profile_from_forces
 from ._results import rut_and_bow_wave as rut_and_bow_wave
+from ._results import rut_cross_section as rut_cross_section
 from ._results import savgol as savgol
 from ._results import soil_surface as soil_surface
 from ._results import steady_window as steady_window

@@ -1,7 +1,7 @@
 """Virtual test rig on the command line.
 
-    python -m diffterra.sph wheel --soil clay-w20 --load 5000 --slip 0.2 [--spacing M]
-                                  [--out DIR] [--json]
+    python -m diffterra.sph wheel --soil clay-w20 --load 5000 --slip 0.2 [--dim 2|3]
+                                  [--spacing M] [--out DIR] [--json]
     python -m diffterra.sph plate --soil clay-w20 [--plate-width M] [--max-sinkage M]
                                   [--out DIR] [--json]
     python -m diffterra.sph column [--spacing M] [--out DIR] [--json]
@@ -51,7 +51,13 @@ def _parser():
     w.add_argument("--width", type=float, default=0.285, help="wheel width [m] (paper tire)")
     w.add_argument("--speed", type=float, default=0.5, help="steady forward speed [m/s]")
     w.add_argument("--travel", type=float, default=0.8, help="travel at speed [m]")
-    w.add_argument("--depth", type=float, default=0.4, help="soil bin depth [m]")
+    w.add_argument("--dim", type=int, choices=(2, 3), default=2,
+                   help="2: plane strain; 3: half the bin against a symmetry plane at the "
+                        "wheel's mid-plane (forces of the whole wheel)")
+    w.add_argument("--depth", type=float, default=None,
+                   help="soil bin depth [m] (default 0.4 in 2D, the paper's 0.3 in 3D)")
+    w.add_argument("--breadth", type=float, default=None,
+                   help="3D: soil bin breadth [m] (default the paper's 0.57)")
     w.add_argument("--cfl", type=float, default=0.2, help="time-step safety factor [-]")
     w.add_argument("--cache", metavar="DIR",
                    help="cache finished runs in DIR by their parameters (a re-run loads them)")
@@ -108,10 +114,12 @@ def main(argv=None) -> int:
                                   depth=args.depth, cfl=args.cfl, radius=args.radius,
                                   width=args.width, frames=args.frames,
                                   float32=args.float32, cache_dir=args.cache,
-                                  progress=not (args.quiet or args.json))
+                                  progress=not (args.quiet or args.json), dim=args.dim,
+                                  breadth=args.breadth)
             out = dict(run.summary)
             out.update(wall_s=time.perf_counter() - t0, spacing_m=args.spacing,
-                       soil=args.soil, load_N=args.load, slip=args.slip, cached=run.cached)
+                       soil=args.soil, load_N=args.load, slip=args.slip, dim=args.dim,
+                       cached=run.cached)
             if args.out:
                 _write_wheel_outputs(args.out, run)
         elif args.scene == "plate":
@@ -168,6 +176,10 @@ def _write_wheel_outputs(out_dir, run):
     _write_csv(os.path.join(out_dir, "rim_profile.csv"),
                ["theta_deg", "sigma_n_Pa", "tau_Pa", "samples"],
                zip(p.theta_deg, p.sigma_n, p.tau, p.count))
+    if run.dim == 3:
+        rut = run.rut()
+        _write_csv(os.path.join(out_dir, "rut_cross_section.csv"),
+                   ["y_m", "surface_height_m"], zip(rut["y_m"], rut["height_m"]))
     snap = os.path.join(out_dir, "snapshots")
     os.makedirs(snap, exist_ok=True)
     n = len(run.snapshots)

@@ -50,6 +50,11 @@ class SPHSoil:
 
     E [Pa], poisson [-], density [kg/m³], c [Pa] cohesion, phi [rad] friction angle.
 
+    `flow_stress_ratio` Kt [-] (paper eq. 18): the 3D solver's cone is the Abaqus linear
+    Drucker–Prager cone with this Kt whose plane-strain strength is c, φ (`_solver.cone_of`);
+    1 makes it circular; Abaqus needs Kt ≥ 0.778 for a convex cone. The 2D solver does not
+    use it (in plane-strain flow the cone's strength is c, φ whatever Kt).
+
     Optional compaction cap (off unless `cap_pressure` > 0; the paper's soil has none):
     `cap_pressure` p_c0 [Pa], the mean pressure up to which the soil is elastic in isotropic
     compression (preconsolidation); beyond it the soil compacts plastically and hardens as
@@ -64,15 +69,23 @@ class SPHSoil:
     phi: object
     cap_pressure: object = 0.0
     compression_index: object = 0.05
+    flow_stress_ratio: object = 1.0
 
     def replace(self, **changes) -> SPHSoil:
         return dataclasses.replace(self, **changes)
 
 
+def _paper_kt(phi: float) -> float:
+    """Kt = (3 − sin φ)/(3 + sin φ) (paper eq. 21), rounded to 1e-6 (part of a 3D run's
+    cache key)."""
+    s = math.sin(phi)
+    return round((3.0 - s) / (3.0 + s), 6)
+
+
 def _paper_simulated(lab: SPHSoil) -> SPHSoil:
     """The paper's Abaqus cone (eqs. 21–23 from the lab c, φ) as plane-strain c, φ, rounded to
     0.1 Pa and 1e-6 rad (the same values whether JAX computes them in float32 or float64:
-    they are part of the run cache's key)."""
+    they are part of the run cache's key), keeping the cone's Kt for the 3D solver."""
     from ..soil import abaqus_drucker_prager, abaqus_plane_strain_mohr_coulomb
 
     c, phi = abaqus_plane_strain_mohr_coulomb(abaqus_drucker_prager(lab.c, lab.phi))
@@ -80,11 +93,14 @@ def _paper_simulated(lab: SPHSoil) -> SPHSoil:
 
 
 _LAB = {
-    # paper Table 2 (E, ν) and Table 3 (c, φ); density: see the module docstring
+    # paper Table 2 (E, ν) and Table 3 (c, φ); density: see the module docstring; Kt of
+    # eq. 21 (the cone that matches Mohr–Coulomb in triaxial compression and extension)
     "clay-w15-lab": SPHSoil(E=4.3e6, poisson=0.44, density=1850.0, c=10.9e3,
-                            phi=math.radians(13.0)),
+                            phi=math.radians(13.0), flow_stress_ratio=_paper_kt(
+                                math.radians(13.0))),
     "clay-w20-lab": SPHSoil(E=3.3e6, poisson=0.43, density=1850.0, c=4.1e3,
-                            phi=math.radians(17.5)),
+                            phi=math.radians(17.5), flow_stress_ratio=_paper_kt(
+                                math.radians(17.5))),
 }
 
 SPH_SOILS = {
@@ -97,5 +113,6 @@ SPH_SOILS = {
     "clay-w20-cap": _paper_simulated(_LAB["clay-w20-lab"]).replace(cap_pressure=10e3,
                                                                     compression_index=0.05),
     # dry granular column of the collapse validation (Bui et al. 2008, Lube/Lajeunesse 2005)
-    "dry-sand": SPHSoil(E=5.84e6, poisson=0.3, density=2040.0, c=0.0, phi=math.radians(22.0)),
+    "dry-sand": SPHSoil(E=5.84e6, poisson=0.3, density=2040.0, c=0.0, phi=math.radians(22.0),
+                        flow_stress_ratio=_paper_kt(math.radians(22.0))),
 }

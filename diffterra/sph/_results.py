@@ -9,10 +9,11 @@ import math
 import numpy as np
 
 from ._rim import RimProfile, contact_angles_from_rim
-from ._solver import _contact, _stress_forces
+from ._solver import _contact, _stress_forces, _stress_forces_3d
 
 __all__ = ["WheelResult", "contact_forces", "frame_mean_angles", "mean_profile",
-           "rim_contact_profile", "rim_profile_from_forces", "rut_and_bow_wave", "savgol",
+           "rim_contact_profile", "rim_profile_from_forces", "rut_and_bow_wave",
+           "rut_cross_section", "savgol", "wheel_plane_contact",
            "soil_surface", "steady_means", "steady_window", "wheel_result"]
 
 
@@ -101,13 +102,14 @@ def steady_window(sinkage, travel, t, t_from, *, slope: float = 0.02,
 
 
 def contact_forces(state, cfg, soil) -> np.ndarray:
-    """Penalty contact force on each soil particle [N/m] (force per unit width) of a wheel
-    state, from the solver's own contact law (one place)."""
+    """Penalty contact force on each soil particle of a wheel state, from the solver's own
+    contact law (one place): (N, 2) [N/m] (force per unit width) in 2D, (N, 3) [N] in 3D."""
     import jax.numpy as jnp
 
     x = state.x[: cfg.n_soil]
-    mass = soil.density * cfg.spacing**2
-    acc = _stress_forces(state, soil, cfg)[0][: cfg.n_soil] if cfg.stick_predictor else None
+    mass = soil.density * cfg.spacing**cfg.dim
+    forces = _stress_forces if cfg.dim == 2 else _stress_forces_3d
+    acc = forces(state, soil, cfg)[0][: cfg.n_soil] if cfg.stick_predictor else None
     f, _, _ = _contact(x, state.v[: cfg.n_soil], mass, state.body, soil, cfg,
                        jnp.ones(cfg.n_soil, bool), acc)
     return np.asarray(f, dtype=float)
@@ -140,12 +142,32 @@ def rim_profile_from_forces(positions, forces, wheel_centre, wheel_radius, spaci
                       theta[sel], fn[sel] / spacing)
 
 
+def wheel_plane_contact(positions, forces, wheel_centre, modelled_width):
+    """A 3D wheel's contact seen in its plane (x, z): positions (N, 2) [m] and contact forces
+    per unit width (N, 2) [N/m] (the forces summed across the tread, divided by the width of
+    tread the scene models, `modelled_width` [m]: half the wheel against a symmetry plane)
+    and the centre (x, z), so the plane-strain rim profile (`rim_profile_from_forces`) gives
+    the contact stresses averaged across the tread."""
+    p, f = np.asarray(positions, dtype=float), np.asarray(forces, dtype=float)
+    c = np.asarray(wheel_centre, dtype=float)
+    return p[:, [0, 2]], f[:, [0, 2]] / modelled_width, c[[0, 2]]
+
+
+def modelled_width(cfg) -> float:
+    """The width [m] of tread a 3D wheel scene models: the wheel's, or half of it against the
+    symmetry plane."""
+    return cfg.body_size[1] * (1.0 if cfg.symmetry else 2.0)
+
+
 def rim_contact_profile(state, cfg, soil, *, bins: int = 90) -> RimProfile:
-    """`rim_profile_from_forces` of a wheel state's contact forces (`contact_forces`)."""
-    return rim_profile_from_forces(np.asarray(state.x[: cfg.n_soil], dtype=float),
-                                   contact_forces(state, cfg, soil),
-                                   np.asarray(state.body.centre, dtype=float),
-                                   cfg.body_size[0], cfg.spacing, bins=bins)
+    """`rim_profile_from_forces` of a wheel state's contact forces (`contact_forces`; in 3D
+    averaged across the tread, `wheel_plane_contact`)."""
+    x = np.asarray(state.x[: cfg.n_soil], dtype=float)
+    f = contact_forces(state, cfg, soil)
+    centre = np.asarray(state.body.centre, dtype=float)
+    if cfg.dim == 3:
+        x, f, centre = wheel_plane_contact(x, f, centre, modelled_width(cfg))
+    return rim_profile_from_forces(x, f, centre, cfg.body_size[0], cfg.spacing, bins=bins)
 
 
 def mean_profile(profiles) -> RimProfile:
@@ -181,16 +203,19 @@ class WheelResult:
 
 def wheel_series(series, meta):
     """Per-frame wheel quantities for the wheel width: t [s], x [m], sinkage [m] (below the
-    undisturbed surface), drawbar_pull [N], vertical_force [N], torque [N·m], omega [rad/s]."""
-    b, r, surface = meta["width"], meta["radius"], meta["surface"]
+    undisturbed surface), drawbar_pull [N], vertical_force [N], torque [N·m], omega [rad/s]
+    (2D: the forces per unit width times the width; 3D: the whole wheel's)."""
+    r, surface = meta["radius"], meta["surface"]
+    dim = meta.get("dim", 2)
+    b = meta["width"] if dim == 2 else 1.0
     centre = np.asarray(series["centre"], dtype=float)
     force = np.asarray(series["force"], dtype=float)
     return {
         "t": np.asarray(series["t"], dtype=float),
         "x": centre[:, 0],
-        "sinkage": surface - (centre[:, 1] - r),
+        "sinkage": surface - (centre[:, dim - 1] - r),
         "drawbar_pull": b * force[:, 0],
-        "vertical_force": b * force[:, 1],
+        "vertical_force": b * force[:, dim - 1],
         "torque": b * np.asarray(series["moment"], dtype=float),
         "omega": np.asarray(series["omega"], dtype=float),
     }
@@ -277,6 +302,45 @@ def rut_and_bow_wave(positions, wheel_centre, wheel_radius, surface, spacing, *,
     return {"rut_depth_m": rut,
             "bow_wave_m": float(np.nanmax(soil_surface(p, spacing, ahead)) - surface),
             "bow_wave_area_m2": float(heap.sum()) * spacing ** 2}
+
+
+def rut_cross_section(positions, wheel_centre, wheel_radius, surface, spacing, *,
+                      x_from: float | None = None) -> dict:
+    """Cross-section of the rut a 3D wheel leaves behind it, from one particle state [m].
+
+    The free surface (top of the highest particle, centre + dx/2) in bands of one spacing dx
+    across, from the mid-plane y = 0 outwards (`y_m`: band centres, the particles' |y|), each
+    band's height the mean over stations every dx along x between 3 and 1 wheel radii behind
+    the centre, not behind `x_from` [m] (the centre where the drive began; as
+    `rut_and_bow_wave`): `height_m` (y bands) against the undisturbed level `surface`.
+    `rut_depth_m`: surface − height of the band at the mid-plane (the rut depth on the
+    mid-plane; positive: a rut); `berm_height_m`: the highest band above `surface` (the side
+    berm; ≤ 0 where the soil beside the rut did not rise). NaN where no soil lies behind the
+    wheel in that range."""
+    p = np.asarray(positions, dtype=float)
+    xc = float(np.asarray(wheel_centre, dtype=float)[0])
+    lo = max(xc - 3.0 * wheel_radius, float(p[:, 0].min()) + spacing,
+             -math.inf if x_from is None else float(x_from))
+    hi = xc - wheel_radius
+    y = np.abs(p[:, 1])
+    n_y = max(1, int(math.ceil(y.max() / spacing)))
+    y_m = (np.arange(n_y) + 0.5) * spacing
+    if not lo < hi:
+        nan = np.full(n_y, math.nan)
+        return {"y_m": y_m, "height_m": nan, "rut_depth_m": math.nan,
+                "berm_height_m": math.nan}
+    stations = np.arange(lo, hi + 1e-9, spacing)
+    top = np.full((len(stations), n_y), -math.inf)
+    sel = (p[:, 0] >= lo - 0.5 * spacing) & (p[:, 0] <= hi + 0.5 * spacing)
+    i_x = np.clip(np.rint((p[sel, 0] - lo) / spacing).astype(int), 0, len(stations) - 1)
+    i_y = np.clip((y[sel] / spacing).astype(int), 0, n_y - 1)
+    np.maximum.at(top, (i_x, i_y), p[sel, 2] + 0.5 * spacing)
+    seen = np.isfinite(top)
+    count = seen.sum(axis=0)
+    height = np.where(count > 0, np.where(seen, top, 0.0).sum(axis=0) / np.maximum(count, 1),
+                      math.nan)
+    return {"y_m": y_m, "height_m": height, "rut_depth_m": float(surface - height[0]),
+            "berm_height_m": float(np.nanmax(height) - surface)}
 
 
 def plate_curve(scene, series, *, min_sinkage: float | None = None) -> dict:

@@ -43,10 +43,14 @@ class WheelRun:
     of the soil within r/2 of the far wall: should stay well below dx, else the bin is short).
     `batch`: how many runs were advanced together (`wheel_runs`; 1 alone, absent in runs
     cached before batching existed).
+    `rut_depth_m` (behind the wheel, on the mid-plane in 3D) and `berm_height_m` (the side
+    berm, 3D; NaN in plane strain) of the last snapshot (`rut`).
     `series`: per-frame arrays (`wheel_series`).
     `snapshots`: the last frames, each a dict with `positions` (N, 2) [m], `stress` (N, 4)
     [Pa] (σxx, σzz, σxz, σyy), `contact_force` (N, 2) [N/m] on the soil, `wheel_centre` (2,)
-    [m], `t` [s]. `params`: what the run was made from; `cached`: loaded from disk.
+    [m], `t` [s]; in 3D (`params["dim"]` = 3) positions (N, 3), stress (N, 6) (σxx, σyy, σzz,
+    σxy, σxz, σyz), contact_force (N, 3) [N], centre (3,), of the half y ≥ 0 against the
+    symmetry plane. `params`: what the run was made from; `cached`: loaded from disk.
     """
 
     summary: dict
@@ -57,12 +61,39 @@ class WheelRun:
     spacing: float
     cached: bool = False
 
+    @property
+    def dim(self) -> int:
+        return int(self.params.get("dim", 2))
+
+    def _contact_plane(self, snap):
+        """(positions (N, 2), contact forces per unit width (N, 2) [N/m], centre (2,)) of a
+        snapshot in the wheel's plane (3D: across the tread, `wheel_plane_contact`)."""
+        if self.dim == 2:
+            return snap["positions"], snap["contact_force"], snap["wheel_centre"]
+        from ._results import wheel_plane_contact
+
+        return wheel_plane_contact(snap["positions"], snap["contact_force"],
+                                   snap["wheel_centre"], 0.5 * self.params["width"])
+
+    def section(self, k: int):
+        """(positions (M, 2) [m], stress (M, 4) [Pa] as (σxx, σzz, σxz, σyy), centre (2,)) of
+        snapshot `k` in the wheel's mid-plane: the whole state in 2D, in 3D the first layer
+        of particles beside the symmetry plane (|y| < dx), the longitudinal section the
+        paper's stress contours show."""
+        snap = self.snapshots[k]
+        if self.dim == 2:
+            return snap["positions"], snap["stress"], snap["wheel_centre"]
+        x, s = np.asarray(snap["positions"]), np.asarray(snap["stress"])
+        mid = np.abs(x[:, 1]) < self.spacing
+        return (x[mid][:, [0, 2]], s[mid][:, [0, 2, 4, 1]],
+                np.asarray(snap["wheel_centre"])[[0, 2]])
+
     def angles(self, *, threshold: float = 0.02):
-        """(θf, θm, θr) [deg] of the snapshots, per frame and averaged (`frame_mean_angles`)."""
+        """(θf, θm, θr) [deg] of the snapshots, per frame and averaged (`frame_mean_angles`;
+        3D: from the contact stresses averaged across the tread)."""
         from ._results import frame_mean_angles, rim_profile_from_forces
 
-        return frame_mean_angles([rim_profile_from_forces(s["positions"], s["contact_force"],
-                                                          s["wheel_centre"], self.radius,
+        return frame_mean_angles([rim_profile_from_forces(*self._contact_plane(s), self.radius,
                                                           self.spacing)
                                   for s in self.snapshots], threshold=threshold)
 
@@ -72,10 +103,9 @@ class WheelRun:
         (`RenderSettings`, default 500 px/m, jet, 12 levels)."""
         from .. import vision
 
-        snap = self.snapshots[k]
-        x, centre = snap["positions"], tuple(snap["wheel_centre"])
-        values = vision.stress_measure(snap["stress"], "radial", positions=x,
-                                       wheel_centre=centre)
+        x, stress, centre = self.section(k)
+        centre = tuple(centre)
+        values = vision.stress_measure(stress, "radial", positions=x, wheel_centre=centre)
         image, _ = vision.render_stress_image(x, values, centre, self.radius, self.spacing,
                                               settings)
         return image
@@ -90,26 +120,35 @@ class WheelRun:
 
     def rut(self, k: int = -1) -> dict:
         """Rut depth behind and bow wave ahead of the wheel [m] (and the heap's area [m²])
-        in snapshot `k` (default the last; `rut_and_bow_wave`, against the undisturbed surface
-        at the bin depth; the rut is read only over soil the wheel has driven over, from its
-        centre at the end of the ω ramp on)."""
-        from ._results import rut_and_bow_wave
+        in snapshot `k` (default the last; `rut_and_bow_wave` on the mid-plane section,
+        against the undisturbed surface at the bin depth; the rut is read only over soil the
+        wheel has driven over, from its centre at the end of the ω ramp on). 3D adds the
+        rut's cross-section (`rut_cross_section`: `y_m`, `height_m`, the mid-plane
+        `rut_depth_m`, which replaces the section's, and `berm_height_m`); 2D has
+        `berm_height_m` NaN."""
+        from ._results import rut_and_bow_wave, rut_cross_section
         from ._scenes import WHEEL_SETTLE_S
 
-        snap = self.snapshots[k]
         x_drive = float(np.interp(WHEEL_SETTLE_S + _ramp(self.params),
                                   np.asarray(self.series["t"]), np.asarray(self.series["x"])))
-        return rut_and_bow_wave(snap["positions"], snap["wheel_centre"], self.radius,
-                                self.params["depth"], self.spacing, x_from=x_drive)
+        x, _, centre = self.section(k)
+        out = rut_and_bow_wave(x, centre, self.radius, self.params["depth"], self.spacing,
+                               x_from=x_drive)
+        out["berm_height_m"] = math.nan
+        if self.dim == 3:
+            snap = self.snapshots[k]
+            out.update(rut_cross_section(snap["positions"], snap["wheel_centre"],
+                                         self.radius, self.params["depth"], self.spacing,
+                                         x_from=x_drive))
+        return out
 
     def stress_profile(self, k: int):
         """Rim profile of snapshot `k` from the soil's own stresses next to the rim
         (`rim_stress_profile`), the field the snapshot images show."""
         from ._rim import rim_stress_profile
 
-        snap = self.snapshots[k]
-        return rim_stress_profile(snap["positions"], snap["stress"], snap["wheel_centre"],
-                                  self.radius, self.spacing)
+        x, stress, centre = self.section(k)
+        return rim_stress_profile(x, stress, centre, self.radius, self.spacing)
 
     def stress_angles(self, k: int, levels: int = 12):
         """(θf, θm, θr) [deg] of snapshot `k` read from the soil's own radial stress next to
@@ -128,8 +167,7 @@ class WheelRun:
         from ._results import mean_profile, rim_profile_from_forces
 
         snaps = self.snapshots if k is None else [self.snapshots[k]]
-        return mean_profile([rim_profile_from_forces(s["positions"], s["contact_force"],
-                                                     s["wheel_centre"], self.radius,
+        return mean_profile([rim_profile_from_forces(*self._contact_plane(s), self.radius,
                                                      self.spacing) for s in snaps])
 
 
@@ -156,11 +194,14 @@ def _write_npz(path, meta, arrays):
     os.replace(tmp, path)
 
 
-def _soil_values(sp: SPHSoil) -> dict:
+def _soil_values(sp: SPHSoil, dim: int = 2) -> dict:
+    """The soil's values that a run of dimension `dim` uses (its cache key's soil part)."""
     values = {f.name: float(getattr(sp, f.name)) for f in dataclasses.fields(sp)}
     if not values["cap_pressure"] > 0:      # no cap: the fields are unused
         values.pop("cap_pressure")
         values.pop("compression_index")
+    if dim == 2:                            # the plane-strain cone does not depend on Kt
+        values.pop("flow_stress_ratio")
     return values
 
 
@@ -173,14 +214,21 @@ def _soil_of(soil) -> tuple[str, SPHSoil]:
 
 
 def _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius, width,
-                  frames, snapshots, float32, ramp=None):
-    from ._scenes import WHEEL_RAMP_S, whole_rows
+                  frames, snapshots, float32, ramp=None, dim=2, breadth=None):
+    from ._scenes import WHEEL_BIN_BREADTH, WHEEL_BIN_DEPTH, WHEEL_RAMP_S, whole_rows
 
-    depth = whole_rows(depth, spacing)     # the bin's actual depth (part of the cache key)
+    if dim not in (2, 3):
+        raise ValueError(f"dim must be 2 (plane strain) or 3, got {dim}")
+    depth = whole_rows(WHEEL_BIN_DEPTH[dim] if depth is None else depth, spacing)
     # the ω ramp [s] enters the key only where it is not the default, so that the runs made
-    # before it was a parameter keep their keys
+    # before it was a parameter keep their keys; so do the 3D keys
     extra = {} if ramp is None or float(ramp) == WHEEL_RAMP_S else {"ramp": float(ramp)}
-    return dict(soil=name, soil_values=_soil_values(sp), **extra,
+    if dim == 3:   # half the bin against the symmetry plane at the wheel's mid-plane
+        extra.update(dim=3, symmetry=True,
+                     breadth=float(WHEEL_BIN_BREADTH if breadth is None else breadth))
+    elif breadth is not None:
+        raise ValueError("breadth is the 3D bin's [m]; a plane-strain run has none")
+    return dict(soil=name, soil_values=_soil_values(sp, dim), **extra,
                 load=float(load), slip=float(slip), spacing=float(spacing),
                 speed=float(speed), travel=float(travel), depth=float(depth),
                 cfl=float(cfl), radius=float(radius), width=float(width),
@@ -203,11 +251,13 @@ def _wheel_scene(sp, params):
         raise ValueError(f"slip must be in [0, 1) for a driven wheel, got {slip}")
     if not load > 0:
         raise ValueError(f"load must be positive [N], got {load}")
-    return _scenes.wheel_test(sp, radius=params["radius"], width=params["width"], load=load,
-                              slip=slip, speed=params["speed"], spacing=params["spacing"],
-                              travel=params["travel"], depth=params["depth"],
-                              cfl=params["cfl"], ramp=_ramp(params),
-                              dtype=jnp.float32 if params["float32"] else jnp.float64)
+    kw = dict(radius=params["radius"], width=params["width"], load=load, slip=slip,
+              speed=params["speed"], spacing=params["spacing"], travel=params["travel"],
+              depth=params["depth"], cfl=params["cfl"], ramp=_ramp(params),
+              dtype=jnp.float32 if params["float32"] else jnp.float64)
+    if params.get("dim", 2) == 3:
+        return _scenes.wheel_test_3d(sp, breadth=params["breadth"], symmetry=True, **kw)
+    return _scenes.wheel_test(sp, **kw)
 
 
 def _ramp(params) -> float:
@@ -240,6 +290,7 @@ def _finish_wheel(scene, state, series, params, wall_s, path, batch=1) -> WheelR
                    batch=int(batch))
     run = WheelRun(summary, {k: np.asarray(res.series[k]) for k in _SERIES}, snaps, params,
                    float(radius), float(params["spacing"]))
+    _read_outs(run)
     if path is not None:
         _save(path, run)
     return run
@@ -247,24 +298,29 @@ def _finish_wheel(scene, state, series, params, wall_s, path, batch=1) -> WheelR
 
 def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
               spacing: float = 0.02, speed: float = 0.5, travel: float = 0.8,
-              depth: float = 0.4, cfl: float = 0.2, radius: float = 0.4154,
+              depth: float | None = None, cfl: float = 0.2, radius: float = 0.4154,
               width: float = 0.285, frames: int = 40, snapshots: int = 8,
               float32: bool = False, ramp: float | None = None, cache_dir: str | None = None,
-              progress: bool = False) -> WheelRun:
-    """Run (or load from `cache_dir`) one single-wheel test; see `wheel_test` for the scene.
+              progress: bool = False, dim: int = 2, breadth: float | None = None) -> WheelRun:
+    """Run (or load from `cache_dir`) one single-wheel test; see `wheel_test` (2D) and
+    `wheel_test_3d` (3D) for the scene.
 
     `soil`: a preset name of `SPH_SOILS` or an `SPHSoil`; `load` [N], `slip` [-] (eq. 2),
-    `spacing` dx [m], `speed` [m/s], `travel` [m], `depth` [m], `cfl` [-], `radius`, `width`
-    [m]; `frames` output frames, of which the last `snapshots` are kept (and averaged for the
-    contact angles). float64 unless `float32`. `ramp` [s]: the time over which ω (and with it
-    the forward speed) rises from 0 to its target after settling (None: the scene default
+    `spacing` dx [m], `speed` [m/s], `travel` [m], `depth` [m] (default `WHEEL_BIN_DEPTH`:
+    0.4 in 2D, the paper's 0.3 in 3D), `cfl` [-], `radius`, `width` [m]; `frames` output
+    frames, of which the last `snapshots` are kept (and averaged for the contact angles).
+    float64 unless `float32`. `ramp` [s]: the time over which ω (and with it the forward
+    speed) rises from 0 to its target after settling (None: the scene default
     `WHEEL_RAMP_S`, 0.15 s; the paper ramps ω "over a designated period" it does not state).
+    `dim`: 2 (plane strain) or 3 (half the bin, `breadth` [m] across in all, default the
+    paper's 0.57, against a symmetry plane at the wheel's mid-plane; forces of the whole
+    wheel).
     """
     name, sp = _soil_of(soil)
     if ramp is not None and not ramp > 0:
         raise ValueError(f"ramp must be positive [s], got {ramp}")
     params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius,
-                           width, frames, snapshots, float32, ramp)
+                           width, frames, snapshots, float32, ramp, dim, breadth)
     path = _cache_path(cache_dir, "wheel", params)
     if path is not None and os.path.exists(path):
         return _load(path, params)
@@ -279,11 +335,12 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
 
 
 def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float = 0.02,
-               speed: float = 0.5, travel: float = 0.8, depth: float = 0.4, cfl: float = 0.2,
-               radius: float = 0.4154, width: float = 0.285, frames: int = 40,
-               snapshots: int = 8, float32: bool = False, ramp: float | None = None,
-               cache_dir: str | None = None, progress: bool = False,
-               batch: bool | None = None) -> list:
+               speed: float = 0.5, travel: float = 0.8, depth: float | None = None,
+               cfl: float = 0.2, radius: float = 0.4154, width: float = 0.285,
+               frames: int = 40, snapshots: int = 8, float32: bool = False,
+               ramp: float | None = None, cache_dir: str | None = None,
+               progress: bool = False, batch: bool | None = None, dim: int = 2,
+               breadth: float | None = None) -> list:
     """Several single-wheel tests, `conditions` a sequence of (load [N], slip [-]); the other
     arguments as `wheel_run`. Returns the `WheelRun`s in the order of `conditions`.
 
@@ -304,7 +361,7 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
     runs, todo = [None] * len(conditions), []
     for i, (load, slip) in enumerate(conditions):
         params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl,
-                               radius, width, frames, snapshots, float32, ramp)
+                               radius, width, frames, snapshots, float32, ramp, dim, breadth)
         path = _cache_path(cache_dir, "wheel", params)
         if path is not None and os.path.exists(path):
             runs[i] = _load(path, params)
@@ -368,7 +425,15 @@ def _load(path, params) -> WheelRun:
                    torque_Nm=mean["torque"], vertical_force_N=mean["vertical_force"],
                    steady=steady, steady_from_s=steady_from)
     summary.update(zip(("theta_f_deg", "theta_m_deg", "theta_r_deg"), run.angles()))
+    _read_outs(run)
     return run
+
+
+def _read_outs(run: WheelRun) -> None:
+    """Add the rut read-outs of the last snapshot (`WheelRun.rut`) to the run's summary."""
+    if run.snapshots:
+        rut = run.rut()
+        run.summary.update(rut_depth_m=rut["rut_depth_m"], berm_height_m=rut["berm_height_m"])
 
 
 def plate_run(soil="clay-w20", *, plate_width: float = 0.1, spacing: float = 0.01,

@@ -176,40 +176,67 @@ def _box(lo, hi, dx):
     return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
 
 
-def _walls_3d(length, breadth, depth, dx, layers):
-    """Dummy wall particles of a 3D box [0, length] × [0, breadth] × [0, depth]: a floor
-    under the box and its wall frame, and four side walls of `layers` rows to `depth`."""
+def _walls_3d(length, y_lo, y_hi, depth, dx, layers, side_lo=True):
+    """Dummy wall particles of a 3D box [0, length] × [y_lo, y_hi] × [0, depth]: a floor
+    under the box and its wall frame, and side walls of `layers` rows to `depth` (none at
+    y = y_lo without `side_lo`: a symmetry plane there, the floor and end walls stop at it)."""
     t = layers * dx
-    parts = [_box((-t, -t, -t), (length + t, breadth + t, 0.0), dx),              # floor
-             _box((-t, -t, 0.0), (0.0, breadth + t, depth), dx),                  # x = 0
-             _box((length, -t, 0.0), (length + t, breadth + t, depth), dx),       # x = L
-             _box((0.0, -t, 0.0), (length, 0.0, depth), dx),                      # y = 0
-             _box((0.0, breadth, 0.0), (length, breadth + t, depth), dx)]         # y = B
+    lo = y_lo - t if side_lo else y_lo
+    parts = [_box((-t, lo, -t), (length + t, y_hi + t, 0.0), dx),                 # floor
+             _box((-t, lo, 0.0), (0.0, y_hi + t, depth), dx),                     # x = 0
+             _box((length, lo, 0.0), (length + t, y_hi + t, depth), dx),          # x = L
+             _box((0.0, y_hi, 0.0), (length, y_hi + t, depth), dx)]               # y = y_hi
+    if side_lo:
+        parts.append(_box((0.0, y_lo - t, 0.0), (length, y_lo, depth), dx))      # y = y_lo
     return np.concatenate(parts)
 
 
-def geostatic_bin_3d(soil: SPHSoil, *, length=0.2, breadth=0.2, depth=0.15, spacing=0.01,
-                     flow_stress_ratio=1.0, dtype=jnp.float64, wall_layers=3, cfl=0.2,
-                     **config):
-    """Soil at rest in a 3D box (floor and four side walls), geostatic initial stress
-    (σxx = σyy = K0 σzz, K0 = ν/(1 − ν)); sizes rounded to whole rows of `spacing`. The 3D
-    solver (`Config.dim = 3`) with the Abaqus cone of `cone_of(soil, flow_stress_ratio)`."""
-    length, breadth, depth = (whole_rows(e, spacing) for e in (length, breadth, depth))
-    soil_x = _box((0.0, 0.0, 0.0), (length, breadth, depth), spacing)
-    wall_x = _walls_3d(length, breadth, depth + 2 * spacing, spacing, wall_layers)
-    pad = (wall_layers + 4) * spacing
-    cfg = _config(soil, dim=3, flow_stress_ratio=float(flow_stress_ratio), spacing=spacing,
-                  dt=time_step(soil, spacing, cfl=cfl), n_soil=len(soil_x), n_wall=len(wall_x),
-                  domain=(-pad, length + pad, -pad, breadth + pad, -pad, depth + pad), **config)
-    x_all = np.concatenate([soil_x, wall_x])
+def _geostatic_stress_3d(z, surface, soil: SPHSoil):
+    """(σxx, σyy, σzz, σxy, σxz, σyz) [Pa] at rest: σzz = −ρ g (surface − z), σxx = σyy =
+    K0 σzz with K0 = ν/(1 − ν)."""
     nu = float(soil.poisson)
-    szz = -float(soil.density) * 9.81 * np.maximum(depth - x_all[:, 2], 0.0)
+    szz = -float(soil.density) * 9.81 * np.maximum(surface - z, 0.0)
     zero = np.zeros_like(szz)
     k0 = nu / (1 - nu)
-    sigma = np.stack([k0 * szz, k0 * szz, szz, zero, zero, zero], axis=1)
-    state = _initial_state(x_all, sigma, soil, cfg, _no_body(dtype, 3), dtype)
+    return np.stack([k0 * szz, k0 * szz, szz, zero, zero, zero], axis=1)
+
+
+def _bin_3d(soil, length, half_breadth, depth, spacing, wall_layers, symmetry, headroom,
+            body, dt, dtype, config):
+    """Soil box [0, length] × [−half_breadth, half_breadth] × [0, depth] [m] in its walls,
+    geostatic: the whole box, or with `symmetry` its half y ≥ 0 against the symmetry plane
+    y = 0 (`Config.symmetry`; the neighbour grid covers the mirror half). Returns (cfg,
+    state)."""
+    y_lo = 0.0 if symmetry else -half_breadth
+    soil_x = _box((0.0, y_lo, 0.0), (length, half_breadth, depth), spacing)
+    wall_x = _walls_3d(length, y_lo, half_breadth, depth + 2 * spacing, spacing, wall_layers,
+                       side_lo=not symmetry)
+    pad = (wall_layers + 4) * spacing
+    cfg = _config(soil, dim=3, symmetry=bool(symmetry), spacing=spacing, dt=dt,
+                  n_soil=len(soil_x), n_wall=len(wall_x),
+                  domain=(-pad, length + pad, -half_breadth - pad, half_breadth + pad, -pad,
+                          depth + headroom + pad), **config)
+    x_all = np.concatenate([soil_x, wall_x])
+    sigma = _geostatic_stress_3d(x_all[:, 2], depth, soil)
+    return cfg, _initial_state(x_all, sigma, soil, cfg, body, dtype)
+
+
+def geostatic_bin_3d(soil: SPHSoil, *, length=0.2, breadth=0.2, depth=0.15, spacing=0.01,
+                     symmetry=False, dtype=jnp.float64, wall_layers=3,
+                     cfl=0.2, **config):
+    """Soil at rest in a 3D box (floor and four side walls) of `length` × `breadth` ×
+    `depth` [m], centred on y = 0, geostatic initial stress (σxx = σyy = K0 σzz, K0 =
+    ν/(1 − ν)); sizes rounded to whole rows of `spacing` (the breadth to an even number).
+    With `symmetry` only the half y ≥ 0 is simulated, against the symmetry plane y = 0. The
+    3D solver (`Config.dim = 3`) with the Abaqus cone of `cone_of(soil)`."""
+    length, depth = whole_rows(length, spacing), whole_rows(depth, spacing)
+    half = whole_rows(0.5 * breadth, spacing)
+    cfg, state = _bin_3d(soil, length, half, depth, spacing, wall_layers, symmetry, 0.0,
+                         _no_body(dtype, 3), time_step(soil, spacing, cfl=cfl), dtype,
+                         config)
     return Scene(cfg, state, _cast_soil(soil, dtype),
-                 {"kind": "geostatic", "length": length, "breadth": breadth, "depth": depth})
+                 {"kind": "geostatic", "length": length, "breadth": 2 * half, "depth": depth,
+                  "symmetry": bool(symmetry)})
 
 
 def column_collapse(soil: SPHSoil, *, length=0.2, height=0.1, floor=0.6, spacing=0.005,
@@ -264,6 +291,8 @@ def plate_test(soil: SPHSoil, *, plate_width=0.1, rate=0.05, max_sinkage=0.05, s
 
 WHEEL_SETTLE_S = 0.15   # wheel test: settling before the drive [s]
 WHEEL_RAMP_S = 0.15     # ω ramp [s]
+WHEEL_BIN_BREADTH = 0.57  # 3D wheel test: the soil bin's breadth [m] (the paper's 570 mm box)
+WHEEL_BIN_DEPTH = {2: 0.4, 3: 0.3}  # soil bin depth [m]: 2D; 3D the paper's 300 mm box
 
 
 def wheel_test(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0.2,
@@ -309,49 +338,42 @@ def wheel_test(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0
 
 
 def wheel_test_3d(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0.2,
-                  speed=0.5, spacing=0.02, travel=0.8, depth=0.3, side=None,
-                  settle=WHEEL_SETTLE_S, ramp=WHEEL_RAMP_S, flow_stress_ratio=1.0,
+                  speed=0.5, spacing=0.02, travel=0.8, depth=WHEEL_BIN_DEPTH[3],
+                  breadth=WHEEL_BIN_BREADTH, symmetry=False,
+                  settle=WHEEL_SETTLE_S, ramp=WHEEL_RAMP_S,
                   dtype=jnp.float64, wall_layers=3, cfl=0.2, **config):
-    """Single-wheel test in 3D, full width (no symmetry plane yet): a rigid cylinder of
-    `radius` and `width` [m] with flat sides (sharp tread edge) under `load` [N], axis along y
-    at the bin's mid-breadth, driven as `wheel_test` (ω ramped after settling, v = rω(1 − s)).
-    Bin breadth: the width plus `side` [m] of soil on each side (default one width), depth
-    `depth`, length as in 2D. No artificial stress (not built in 3D yet). Forces in N."""
+    """Single-wheel test in 3D: a rigid cylinder of `radius` and `width` [m] with flat sides
+    (sharp tread edge) under `load` [N], axis along y through y = 0 (the wheel's mid-plane),
+    driven as `wheel_test` (ω ramped after settling, v = rω(1 − s), eq. 2). Bin: `breadth`
+    [m] across, centred on the mid-plane (default the paper's 570 mm; its half rounded to
+    whole rows, at least the wheel's half width and two rows), `depth` deep (default the
+    paper's 300 mm), length as in 2D. With `symmetry` only the half
+    y ≥ 0 is simulated against a free-slip symmetry plane at the mid-plane: half the
+    particles, the same forces (`Body.force` and `moment` are the whole wheel's, N and N·m,
+    either way). No artificial stress (not built in 3D yet)."""
     depth = whole_rows(depth, spacing)
-    side = width if side is None else side
-    breadth = whole_rows(width + 2 * side, spacing)
+    half = whole_rows(max(0.5 * breadth, 0.5 * width + 2 * spacing), spacing)
     x_start = radius + 0.1
     length = whole_rows(x_start + travel + speed * ramp + 2.5 * radius, spacing)
-    soil_x = _box((0.0, 0.0, 0.0), (length, breadth, depth), spacing)
-    wall_x = _walls_3d(length, breadth, depth + 2 * spacing, spacing, wall_layers)
-    pad = (wall_layers + 4) * spacing
     omega_target = speed / (radius * (1.0 - slip))
     rim_speed = speed / (1.0 - max(slip, 0.5))
-    cfg_kwargs = dict(body="wheel", body_size=(radius, 0.5 * width))
-    cfg_kwargs.update(config)
-    cfg = _config(soil, dim=3, flow_stress_ratio=float(flow_stress_ratio), spacing=spacing,
-                  dt=time_step(soil, spacing, cfl=cfl, speed=speed + rim_speed),
-                  n_soil=len(soil_x), n_wall=len(wall_x),
-                  domain=(-pad, length + pad, -pad, breadth + pad, -pad,
-                          depth + 2 * radius + pad), **cfg_kwargs)
     z = jnp.zeros((), dtype)
-    body = Body(centre=jnp.array([x_start, 0.5 * breadth, depth + radius + 0.5 * spacing],
-                                 dtype),
+    body = Body(centre=jnp.array([x_start, 0.0, depth + radius + 0.5 * spacing], dtype),
                 velocity=jnp.zeros(3, dtype), omega=z, load=z + load, mass=z + load / 9.81,
                 damping=z + 40.0, slip=z + slip, omega_target=z + omega_target, rate=z,
                 t_start=z + settle, t_ramp=z + ramp, force=jnp.zeros(3, dtype), moment=z)
-    x_all = np.concatenate([soil_x, wall_x])
-    nu = float(soil.poisson)
-    szz = -float(soil.density) * 9.81 * np.maximum(depth - x_all[:, 2], 0.0)
-    zero = np.zeros_like(szz)
-    k0 = nu / (1 - nu)
-    sigma = np.stack([k0 * szz, k0 * szz, szz, zero, zero, zero], axis=1)
-    state = _initial_state(x_all, sigma, soil, cfg, body, dtype)
+    cfg_kwargs = dict(body="wheel", body_size=(radius, 0.5 * width))
+    cfg_kwargs.update(config)
+    cfg, state = _bin_3d(soil, length, half, depth, spacing, wall_layers, symmetry,
+                         2 * radius, body,
+                         time_step(soil, spacing, cfl=cfl, speed=speed + rim_speed), dtype,
+                         cfg_kwargs)
     duration = settle + ramp + travel / speed
     return Scene(cfg, state, _cast_soil(soil, dtype),
                  {"kind": "wheel", "dim": 3, "radius": radius, "width": width, "load": load,
-                  "slip": slip, "speed": speed, "surface": depth, "breadth": breadth,
-                  "settle": settle, "ramp": ramp, "duration": duration})
+                  "slip": slip, "speed": speed, "surface": depth, "breadth": 2 * half,
+                  "symmetry": bool(symmetry), "settle": settle, "ramp": ramp,
+                  "duration": duration})
 
 
 def _progress(done, total, t0, label):

@@ -15,6 +15,9 @@ Int. J. Numer. Anal. Meth. Geomech. 32:1537–1570.
   soil next to them with the hydrostatic correction (Adami et al. 2012), velocity zero.
 - Rigid body (wheel: circle; plate: box) by a penalty contact on the signed distance, with
   Coulomb friction capped at the sticking force; forces per unit width (plane strain).
+- 3D (`Config.dim = 3`): the same scheme with 6 stress components and the paper's Abaqus cone;
+  optionally a free-slip symmetry plane y = 0 (`Config.symmetry`: mirror images of all
+  particles join the neighbour sums; the wheel's forces are those of the whole wheel).
 - Symplectic Euler in `lax.scan` (velocity kicked with σⁿ; stress, density and positions
   advanced with vⁿ⁺¹); neighbour list rebuilt every `rebuild_every` steps under
   `stop_gradient`, fixed capacity, overflow reported as a flag.
@@ -85,8 +88,8 @@ class Config:
     v_max: float = 20.0                # runaway velocity [m/s]
     cap: bool = False                  # compaction cap (SPHSoil.cap_pressure > 0)
     dim: int = 2                       # 2: plane strain (x, z); 3: (x, y, z), z vertical
-    flow_stress_ratio: float = 1.0     # 3D cone's Kt (paper eq. 18; 1: circular); see
-                                       # `cone_of`
+    symmetry: bool = False             # 3D: free-slip symmetry plane y = 0 (the particles
+                                       # have y ≥ 0; their mirror images join every sum)
 
     def __post_init__(self):
         if self.dim not in (2, 3):
@@ -98,6 +101,8 @@ class Config:
                               or self.art_stress > 0):
             raise ValueError("the 3D solver has no plate, compaction cap or artificial stress "
                              "yet: body='none' or 'wheel', cap=False, art_stress=0")
+        if self.symmetry and self.dim != 3:
+            raise ValueError("the symmetry plane y = 0 is a 3D boundary (Config.dim = 3)")
 
     @property
     def h(self):
@@ -110,6 +115,12 @@ class Config:
     @property
     def n(self):
         return self.n_soil + self.n_wall
+
+    @property
+    def n_table(self):
+        """Rows of the neighbour tables (`_table`): the particles, and with `symmetry` their
+        mirror images after them; a neighbour index equal to it means none."""
+        return self.n * (2 if self.symmetry else 1)
 
     @property
     def grid(self):
@@ -218,13 +229,18 @@ def lattice_grad_scale(h_ratio: float, dim: int = 2) -> float:
 
 
 def build_neighbours(x, cfg: Config):
-    """Neighbour indices (N, K) within `cfg.cutoff` (N = none) and an overflow flag.
+    """Neighbour indices (N, K) within `cfg.cutoff` (`cfg.n_table` = none) and an overflow
+    flag.
 
     Cell list on a fixed grid over `cfg.domain` (cells of size cutoff): particles sorted by
     cell, each particle scans the 3×3 (3D: 3×3×3) block of cells, up to `cell_capacity`
-    particles each.
+    particles each. With `cfg.symmetry` the candidates include the mirror images (x, −y, z)
+    of all particles, as indices N … 2N − 1 (the domain's y range covers them).
     """
     x = jax.lax.stop_gradient(x)
+    nq = x.shape[0]                        # the particles whose neighbours are listed
+    if cfg.symmetry:
+        x = jnp.concatenate([x, x * jnp.array([1.0, -1.0, 1.0], x.dtype)])
     n = x.shape[0]
     dims = cfg.grid
     c = cfg.cutoff
@@ -244,18 +260,18 @@ def build_neighbours(x, cfg: Config):
     start = jnp.searchsorted(sorted_cell, ids, side="left")
     in_cell = jnp.searchsorted(sorted_cell, ids, side="right") - start
     offsets = np.array(list(itertools.product(range(-1, 2), repeat=len(dims))))   # (3^d, d)
-    nb = [ci[a][:, None] + offsets[:, a][None] for a in range(len(dims))]
+    nb = [ci[a][:nq, None] + offsets[:, a][None] for a in range(len(dims))]
     inside = functools.reduce(jnp.logical_and, [(i >= 0) & (i < m) for i, m in zip(nb, dims)])
     ncell = jnp.where(inside, flat(nb), 0)
     slot = jnp.arange(cfg.cell_capacity)
     cand_pos = start[ncell][..., None] + slot                          # (N, 3^d, S)
     cand_ok = inside[..., None] & (slot < in_cell[ncell][..., None])
-    cand = jnp.where(cand_ok, order[jnp.clip(cand_pos, 0, n - 1)], n).reshape(n, -1)
+    cand = jnp.where(cand_ok, order[jnp.clip(cand_pos, 0, n - 1)], n).reshape(nq, -1)
     d2 = None
     for a in range(len(dims)):
-        ca = _pad(x[:, a], 1e9)[cand] - x[:, a:a + 1]
+        ca = _pad(x[:, a], 1e9)[cand] - x[:nq, a:a + 1]
         d2 = ca * ca if d2 is None else d2 + ca * ca
-    ok = (cand < n) & (cand != jnp.arange(n)[:, None]) & (d2 <= c * c)
+    ok = (cand < n) & (cand != jnp.arange(nq)[:, None]) & (d2 <= c * c)
     # compact each row: column k takes the candidate where the running count of valid ones
     # reaches k + 1. The count is a scan over the candidate columns and the column is found
     # by binary search, both in a (candidates, N) layout: `jnp.cumsum` along a row (XLA:
@@ -506,6 +522,9 @@ def _contact(x, v, mass, body: Body, soil: SPHSoil, cfg: Config, active, acc_oth
     lever = rel - (d[:, None] * normal)
     zi = cfg.dim - 1  # vertical axis
     moment = -jnp.sum(lever[:, 0] * f[:, zi] - lever[:, zi] * f[:, 0])
+    if cfg.symmetry:  # the mirror half of the soil pushes the same, the lateral forces cancel
+        force_on_body = 2.0 * force_on_body * jnp.array([1.0, 0.0, 1.0], f.dtype)
+        moment = 2.0 * moment
     return f, force_on_body, moment
 
 
@@ -674,10 +693,29 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
 
 #: the stress component k of the tensor entry (a, b) in the 3D layout
 _VOIGT = ((0, 3, 4), (3, 1, 5), (4, 5, 2))
+#: signs of the mirror image across the symmetry plane y = 0: vectors (x, y, z) and the
+#: stress components (xx, yy, zz, xy, xz, yz) (those with one y index change sign)
+_MIRROR_X = (1.0, -1.0, 1.0)
+_MIRROR_S = (1.0, 1.0, 1.0, -1.0, 1.0, -1.0)
 
 
-def cone_of(soil: SPHSoil, flow_stress_ratio):
-    """The 3D Abaqus cone (β, Kt, σ0) whose strength in non-dilatant plane-strain flow is the
+def _table(f, cfg: Config, sign=1.0, fill=0.0):
+    """The per-particle field `f` (N,) as a neighbour table, rows indexed by the neighbour
+    list: the particles, with `cfg.symmetry` their mirror images (`sign` · f) after them, and
+    one `fill` row for "no neighbour" (index `cfg.n_table`)."""
+    parts = [f, sign * f] if cfg.symmetry else [f]
+    return jnp.concatenate(parts + [jnp.full((1,), fill, f.dtype)])
+
+
+def _source(nbr, cfg: Config):
+    """The particle a neighbour index stands for (a mirror image's original; `cfg.n` for
+    "none", which is never a soil particle)."""
+    return jnp.where(nbr >= cfg.n, nbr - cfg.n, nbr) if cfg.symmetry else nbr
+
+
+def cone_of(soil: SPHSoil, flow_stress_ratio=None):
+    """The 3D Abaqus cone (β, Kt, σ0), Kt = `flow_stress_ratio` (default the soil's,
+    `SPHSoil.flow_stress_ratio`), whose strength in non-dilatant plane-strain flow is the
     soil's Mohr–Coulomb c, φ (`SPHSoil.c`, `.phi` are that strength; the inverse of
     `diffterra.soil.abaqus_plane_strain_mohr_coulomb`): with J3 = 0 the cone reads
     √J2 = A p + B, A = 2 tan β / (√3 (1 + 1/Kt)), B = 2 d / (√3 (1 + 1/Kt)), and
@@ -685,7 +723,7 @@ def cone_of(soil: SPHSoil, flow_stress_ratio):
     paper's presets the cone is Table 2's (eqs. 21–23) when Kt is the paper's."""
     from ..soil import AbaqusDruckerPrager
 
-    k = flow_stress_ratio
+    k = soil.flow_stress_ratio if flow_stress_ratio is None else flow_stress_ratio
     factor = 0.5 * math.sqrt(3.0) * (1.0 + 1.0 / k)
     tan_b = factor * jnp.sin(soil.phi)
     d = factor * soil.c * jnp.cos(soil.phi)
@@ -709,17 +747,18 @@ def _stress_forces_3d(state: State, soil: SPHSoil, cfg: Config):
     fields = ([x[:, a] for a in range(3)] + [rho] + [v[:, a] for a in range(3)]
               + [sigma[:, k] for k in range(6)])
     fills = [1e9, 1e9, 1e9, 1.0] + [0.0] * 9
-    nb = [_pad(f, fill)[nbr] for f, fill in zip(fields, fills)]
+    nb = [_table(f, cfg, sign, fill)[nbr]
+          for f, fill, sign in zip(fields, fills, _MIRROR_X + (1.0,) + _MIRROR_X + _MIRROR_S)]
     dxa = [x[:, a][:, None] - nb[a] for a in range(3)]            # x_ij components (N, K)
     r2 = dxa[0] * dxa[0] + dxa[1] * dxa[1] + dxa[2] * dxa[2]
-    valid = nbr < n
+    valid = nbr < cfg.n_table
     w, fgrad = _kernel(r2, h, 3)
     w = jnp.where(valid, w, 0.0)
     fgrad = jnp.where(valid, fgrad, 0.0) * cfg.grad_scale
     g = [fgrad * d for d in dxa]                                   # ∇_i W_ij (renormalised)
     rj = nb[3]
     # walls: extrapolated stress with the hydrostatic correction (Adami et al. 2012)
-    wb = jnp.where(nbr < ns, w, 0.0)
+    wb = jnp.where(_source(nbr, cfg) < ns, w, 0.0)
     wsum = jnp.sum(wb, axis=1)
     hyd = rj * grav * dxa[2]
     wall_sigma = []
@@ -746,8 +785,8 @@ def _stress_forces_3d(state: State, soil: SPHSoil, cfg: Config):
 
 def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
     """One symplectic-Euler step in 3D (soil and walls, no body): Jaumann stress rate,
-    isotropic elasticity and the return onto the Abaqus cone `cone_of(soil,
-    cfg.flow_stress_ratio)` (`return_map_3d`)."""
+    isotropic elasticity and the return onto the Abaqus cone `cone_of(soil)` (the
+    soil's Kt, `SPHSoil.flow_stress_ratio`; `return_map_3d`)."""
     ns, n = cfg.n_soil, cfg.n
     dt = cfg.dt
     mass = soil.density * cfg.spacing**3
@@ -759,8 +798,8 @@ def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
         acc = acc + f_contact / mass
         body = _wheel_update(body, cfg, state.t + dt, force, moment)
     new_v = jnp.where(soil_mask[:, None], v + dt * acc, 0.0)
-    dv = [jnp.where(valid, _pad(new_v[:, a])[state.nbr] - new_v[:, a][:, None], 0.0)
-          for a in range(3)]                                        # v_j − v_i
+    dv = [jnp.where(valid, _table(new_v[:, a], cfg, _MIRROR_X[a])[state.nbr]
+                    - new_v[:, a][:, None], 0.0) for a in range(3)]  # v_j − v_i
     drho = -mass * jnp.sum(dv[0] * g[0] + dv[1] * g[1] + dv[2] * g[2], axis=1)
     vg = [(mass / rj) * gb for gb in g]
     grad_v = [[jnp.sum(dv[a] * vg[b], axis=1) for b in range(3)] for a in range(3)]  # L_ab
@@ -777,11 +816,15 @@ def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
         2 * shear * strain[a][b] + (lam * tr if a == b else 0.0)
         + sum(spin[a][k] * sig[k][b] - sig[a][k] * spin[k][b] for k in range(3))
         for a, b in pairs], axis=1)
-    cone = cone_of(soil, cfg.flow_stress_ratio)
+    cone = cone_of(soil)
     trial = state.sigma + dt * rate
     new_sigma = return_map_3d(trial, cone.beta, cone.flow_stress_ratio, cone.yield_stress)
     new_sigma = jnp.where(soil_mask[:, None], new_sigma, wall_sigma)
     new_x = jnp.where(soil_mask[:, None], state.x + dt * new_v, state.x)
+    if cfg.symmetry:  # a particle that crosses the plane comes back as its mirror image
+        crossed = new_x[:, 1] < 0.0
+        new_x = new_x.at[:, 1].set(jnp.where(crossed, -new_x[:, 1], new_x[:, 1]))
+        new_v = new_v.at[:, 1].set(jnp.where(crossed, -new_v[:, 1], new_v[:, 1]))
     new_rho = jnp.where(soil_mask, state.rho + dt * drho, soil.density)
     return _flagged(state, cfg, new_x, new_v, new_sigma, new_rho, body, state.p_cap)
 
