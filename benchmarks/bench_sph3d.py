@@ -1,68 +1,121 @@
-"""Throughput of the 3D SPH soil step (`Config.dim = 3`): particle-steps per second of a
-geostatic bin, against the 2D bin of the same spacing, in float64 and float32, h/dx 1.3 and
-1.2. The 3D bin is half the paper's soil box across its width (length × 285 mm × 300 mm),
-at a reduced length (`--length`, default 0.6 m; the paper's 2 m at 20 mm is ~21k soil
-particles). No wheel yet: the 3D rigid body, symmetry plane and wheel scene are the next
-steps of the 3D issue; this row bounds what a 3D wheel step can cost at least.
+"""Throughput of the 3D SPH step (`Config.dim = 3`): particle-steps per second of a
+geostatic bin (full breadth, no body) and of the 3D wheel scene (`wheel_test_3d`: half of the
+paper's 570 mm × 300 mm bin against the symmetry plane, the wheel resting on the soil), in
+float64 and float32, against the 2D bin of the same spacing; optionally against another
+checkout measured in the same run.
 
-    python benchmarks/bench_sph3d.py [--length 0.6] [--spacing 0.02] [--out FILE.md]
+    python benchmarks/bench_sph3d.py [--spacing 0.02] [--steps 100] [--baseline PATH]
+                                     [--out benchmarks/results/sph3d.md]
+
+Each case runs in its own process with the tree's `diffterra` on the path (compilation
+excluded: one warm-up call, then the best of 2 timed calls of `--steps` steps). The wheel
+rows' scene is the default 3D wheel test with no travel (bin 1.63 m long: start, 2.5 radii
+ahead): the same per-step work as a run's, contact included.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
-import time
-
-import jax
-
-jax.config.update("jax_enable_x64", True)
-
-import jax.numpy as jnp  # noqa: E402
-from _report import write_report  # noqa: E402
-from bench_sph import throughput  # noqa: E402
-
-from diffterra import sph  # noqa: E402
+import subprocess
+import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-CLAY = sph.SPH_SOILS["clay-w20"]
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+
+from _report import commit_of, write_report  # noqa: E402
+
+CASE = r'''
+import json, sys, time
+import jax
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp
+from diffterra import sph
+kind, dtype, h_ratio, spacing, steps = (sys.argv[1], sys.argv[2], float(sys.argv[3]),
+                                        float(sys.argv[4]), int(sys.argv[5]))
+dtype = {"float64": jnp.float64, "float32": jnp.float32}[dtype]
+clay = sph.SPH_SOILS["clay-w20"]
+if kind == "bin 3D":
+    sc = sph.geostatic_bin_3d(clay, length=0.6, breadth=0.285, depth=0.3, spacing=spacing,
+                              dtype=dtype, h_ratio=h_ratio)
+elif kind == "wheel 3D half":
+    sc = sph.wheel_test_3d(clay, load=5000.0, travel=0.0, spacing=spacing, symmetry=True,
+                           dtype=dtype, h_ratio=h_ratio)
+else:
+    sc = sph.geostatic_bin(clay, width=0.6, depth=0.3, spacing=spacing, dtype=dtype,
+                           h_ratio=h_ratio)
+state = sph.advance(sc.state, sc.soil, sc.cfg, steps)
+jax.block_until_ready(state.x)
+best = float("inf")
+for _ in range(2):
+    t0 = time.perf_counter()
+    out = sph.advance(state, sc.soil, sc.cfg, steps)
+    jax.block_until_ready(out.x)
+    best = min(best, time.perf_counter() - t0)
+print(json.dumps({"n": sc.cfg.n, "n_soil": sc.cfg.n_soil, "capacity": sc.cfg.capacity,
+                  "per_step": best / steps, "flags": int(out.flags)}))
+'''
+
+CASES = (("wheel 3D half", "float32", 1.3), ("wheel 3D half", "float64", 1.3),
+         ("bin 3D", "float32", 1.3), ("bin 3D", "float32", 1.2), ("bin 3D", "float64", 1.3),
+         ("bin 2D", "float64", 1.3))
+
+
+def measure(tree, case, spacing, steps):
+    env = dict(os.environ, PYTHONPATH=tree, DIFFTERRA_COMPILATION_CACHE="0")
+    out = subprocess.run([sys.executable, "-c", CASE, *map(str, case), str(spacing),
+                          str(steps)], capture_output=True, text=True, env=env, cwd=tree)
+    if out.returncode:
+        raise RuntimeError(f"{case} in {tree} failed:\n{out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--length", type=float, default=0.6, help="bin length [m]")
     ap.add_argument("--spacing", type=float, default=0.02, help="particle spacing [m]")
     ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--baseline", help="path of another checkout, measured in the same run")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "sph3d.md"))
     args = ap.parse_args(argv)
-    rows = []
-    for dtype in (jnp.float64, jnp.float32):
-        for h_ratio in (1.3, 1.2):
-            sc = sph.geostatic_bin_3d(CLAY, length=args.length, breadth=0.285, depth=0.3,
-                                      spacing=args.spacing, dtype=dtype,
-                                      h_ratio=h_ratio)
-            rate, per, flags = throughput(sc, args.steps)
-            rows.append(("3D", jnp.dtype(dtype).name, h_ratio, sc.cfg.n, sc.cfg.capacity, rate,
-                         per, flags))
-            print(rows[-1], flush=True)
-    sc2 = sph.geostatic_bin(CLAY, width=args.length, depth=0.3, spacing=args.spacing)
-    rate, per, flags = throughput(sc2, args.steps)
-    rows.append(("2D", "float64", 1.3, sc2.cfg.n, sc2.cfg.capacity, rate, per, flags))
-    lines = ["# 3D SPH soil step: throughput", "",
-             f"Generated by `python benchmarks/bench_sph3d.py --length {args.length} --spacing "
-             f"{args.spacing}` on {platform.machine()}, {os.cpu_count()} CPU cores, JAX "
-             f"{jax.__version__} on {jax.devices()[0].platform}, {time.strftime('%Y-%m-%d')}. "
-             f"Geostatic bin {args.length} m × 0.285 m × 0.3 m (3D; 2D: {args.length} m × "
-             f"0.3 m), walls included in the particle count; {args.steps} steps, best of 2, "
-             "after one warm-up call (compilation excluded).", "",
-             "| solver | dtype | h/dx | particles | neighbour capacity | particle-steps/s | "
-             "ms/step | flags |", "|---|---|---:|---:|---:|---:|---:|---:|"]
-    for d, dt, hr, n, cap, rate, per, flags in rows:
-        lines.append(f"| {d} | {dt} | {hr} | {n} | {cap} | {rate:.3e} | {1e3 * per:.1f} | "
-                     f"{flags} |")
-    lines += ["", "Issue target for the 3D wheel (this 2-core CPU): ≥ 5e5 particle-steps/s in "
-              "float32. These rows have no wheel contact, symmetry plane or artificial stress."]
+    trees = [("this tree", ROOT)] + ([("baseline", args.baseline)] if args.baseline else [])
+    rows = {}
+    for case in CASES:
+        for label, tree in trees:
+            rows[case, label] = measure(tree, case, args.spacing, args.steps)
+            print(case, label, rows[case, label], flush=True)
+    import jax
+
+    cmd = (f"python benchmarks/bench_sph3d.py --spacing {args.spacing} --steps {args.steps}"
+           + (f" --baseline {args.baseline}" if args.baseline else ""))
+    lines = ["# 3D SPH step: throughput", "",
+             f"Generated by `{cmd}` (this tree: commit {commit_of(ROOT)}"
+             + (f"; baseline: commit {commit_of(args.baseline)}" if args.baseline else "")
+             + f") on {platform.machine()}, {os.cpu_count()} CPU cores, JAX {jax.__version__} "
+             f"on CPU, {__import__('time').strftime('%Y-%m-%d')}. Particle-steps/s count all "
+             "particles (soil and walls); the soil column counts the soil only. Best of 2 "
+             f"calls of {args.steps} steps after a warm-up call (compilation excluded).", ""]
+    head = ("| scene | dtype | h/dx | particles (soil) | neighbour capacity | ms/step | "
+            "particle-steps/s | soil particle-steps/s | flags |")
+    sep = "|---|---|---:|---:|---:|---:|---:|---:|---:|"
+    if args.baseline:
+        head += " baseline ms/step | speed-up |"
+        sep += "---:|---:|"
+    lines += [head, sep]
+    for case in CASES:
+        r = rows[case, "this tree"]
+        line = (f"| {case[0]} | {case[1]} | {case[2]} | {r['n']} ({r['n_soil']}) | "
+                f"{r['capacity']} | {1e3 * r['per_step']:.1f} | {r['n'] / r['per_step']:.3e} | "
+                f"{r['n_soil'] / r['per_step']:.3e} | {r['flags']} |")
+        if args.baseline:
+            b = rows[case, "baseline"]
+            line += f" {1e3 * b['per_step']:.1f} | {b['per_step'] / r['per_step']:.2f} |"
+        lines.append(line)
+    lines += ["", "Issue target for the 3D wheel on this 2-core CPU: ≥ 5e5 particle-steps/s in "
+              "float32. The machine's timing noise is about ±30 %: a speed-up is believed "
+              "when it repeats. No artificial stress in 3D yet."]
     write_report(lines, args.out)
 
 

@@ -732,8 +732,10 @@ def cone_of(soil: SPHSoil, flow_stress_ratio=None):
 
 
 def _stress_forces_3d(state: State, soil: SPHSoil, cfg: Config):
-    """3D counterpart of `_stress_forces`: accelerations [m/s²], the walls' extrapolated
-    stress and the pair terms (structure of arrays: one (N, K) array per component)."""
+    """3D counterpart of `_stress_forces`: the soil particles' accelerations (n_soil, 3)
+    [m/s²], the walls' extrapolated stress (n_wall, 6) and the soil rows' pair terms
+    (structure of arrays: one (n_soil, K) array per component). Wall rows only gather what
+    the extrapolation needs (the soil's positions, densities and stresses)."""
     ns, n = cfg.n_soil, cfg.n
     h = cfg.h
     rho0 = soil.density
@@ -743,63 +745,77 @@ def _stress_forces_3d(state: State, soil: SPHSoil, cfg: Config):
     is_wall = jnp.arange(n) >= ns
     v = jnp.where(is_wall[:, None], 0.0, v)
     rho = jnp.where(is_wall, rho0, rho)
-    inv_i = 1.0 / (rho * rho)
-    fields = ([x[:, a] for a in range(3)] + [rho] + [v[:, a] for a in range(3)]
-              + [sigma[:, k] for k in range(6)])
-    fills = [1e9, 1e9, 1e9, 1.0] + [0.0] * 9
-    nb = [_table(f, cfg, sign, fill)[nbr]
-          for f, fill, sign in zip(fields, fills, _MIRROR_X + (1.0,) + _MIRROR_X + _MIRROR_S)]
-    dxa = [x[:, a][:, None] - nb[a] for a in range(3)]            # x_ij components (N, K)
-    r2 = dxa[0] * dxa[0] + dxa[1] * dxa[1] + dxa[2] * dxa[2]
-    valid = nbr < cfg.n_table
-    w, fgrad = _kernel(r2, h, 3)
-    w = jnp.where(valid, w, 0.0)
-    fgrad = jnp.where(valid, fgrad, 0.0) * cfg.grad_scale
-    g = [fgrad * d for d in dxa]                                   # ∇_i W_ij (renormalised)
-    rj = nb[3]
-    # walls: extrapolated stress with the hydrostatic correction (Adami et al. 2012)
-    wb = jnp.where(_source(nbr, cfg) < ns, w, 0.0)
+    tab_x = [_table(x[:, a], cfg, _MIRROR_X[a], 1e9) for a in range(3)]
+    tab_rho = _table(rho, cfg, 1.0, 1.0)
+    tab_s = [_table(sigma[:, k], cfg, _MIRROR_S[k]) for k in range(6)]
+
+    def kernel_terms(rows, nb_x):
+        d = [x[rows, a][:, None] - nb_x[a] for a in range(3)]       # x_ij components
+        r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+        return d, r2, _kernel(r2, h, 3)
+
+    # walls: stress extrapolated from the soil neighbours with the hydrostatic correction
+    # (Adami et al. 2012)
+    nbr_w = nbr[ns:]
+    walls = slice(ns, n)
+    dw, _, (ww, _) = kernel_terms(walls, [t[nbr_w] for t in tab_x])
+    wb = jnp.where(_source(nbr_w, cfg) < ns, ww, 0.0)
     wsum = jnp.sum(wb, axis=1)
-    hyd = rj * grav * dxa[2]
+    hyd = tab_rho[nbr_w] * grav * dw[2]
     wall_sigma = []
     for k in range(6):
-        sk = nb[7 + k] + (hyd if k < 3 else 0.0)
+        sk = tab_s[k][nbr_w] + (hyd if k < 3 else 0.0)
         ext = jnp.sum(wb * sk, axis=1) / jnp.maximum(wsum, 1e-30)
         wall_sigma.append(jnp.where(wsum > 0, ext, 0.0))
     wall_sigma = jnp.stack(wall_sigma, axis=1)
-    vij = [v[:, a][:, None] - nb[4 + a] for a in range(3)]
+
+    # soil: momentum
+    nbr_s = nbr[:ns]
+    soil_rows = slice(0, ns)
+    dxa, r2, (w, fgrad) = kernel_terms(soil_rows, [t[nbr_s] for t in tab_x])
+    valid = nbr_s < cfg.n_table
+    fgrad = jnp.where(valid, fgrad, 0.0) * cfg.grad_scale
+    g = [fgrad * d for d in dxa]                                   # ∇_i W_ij (renormalised)
+    rj = tab_rho[nbr_s]
+    vi = v[:ns]
+    vij = [vi[:, a][:, None] - _table(v[:, a], cfg, _MIRROR_X[a])[nbr_s] for a in range(3)]
     c_sound = jnp.sqrt(soil.E / rho0)
     vdotx = vij[0] * dxa[0] + vij[1] * dxa[1] + vij[2] * dxa[2]
     mu = h * vdotx / (r2 + 0.01 * h * h)
-    rho_bar = 0.5 * (rho[:, None] + rj)
+    rho_bar = 0.5 * (rho[:ns, None] + rj)
     pi = jnp.where(vdotx < 0,
                    (-cfg.visc_alpha * c_sound * mu + cfg.visc_beta * mu * mu) / rho_bar, 0.0)
+    inv_i = 1.0 / (rho[:ns] * rho[:ns])
     inv_j = 1.0 / (rj * rj)
-    a_k = [(sigma[:, k] * inv_i)[:, None] + nb[7 + k] * inv_j - (pi if k < 3 else 0.0)
-           for k in range(6)]
+    a_k = [(sigma[:ns, k] * inv_i)[:, None] + tab_s[k][nbr_s] * inv_j
+           - (pi if k < 3 else 0.0) for k in range(6)]
     acc = [mass * jnp.sum(sum(a_k[_VOIGT[a][b]] * g[b] for b in range(3)), axis=1)
            for a in range(3)]
     acc[2] = acc[2] - grav
-    return jnp.stack(acc, axis=1), wall_sigma, (v, valid, g, rj)
+    return jnp.stack(acc, axis=1), wall_sigma, (vi, valid, g, rj)
 
 
 def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
-    """One symplectic-Euler step in 3D (soil and walls, no body): Jaumann stress rate,
-    isotropic elasticity and the return onto the Abaqus cone `cone_of(soil)` (the
-    soil's Kt, `SPHSoil.flow_stress_ratio`; `return_map_3d`)."""
-    ns, n = cfg.n_soil, cfg.n
+    """One symplectic-Euler step in 3D (soil, walls and the wheel): Jaumann stress rate,
+    isotropic elasticity and the return onto the Abaqus cone `cone_of(soil)` (the soil's Kt,
+    `SPHSoil.flow_stress_ratio`; `return_map_3d`). The dynamics run over the soil rows only;
+    the walls take their extrapolated stress."""
+    ns = cfg.n_soil
     dt = cfg.dt
     mass = soil.density * cfg.spacing**3
-    soil_mask = jnp.arange(n) < ns
     acc, wall_sigma, (v, valid, g, rj) = _stress_forces_3d(state, soil, cfg)
+    x = state.x[:ns]
     body = state.body
     if cfg.body == "wheel":
-        f_contact, force, moment = _contact(state.x, v, mass, body, soil, cfg, soil_mask, acc)
+        f_contact, force, moment = _contact(x, v, mass, body, soil, cfg,
+                                            jnp.ones(ns, bool), acc)
         acc = acc + f_contact / mass
         body = _wheel_update(body, cfg, state.t + dt, force, moment)
-    new_v = jnp.where(soil_mask[:, None], v + dt * acc, 0.0)
-    dv = [jnp.where(valid, _table(new_v[:, a], cfg, _MIRROR_X[a])[state.nbr]
-                    - new_v[:, a][:, None], 0.0) for a in range(3)]  # v_j − v_i
+    new_v = v + dt * acc
+    nbr = state.nbr[:ns]
+    v_all = jnp.concatenate([new_v, jnp.zeros((cfg.n_wall, 3), new_v.dtype)])
+    dv = [jnp.where(valid, _table(v_all[:, a], cfg, _MIRROR_X[a])[nbr] - new_v[:, a][:, None],
+                    0.0) for a in range(3)]                         # v_j − v_i
     drho = -mass * jnp.sum(dv[0] * g[0] + dv[1] * g[1] + dv[2] * g[2], axis=1)
     vg = [(mass / rj) * gb for gb in g]
     grad_v = [[jnp.sum(dv[a] * vg[b], axis=1) for b in range(3)] for a in range(3)]  # L_ab
@@ -809,7 +825,8 @@ def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
     strain = [[0.5 * (grad_v[a][b] + grad_v[b][a]) for b in range(3)] for a in range(3)]
     spin = [[0.5 * (grad_v[a][b] - grad_v[b][a]) for b in range(3)] for a in range(3)]
     tr = strain[0][0] + strain[1][1] + strain[2][2]
-    sig = [[state.sigma[:, _VOIGT[a][b]] for b in range(3)] for a in range(3)]
+    sigma = state.sigma[:ns]
+    sig = [[sigma[:, _VOIGT[a][b]] for b in range(3)] for a in range(3)]
     pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
     # Jaumann: σ̇ = 2G ε̇ + λ tr(ε̇) I + W σ − σ W
     rate = jnp.stack([
@@ -817,16 +834,20 @@ def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
         + sum(spin[a][k] * sig[k][b] - sig[a][k] * spin[k][b] for k in range(3))
         for a, b in pairs], axis=1)
     cone = cone_of(soil)
-    trial = state.sigma + dt * rate
-    new_sigma = return_map_3d(trial, cone.beta, cone.flow_stress_ratio, cone.yield_stress)
-    new_sigma = jnp.where(soil_mask[:, None], new_sigma, wall_sigma)
-    new_x = jnp.where(soil_mask[:, None], state.x + dt * new_v, state.x)
+    new_sigma = return_map_3d(sigma + dt * rate, cone.beta, cone.flow_stress_ratio,
+                              cone.yield_stress)
+    new_x = x + dt * new_v
     if cfg.symmetry:  # a particle that crosses the plane comes back as its mirror image
         crossed = new_x[:, 1] < 0.0
         new_x = new_x.at[:, 1].set(jnp.where(crossed, -new_x[:, 1], new_x[:, 1]))
         new_v = new_v.at[:, 1].set(jnp.where(crossed, -new_v[:, 1], new_v[:, 1]))
-    new_rho = jnp.where(soil_mask, state.rho + dt * drho, soil.density)
-    return _flagged(state, cfg, new_x, new_v, new_sigma, new_rho, body, state.p_cap)
+    walls = slice(ns, cfg.n)
+    return _flagged(state, cfg, jnp.concatenate([new_x, state.x[walls]]),
+                    jnp.concatenate([new_v, jnp.zeros_like(state.v[walls])]),
+                    jnp.concatenate([new_sigma, wall_sigma]),
+                    jnp.concatenate([state.rho[:ns] + dt * drho,
+                                     jnp.full((cfg.n_wall,), soil.density, state.rho.dtype)]),
+                    body, state.p_cap)
 
 
 def _wheel_update(body: Body, cfg: Config, t, force, moment) -> Body:
