@@ -295,3 +295,31 @@ def test_rut_cross_section_reads_a_known_rut_and_berm():
         atol=1e-9)
     behind = sph.rut_cross_section(pts, (1.5, 0.0, level + r), r, level, dx, x_from=1.2)
     assert np.isnan(behind["rut_depth_m"])
+
+
+def test_3d_neighbour_list_with_mirror_images_matches_brute_force():
+    """The 3D cell list against the brute-force distances, with the symmetry plane: each
+    particle's neighbours are the particles and the mirror images (x, −y, z) (indices N + j)
+    within the cutoff, each once, compacted; a too small run capacity is flagged."""
+    sc = sph.geostatic_bin_3d(sph.SPH_SOILS["clay-w20"], length=0.08, breadth=0.1, depth=0.06,
+                              spacing=0.01, symmetry=True)
+    cfg = sc.cfg
+    rng = np.random.default_rng(4)
+    x = np.asarray(sc.state.x) + rng.uniform(-0.3, 0.3, size=sc.state.x.shape) * cfg.spacing
+    x[:, 1] = np.abs(x[:, 1])
+    nbr, overflow = sph.build_neighbours(jnp.asarray(x), cfg)
+    nbr = np.asarray(nbr)
+    assert not bool(overflow)
+    n = len(x)
+    both = np.concatenate([x, x * np.array([1.0, -1.0, 1.0])])
+    d2 = ((x[:, None] - both[None]) ** 2).sum(-1)
+    mirrored = 0
+    for i in range(n):
+        truth = set(np.flatnonzero((d2[i] <= cfg.cutoff**2) & (np.arange(2 * n) != i)))
+        got = nbr[i][nbr[i] < 2 * n]
+        assert len(got) == len(set(got)) and set(got) == truth
+        assert (nbr[i][len(truth):] == cfg.n_table).all()
+        mirrored += int((got >= n).sum())
+    assert mirrored > n                        # the plane's neighbours are in the lists
+    small = dataclasses.replace(cfg, cell_capacity=20)
+    assert bool(sph.build_neighbours(jnp.asarray(x), small)[1])

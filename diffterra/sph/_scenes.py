@@ -49,18 +49,19 @@ def time_step(soil: SPHSoil, spacing: float, h_ratio: float = 1.3, cfl: float = 
 
 def capacities(h_ratio=1.3, skin=0.3, compacting=False, dim=2):
     """(capacity, cell_capacity) for a square (cubic) lattice: 1.3 × the lattice neighbours
-    within the cutoff 2h + skin (compression and shear add a few), and 2 × the lattice
-    particles per cell; for a `compacting` soil (compaction cap: the density under a wheel
-    grows by tens of per cent, and a 5000 N wheel on `clay-w20-cap` overflowed 1.3×) 1.7 × and
-    2.6 ×. Overflow is detected and reported by the run either way. The capacities only size
-    the padded lists: they are not part of a run's cache key."""
+    within the cutoff 2h + skin (compression and shear add a few), and 1.5 × the lattice
+    particles in a run of three cells (`build_neighbours`; per cell 2 × before the runs, whose
+    pooled counts vary less); for a `compacting` soil (compaction cap: the density under a
+    wheel grows by tens of per cent, and a 5000 N wheel on `clay-w20-cap` overflowed 1.3×)
+    1.7/1.3 times more. Overflow is detected and reported by the run either way. The
+    capacities only size the padded lists: they are not part of a run's cache key."""
     reach = 2 * h_ratio + skin
     k = int(math.ceil(reach))
     g = np.arange(-k, k + 1)
     axes = np.meshgrid(*([g] * dim), indexing="ij")
     count = int((sum(a * a for a in axes) <= reach * reach).sum()) - 1
     grow = 1.7 / 1.3 if compacting else 1.0
-    return int(math.ceil(1.3 * grow * count)), int(math.ceil(2 * grow * reach**dim))
+    return int(math.ceil(1.3 * grow * count)), int(math.ceil(1.5 * grow * 3 * reach**dim))
 
 
 def _config(soil=None, **kwargs):
@@ -362,7 +363,10 @@ def wheel_test_3d(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, sli
                 velocity=jnp.zeros(3, dtype), omega=z, load=z + load, mass=z + load / 9.81,
                 damping=z + 40.0, slip=z + slip, omega_target=z + omega_target, rate=z,
                 t_start=z + settle, t_ramp=z + ramp, force=jnp.zeros(3, dtype), moment=z)
-    cfg_kwargs = dict(body="wheel", body_size=(radius, 0.5 * width))
+    # neighbour lists rebuilt every 20 steps: the half skin (0.15 dx) then holds for
+    # particles up to 0.15 dx / (20 dt) ≈ 0.03 c_p (about 2 m/s in the paper's clays, twice
+    # the rim speed at slip 0.5); faster ones raise flag 16
+    cfg_kwargs = dict(body="wheel", body_size=(radius, 0.5 * width), rebuild_every=20)
     cfg_kwargs.update(config)
     cfg, state = _bin_3d(soil, length, half, depth, spacing, wall_layers, symmetry,
                          2 * radius, body,

@@ -44,8 +44,8 @@ __all__ = ["FLAGS", "Body", "Config", "State", "advance", "build_neighbours", "c
 
 #: Failure flags (bit → message); the run stops with the message naming the step.
 FLAGS = {
-    1: "neighbour list overflow (more neighbours than `capacity` or particles per cell than "
-       "`cell_capacity`): raise the capacities",
+    1: "neighbour list overflow (more neighbours than `capacity` or particles in a run of "
+       "three cells than `cell_capacity`): raise the capacities",
     2: "non-finite values (blow-up): time step too large for the stiffness, or a contact "
        "stiffness / load too high",
     4: "particles left the domain: the soil bin walls leak or the scene is too small",
@@ -71,7 +71,7 @@ class Config:
     h_ratio: float = 1.3               # h / dx
     grad_scale: float = 1.0            # kernel-gradient renormalisation (see lattice_grad_scale)
     capacity: int = 40                 # neighbours per particle
-    cell_capacity: int = 16            # particles per grid cell
+    cell_capacity: int = 48            # particles per run of three grid cells (vertical)
     skin: float = 0.3                  # Verlet skin / dx
     rebuild_every: int = 10            # steps between neighbour rebuilds
     visc_alpha: float = 0.1            # Monaghan Π: linear (α) and quadratic (β) terms
@@ -232,10 +232,13 @@ def build_neighbours(x, cfg: Config):
     """Neighbour indices (N, K) within `cfg.cutoff` (`cfg.n_table` = none) and an overflow
     flag.
 
-    Cell list on a fixed grid over `cfg.domain` (cells of size cutoff): particles sorted by
-    cell, each particle scans the 3×3 (3D: 3×3×3) block of cells, up to `cell_capacity`
-    particles each. With `cfg.symmetry` the candidates include the mirror images (x, −y, z)
-    of all particles, as indices N … 2N − 1 (the domain's y range covers them).
+    Cell list on a fixed grid over `cfg.domain` (cells of size cutoff, row-major with the
+    vertical axis fastest): particles sorted by cell; each particle scans the 3 (3D: 3×3)
+    columns of cells around its own, each column's three cells along the vertical axis being
+    one contiguous run of the sorted particles (up to `cell_capacity` of them). With
+    `cfg.symmetry` the candidates include the mirror images (x, −y, z) of all particles, as
+    indices N … 2N − 1 (the domain's y range covers them). Neighbours come in the order of
+    the sorted candidates.
     """
     x = jax.lax.stop_gradient(x)
     nq = x.shape[0]                        # the particles whose neighbours are listed
@@ -258,29 +261,41 @@ def build_neighbours(x, cfg: Config):
     sorted_cell = cell[order]
     ids = jnp.arange(math.prod(dims))
     start = jnp.searchsorted(sorted_cell, ids, side="left")
-    in_cell = jnp.searchsorted(sorted_cell, ids, side="right") - start
-    offsets = np.array(list(itertools.product(range(-1, 2), repeat=len(dims))))   # (3^d, d)
-    nb = [ci[a][:nq, None] + offsets[:, a][None] for a in range(len(dims))]
-    inside = functools.reduce(jnp.logical_and, [(i >= 0) & (i < m) for i, m in zip(nb, dims)])
-    ncell = jnp.where(inside, flat(nb), 0)
-    slot = jnp.arange(cfg.cell_capacity)
-    cand_pos = start[ncell][..., None] + slot                          # (N, 3^d, S)
-    cand_ok = inside[..., None] & (slot < in_cell[ncell][..., None])
-    cand = jnp.where(cand_ok, order[jnp.clip(cand_pos, 0, n - 1)], n).reshape(nq, -1)
+    end = jnp.searchsorted(sorted_cell, ids, side="right")
+    # runs: for each offset of the leading axes, the cells z − 1 … z + 1 (clipped to the grid)
+    lead = np.array(list(itertools.product(range(-1, 2), repeat=len(dims) - 1)))  # (R, d−1)
+    top = dims[-1] - 1
+    zq = ci[-1][:nq]
+    idx = [ci[a][None, :nq] + lead[:, a][:, None] for a in range(len(dims) - 1)]   # (R, N)
+    inside = functools.reduce(jnp.logical_and,
+                              [(i >= 0) & (i < m) for i, m in zip(idx, dims[:-1])])
+    column = jnp.where(inside, flat(idx + [jnp.zeros_like(idx[0])]), 0)
+    run_start = start[column + jnp.clip(zq - 1, 0, top)[None]]
+    run_len = jnp.where(inside, end[column + jnp.clip(zq + 1, 0, top)[None]] - run_start, 0)
+    # candidates as positions in the sorted order (C = R·cell_capacity, N): the distances
+    # read the sorted coordinates (contiguous runs), the indices are looked up at the end
+    width = cfg.cell_capacity
+    slot = jnp.arange(width)[None, :, None]
+    pos = jnp.clip(run_start[:, None] + slot, 0, n - 1).reshape(-1, nq)
+    ok = (slot < run_len[:, None]).reshape(-1, nq)
+    rank = jnp.zeros(n, jnp.int32).at[order].set(jnp.arange(n, dtype=jnp.int32))
     d2 = None
     for a in range(len(dims)):
-        ca = _pad(x[:, a], 1e9)[cand] - x[:nq, a:a + 1]
+        ca = x[order, a][pos] - x[None, :nq, a]
         d2 = ca * ca if d2 is None else d2 + ca * ca
-    ok = (cand < n) & (cand != jnp.arange(nq)[:, None]) & (d2 <= c * c)
-    # compact each row: column k takes the candidate where the running count of valid ones
-    # reaches k + 1. The count is a scan over the candidate columns and the column is found
-    # by binary search, both in a (candidates, N) layout: `jnp.cumsum` along a row (XLA:
-    # a window reduction, quadratic in the row length) and a scatter cost twice as much
-    # (benchmarks/bench_neighbours.py); the lists are the same, neighbours in candidate order.
-    count = _running_count(ok.T)                                       # (C, N)
-    col = _first_reaching(count, cfg.capacity)                         # (K, N)
-    nbr = jnp.take_along_axis(_pad(cand.T, n), col, axis=0).T
-    overflow = (count[-1].max() > cfg.capacity) | (in_cell.max() > cfg.cell_capacity)
+    ok = ok & (pos != rank[None, :nq]) & (d2 <= c * c)
+    # compact each row: entry k takes the candidate where the running count of valid ones
+    # reaches k + 1. The count is a scan over the candidates and the position is found by
+    # binary search, both in the (candidates, N) layout: `jnp.cumsum` along a row (XLA: a
+    # window reduction, quadratic in the row length) and a scatter cost twice as much
+    # (benchmarks/bench_neighbours.py).
+    count = _running_count(ok)                                         # (C, N)
+    col = _first_reaching(count, cfg.capacity)                         # (K, N); C: none
+    found = col < pos.shape[0]
+    col = jnp.where(found, col, 0)
+    chosen = jnp.take_along_axis(run_start, col // width, axis=0) + col % width
+    nbr = jnp.where(found, order[jnp.clip(chosen, 0, n - 1)], n).T
+    overflow = (count[-1].max() > cfg.capacity) | (run_len.max() > cfg.cell_capacity)
     return nbr.astype(jnp.int32), overflow
 
 
