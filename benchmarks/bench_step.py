@@ -56,7 +56,7 @@ def main(argv=None):
     rows = [("default (float64)", state, sc.soil, cfg),
             ("float32", state32, f32.soil, f32.cfg),
             ("no artificial stress", state, sc.soil, dataclasses.replace(cfg, art_stress=0.0)),
-            ("no body (no contact)", state, sc.soil, dataclasses.replace(cfg, body="none")),
+            ("no body (no contact)", state, sc.soil, dataclasses.replace(cfg, body=sph.NoBody())),
             ("rebuild every 20", state, sc.soil, dataclasses.replace(cfg, rebuild_every=20)),
             ("float32, no artificial stress", state32, f32.soil,
              dataclasses.replace(f32.cfg, art_stress=0.0))]

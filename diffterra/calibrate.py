@@ -325,11 +325,16 @@ def _progress(total):
 
 def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True) -> dict:
     """Run the pipeline; returns a JSON-ready dict (stages, fits, held-out errors, timings)
-    plus the `Observations` / `PlateCurves` under the keys "_obs" and "_plates"."""
+    plus the `Observations` / `PlateCurves` under the keys "_obs" and "_plates".
+
+    Computes in float64 and, like the rest of the library, leaves JAX's configuration to
+    the caller: enable `jax_enable_x64` first (the CLI does); raises RuntimeError otherwise."""
     import jax
 
     if not jax.config.jax_enable_x64:
-        jax.config.update("jax_enable_x64", True)
+        raise RuntimeError("calibrate() computes in float64: call jax.config.update("
+                           "'jax_enable_x64', True) before any JAX array is made (the CLI "
+                           "python -m diffterra.calibrate does)")
     from inverse._params import canonical
 
     from . import sph
@@ -721,6 +726,9 @@ def main(argv=None) -> int:
                                free=free)
     if args.wheel_spacing is not None:
         plan = dataclasses.replace(plan, wheel_spacing=args.wheel_spacing)
+    import jax
+
+    jax.config.update("jax_enable_x64", True)   # the CLI computes in float64
     t0 = time.perf_counter()
     result = calibrate(plan, cache_dir=args.cache, progress=not args.quiet)
     write_outputs(result, args.out)

@@ -156,3 +156,20 @@ def test_wheel_spacing_flag_reaches_the_plan_and_the_report_command(capsys):
     fine = dataclasses.asdict(dataclasses.replace(plan, wheel_spacing=0.014))
     assert calibrate._command(fine) == "python -m diffterra.calibrate --soil clay-w15 " \
                                        "--wheel-spacing 0.014"
+
+
+def test_calibrate_leaves_jax_configuration_to_the_caller():
+    """In a fresh process without float64, `calibrate()` refuses with a message that says what
+    to do, and JAX's configuration is as the caller left it."""
+    import subprocess
+    import sys
+
+    code = ("import jax\nfrom diffterra import calibrate\n"
+            "try:\n    calibrate.calibrate(calibrate.plan_for('clay-w20', quick=True))\n"
+            "except RuntimeError as err:\n    print('refused:', err)\n"
+            "print('x64', jax.config.jax_enable_x64)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "refused: calibrate() computes in float64" in out.stdout
+    assert "x64 False" in out.stdout

@@ -105,9 +105,11 @@ def _coverage(seeds):
 def test_interval_coverage_near_nominal():
     """1 % noise (0.5° on angles, matching the default scales) over 80 seeds: 95 % intervals
     contain the truth at about the nominal rate, and the standardised errors have unit
-    spread. Bounds: the binomial 3σ band for 80 draws (rate) and for the pooled 480."""
+    spread. Bounds: the binomial 3σ band for 80 draws (rate; its upper end, 1.02, cannot
+    fail, so too wide intervals are caught by the spread of z instead) and for the pooled
+    480."""
     hits, z = _coverage(range(80))
-    assert 0.87 <= hits.mean(axis=0).min() and hits.mean(axis=0).max() <= 1.0
+    assert 0.87 <= hits.mean(axis=0).min()
     assert 0.92 <= hits.mean() <= 0.98
     assert np.all((0.75 < z.std(axis=0)) & (z.std(axis=0) < 1.25))
 

@@ -175,7 +175,7 @@ def _particle_on_wheel(theta_deg, stick_predictor, dt=1e-4):
     dx, radius, theta = 0.01, 0.2, math.radians(theta_deg)
     soil = sph.SPHSoil(E=1e6, poisson=0.3, density=1850.0, c=0.0, phi=math.radians(30.0))
     cfg = _solver.Config(spacing=dx, dt=dt, n_soil=1, n_wall=0, domain=(-0.5, 0.5, -0.5, 0.5),
-                         capacity=4, cell_capacity=4, body="wheel", body_size=(radius, 0.0),
+                         capacity=4, cell_capacity=4, body=sph.RigidWheel(radius),
                          friction=0.4, stick_predictor=stick_predictor)
     mass = 1850.0 * dx * dx
     pen = mass * 9.81 * math.cos(theta) / 1e6

@@ -168,7 +168,7 @@ def test_geostatic_column_at_rest_in_3d():
 def test_3d_config_refuses_what_it_does_not_model_yet():
     with pytest.raises(ValueError, match="no plate"):
         _solver.Config(spacing=0.01, dt=1e-5, n_soil=1, n_wall=0, domain=(0, 1) * 3, dim=3,
-                       body="plate")
+                       body=sph.StripPlate(0.1, 0.02))
     with pytest.raises(ValueError, match="6 bounds"):
         _solver.Config(spacing=0.01, dt=1e-5, n_soil=1, n_wall=0, domain=(0, 1, 0, 1), dim=3)
 
@@ -323,3 +323,27 @@ def test_3d_neighbour_list_with_mirror_images_matches_brute_force():
     assert mirrored > n                        # the plane's neighbours are in the lists
     small = dataclasses.replace(cfg, cell_capacity=20)
     assert bool(sph.build_neighbours(jnp.asarray(x), small)[1])
+
+
+def test_steady_state_needs_the_pull_and_the_heap_to_settle_too():
+    """`steady_state`: a run whose sinkage rule holds is steady only if the drawbar pull's
+    trend stays within 2 % of W per metre and the heap ahead gathers at most 5 % of the swept
+    section per metre; each limit is checked on either side; too few snapshots leave the
+    sinkage rule's verdict."""
+    x = np.linspace(1.0, 1.4, 9)
+    load, swept = 7000.0, 0.04 * 0.285
+    flat_pull, flat_heap = np.full_like(x, 500.0), np.full_like(x, 2e-3)
+    out = sph.steady_state(True, x, flat_pull, x, flat_heap, load, swept)
+    assert out["steady"] and abs(out["pull_trend_W_per_m"]) < 1e-12
+    for rate, steady in ((0.019, True), (0.021, False), (-0.021, False)):
+        res = sph.steady_state(True, x, flat_pull + rate * load * x, x, flat_heap, load, swept)
+        assert res["pull_trend_W_per_m"] == pytest.approx(rate, rel=1e-9)
+        assert res["steady"] is steady
+    for share, steady in ((0.049, True), (0.051, False)):
+        res = sph.steady_state(True, x, flat_pull, x, flat_heap + share * swept * x, load,
+                               swept)
+        assert res["heap_growth_ratio"] == pytest.approx(share, rel=1e-9)
+        assert res["steady"] is steady
+    assert not sph.steady_state(False, x, flat_pull, x, flat_heap, load, swept)["steady"]
+    few = sph.steady_state(True, x[:2], flat_pull[:2], x[:2], flat_heap[:2], load, swept)
+    assert few["steady"] and np.isnan(few["heap_growth_ratio"])

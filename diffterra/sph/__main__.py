@@ -97,7 +97,7 @@ def main(argv=None) -> int:
     import jax.numpy as jnp
     import numpy as np
 
-    from . import _results, _runs, _scenes
+    from . import _results, _rollout, _runs, _scenes
     from ._material import SPH_SOILS
 
     dtype = jnp.float32 if args.float32 else jnp.float64
@@ -135,7 +135,7 @@ def main(argv=None) -> int:
                            zip(curve["sinkage"], curve["pressure"]))
         else:
             scene = _scenes.column_collapse(soil, spacing=args.spacing, dtype=dtype)
-            state, series = _scenes.run(scene, args.duration, frames=args.frames,
+            state, series = _rollout.run(scene, args.duration, frames=args.frames,
                                         progress=not (args.quiet or args.json))
             out = _results.column_result(scene, state)
             profile = out.pop("profile_x_m"), out.pop("profile_h_m")
@@ -146,7 +146,7 @@ def main(argv=None) -> int:
                 _write_csv(os.path.join(args.out, "final_positions.csv"), ["x_m", "z_m"], x)
                 _write_csv(os.path.join(args.out, "surface.csv"), ["x_m", "height_m"],
                            zip(*profile))
-    except (_scenes.SPHError, ValueError) as err:   # ValueError: bad --load, --slip, …
+    except (_rollout.SPHError, ValueError) as err:   # ValueError: bad --load, --slip, …
         return _fail(str(err))
     out = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
            for k, v in out.items()}

@@ -39,6 +39,7 @@ import dataclasses
 import math
 
 import jax
+from jax.typing import ArrayLike
 
 __all__ = ["SPH_SOILS", "SPHSoil"]
 
@@ -62,14 +63,14 @@ class SPHSoil:
     e-fold of pressure: Cam-clay's λ/(1 + e)). See `_solver.cap_return`.
     """
 
-    E: object
-    poisson: object
-    density: object
-    c: object
-    phi: object
-    cap_pressure: object = 0.0
-    compression_index: object = 0.05
-    flow_stress_ratio: object = 1.0
+    E: ArrayLike
+    poisson: ArrayLike
+    density: ArrayLike
+    c: ArrayLike
+    phi: ArrayLike
+    cap_pressure: ArrayLike = 0.0
+    compression_index: ArrayLike = 0.05
+    flow_stress_ratio: ArrayLike = 1.0
 
     def replace(self, **changes) -> SPHSoil:
         return dataclasses.replace(self, **changes)

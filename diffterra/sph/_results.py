@@ -156,7 +156,7 @@ def wheel_plane_contact(positions, forces, wheel_centre, modelled_width):
 def modelled_width(cfg) -> float:
     """The width [m] of tread a 3D wheel scene models: the wheel's, or half of it against the
     symmetry plane."""
-    return cfg.body_size[1] * (1.0 if cfg.symmetry else 2.0)
+    return cfg.body.half_width * (1.0 if cfg.symmetry else 2.0)
 
 
 def rim_contact_profile(state, cfg, soil, *, bins: int = 90) -> RimProfile:
@@ -167,7 +167,7 @@ def rim_contact_profile(state, cfg, soil, *, bins: int = 90) -> RimProfile:
     centre = np.asarray(state.body.centre, dtype=float)
     if cfg.dim == 3:
         x, f, centre = wheel_plane_contact(x, f, centre, modelled_width(cfg))
-    return rim_profile_from_forces(x, f, centre, cfg.body_size[0], cfg.spacing, bins=bins)
+    return rim_profile_from_forces(x, f, centre, cfg.body.radius, cfg.spacing, bins=bins)
 
 
 def mean_profile(profiles) -> RimProfile:
@@ -232,6 +232,38 @@ def frame_mean_angles(profiles, *, threshold: float = 0.02):
 
 
 STEADY_KEYS = ("sinkage", "drawbar_pull", "torque", "vertical_force")
+
+#: the steady state's limits besides the sinkage rule (`steady_window`): over the kept
+#: snapshots, the drawbar pull's trend at most 2 % of the load W per metre of travel (the
+#: 3D issue's figure), and the heap ahead gathering at most 5 % of the section the wheel
+#: sweeps (sinkage × width) per metre (the plane-strain wheel bulldozing the 20 % clay at
+#: 7000 N gathers 25–45 %: benchmarks/results/steady.md)
+PULL_TREND_LIMIT = 0.02
+HEAP_GROWTH_LIMIT = 0.05
+
+
+def steady_state(sinkage_steady: bool, travel, pull, heap_x, heap_volume, load: float,
+                 swept_area: float) -> dict:
+    """The steady verdict of a wheel run and its parts. `sinkage_steady`: the paper's rule
+    (`steady_window`); `travel` [m] and `pull` [N] the series over the kept snapshots' frames;
+    `heap_x` [m] the wheel centre and `heap_volume` [m³] the heap ahead (soil above the
+    undisturbed level within 3 radii ahead, for the whole wheel) per snapshot; `load` W [N];
+    `swept_area` [m²] sinkage × wheel width. Returns `pull_trend_W_per_m` (least-squares
+    slope of the pull against the travel, per W [1/m]), `heap_growth_ratio` (the heap's
+    volume slope [m³/m] over `swept_area`: the share of the swept soil gathered ahead per
+    metre), and `steady`: the sinkage rule and |pull trend| ≤ `PULL_TREND_LIMIT` and heap
+    growth ≤ `HEAP_GROWTH_LIMIT`. With fewer than 3 snapshots the trends are NaN and the
+    verdict is the sinkage rule's."""
+    travel, pull = np.asarray(travel, float), np.asarray(pull, float)
+    heap_x, heap_volume = np.asarray(heap_x, float), np.asarray(heap_volume, float)
+    if len(heap_x) < 3 or np.ptp(heap_x) <= 0 or np.ptp(travel) <= 0:
+        return {"pull_trend_W_per_m": math.nan, "heap_growth_ratio": math.nan,
+                "steady": bool(sinkage_steady)}
+    trend = float(np.polyfit(travel, pull, 1)[0]) / load
+    growth = float(np.polyfit(heap_x, heap_volume, 1)[0]) / max(swept_area, 1e-12)
+    return {"pull_trend_W_per_m": trend, "heap_growth_ratio": growth,
+            "steady": bool(sinkage_steady and abs(trend) <= PULL_TREND_LIMIT
+                           and growth <= HEAP_GROWTH_LIMIT)}
 
 
 def steady_means(ws, t_drive: float):

@@ -44,7 +44,9 @@ class WheelRun:
     `batch`: how many runs were advanced together (`wheel_runs`; 1 alone, absent in runs
     cached before batching existed).
     `rut_depth_m` (behind the wheel, on the mid-plane in 3D) and `berm_height_m` (the side
-    berm, 3D; NaN in plane strain) of the last snapshot (`rut`).
+    berm, 3D; NaN in plane strain) of the last snapshot (`rut`); `steady_sinkage` (the
+    paper's sinkage rule), `pull_trend_W_per_m`, `heap_growth_ratio` and `steady` (all three
+    within their limits, `steady_state`) over the kept snapshots.
     `series`: per-frame arrays (`wheel_series`).
     `snapshots`: the last frames, each a dict with `positions` (N, 2) [m], `stress` (N, 4)
     [Pa] (σxx, σzz, σxz, σyy), `contact_force` (N, 2) [N/m] on the soil, `wheel_centre` (2,)
@@ -122,7 +124,8 @@ class WheelRun:
         """Rut depth behind and bow wave ahead of the wheel [m] (and the heap's area [m²])
         in snapshot `k` (default the last; `rut_and_bow_wave` on the mid-plane section,
         against the undisturbed surface at the bin depth; the rut is read only over soil the
-        wheel has driven over, from its centre at the end of the ω ramp on). 3D adds the
+        wheel has driven over, from its centre at the end of the ω ramp on), and
+        `bow_wave_volume_m3`, the heap's volume for the whole wheel. 3D adds the
         rut's cross-section (`rut_cross_section`: `y_m`, `height_m`, the mid-plane
         `rut_depth_m`, which replaces the section's, and `berm_height_m`); 2D has
         `berm_height_m` NaN."""
@@ -135,12 +138,31 @@ class WheelRun:
         out = rut_and_bow_wave(x, centre, self.radius, self.params["depth"], self.spacing,
                                x_from=x_drive)
         out["berm_height_m"] = math.nan
+        # the heap's volume for the whole wheel [m³]: 2D its area times the width
+        out["bow_wave_volume_m3"] = out["bow_wave_area_m2"] * self.params["width"]
         if self.dim == 3:
             snap = self.snapshots[k]
             out.update(rut_cross_section(snap["positions"], snap["wheel_centre"],
                                          self.radius, self.params["depth"], self.spacing,
                                          x_from=x_drive))
+            p, xc = np.asarray(snap["positions"]), float(snap["wheel_centre"][0])
+            ahead = ((p[:, 0] >= xc) & (p[:, 0] <= xc + 3.0 * self.radius)
+                     & (p[:, 2] > self.params["depth"]))
+            out["bow_wave_volume_m3"] = 2.0 * float(ahead.sum()) * self.spacing**3  # both halves
         return out
+
+    def steadiness(self, sinkage_steady: bool) -> dict:
+        """The steady verdict (`steady_state`) from the sinkage rule's `sinkage_steady`, the
+        pull over the kept snapshots' frames and the heap ahead in each snapshot."""
+        from ._results import steady_state
+
+        k = len(self.snapshots)
+        xs = [float(s["wheel_centre"][0]) for s in self.snapshots]
+        heap = [self.rut(i)["bow_wave_volume_m3"] for i in range(k)]
+        x = np.asarray(self.series["x"])[-k:]
+        pull = np.asarray(self.series["drawbar_pull"])[-k:]
+        return steady_state(sinkage_steady, x, pull, xs, heap, self.params["load"],
+                            self.summary["sinkage_m"] * self.params["width"])
 
     def stress_profile(self, k: int):
         """Rim profile of snapshot `k` from the soil's own stresses next to the rim
@@ -325,12 +347,12 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     if path is not None and os.path.exists(path):
         return _load(path, params)
 
-    from . import _scenes
+    from . import _rollout
 
     t0 = time.perf_counter()
     scene = _wheel_scene(sp, params)
-    state, series = _scenes.run(scene, scene.meta["duration"], frames=frames,
-                                progress=progress, keep_states=True)
+    state, series = _rollout.run(scene, scene.meta["duration"], frames=frames,
+                                 progress=progress, keep_states=True)
     return _finish_wheel(scene, state, series, params, time.perf_counter() - t0, path)
 
 
@@ -354,7 +376,7 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
     (the number of runs advanced together). Same physics as `wheel_run`, cached under the
     same key (tests/test_sph.py compares the two).
     """
-    from . import _scenes
+    from . import _rollout
 
     name, sp = _soil_of(soil)
     conditions = [(float(w), float(s)) for w, s in conditions]
@@ -379,11 +401,11 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
         t0 = time.perf_counter()
         scenes = [scene for _, scene in members]
         if len(scenes) == 1:
-            out = [_scenes.run(scenes[0], scenes[0].meta["duration"], frames=frames,
-                               progress=progress, keep_states=True)]
+            out = [_rollout.run(scenes[0], scenes[0].meta["duration"], frames=frames,
+                                progress=progress, keep_states=True)]
         else:
             labels = [f"load {p['load']:g} N, slip {p['slip']:g}" for (_, p, _), _ in members]
-            out = _scenes.run_batch(scenes, scenes[0].meta["duration"], frames=frames,
+            out = _rollout.run_batch(scenes, scenes[0].meta["duration"], frames=frames,
                                     progress=progress, keep_last=max(1, snapshots),
                                     labels=labels)
         wall = (time.perf_counter() - t0) / len(scenes)
@@ -430,10 +452,14 @@ def _load(path, params) -> WheelRun:
 
 
 def _read_outs(run: WheelRun) -> None:
-    """Add the rut read-outs of the last snapshot (`WheelRun.rut`) to the run's summary."""
+    """Add the rut read-outs of the last snapshot (`WheelRun.rut`) and the steady verdict
+    (`WheelRun.steadiness`: `steady_sinkage` the paper's sinkage rule, `steady` with the pull
+    and heap trends as well) to the run's summary."""
     if run.snapshots:
         rut = run.rut()
         run.summary.update(rut_depth_m=rut["rut_depth_m"], berm_height_m=rut["berm_height_m"])
+        sinkage_rule = bool(run.summary["steady"])
+        run.summary.update(run.steadiness(sinkage_rule), steady_sinkage=sinkage_rule)
 
 
 def plate_run(soil="clay-w20", *, plate_width: float = 0.1, spacing: float = 0.01,
@@ -466,7 +492,7 @@ def plate_run(soil="clay-w20", *, plate_width: float = 0.1, spacing: float = 0.0
     import jax
     import jax.numpy as jnp
 
-    from . import _results, _scenes
+    from . import _results, _rollout, _scenes
 
     if not float32 and not jax.config.jax_enable_x64:
         raise RuntimeError("float64 SPH runs need jax_enable_x64, or float32=True")
@@ -474,8 +500,8 @@ def plate_run(soil="clay-w20", *, plate_width: float = 0.1, spacing: float = 0.0
     scene = _scenes.plate_test(sp, plate_width=plate_width, rate=rate, max_sinkage=max_sinkage,
                                spacing=spacing, cfl=cfl,
                                dtype=jnp.float32 if float32 else jnp.float64)
-    state, series = _scenes.run(scene, scene.meta["duration"], frames=frames,
-                                progress=progress)
+    state, series = _rollout.run(scene, scene.meta["duration"], frames=frames,
+                                 progress=progress)
     curve = _results.plate_curve(scene, series)
     meta = {k: v for k, v in curve.items() if k not in ("sinkage", "pressure")}
     meta.update(particles=scene.cfg.n_soil, steps=int(state.steps),

@@ -1,33 +1,34 @@
-"""Scenes of the virtual test rig: geostatic soil bin, granular column collapse, rigid strip
-plate (pressure–sinkage) and rigid wheel (single-wheel test). 2D plane strain; a scene models
-only what it needs: a bin just long and deep enough, walls of dummy particles.
+"""Scenes of the virtual test rig: geostatic soil bin (2D, 3D), granular column collapse, rigid
+strip plate (pressure–sinkage) and rigid wheel (single-wheel test, 2D plane strain and 3D
+against a symmetry plane). A scene models only what it needs: a bin just long and deep
+enough, walls of dummy particles. The scene defaults (wheel settling, ω ramp, bin breadth and
+depth) are the `WHEEL_*` constants here.
 
 Each scene returns a `Scene` (static `Config`, initial `State`, the soil, and the scene's
-metadata); `run(scene, ...)` advances it frame by frame (a jitted `lax.scan` per frame), checks
-the failure flags after each frame, records the time series and shows a progress bar.
+metadata); `_rollout.run(scene, ...)` advances it.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
-import sys
-import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ._material import SPHSoil
-from ._solver import Body, Config, State, advance, describe_flags, lattice_grad_scale
+from ._solver import (
+    Body,
+    Config,
+    RigidWheel,
+    State,
+    StripPlate,
+    lattice_grad_scale,
+)
 
-__all__ = ["Scene", "SPHError", "column_collapse", "geostatic_bin", "geostatic_bin_3d",
-           "plate_test", "run", "time_step", "wheel_test", "wheel_test_3d"]
-
-
-class SPHError(RuntimeError):
-    """A run stopped: blow-up, particles escaping, neighbour overflow (message names the step)."""
+__all__ = ["Scene", "column_collapse", "geostatic_bin", "geostatic_bin_3d", "plate_test",
+           "time_step", "wheel_test", "wheel_test_3d"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -272,7 +273,7 @@ def plate_test(soil: SPHSoil, *, plate_width=0.1, rate=0.05, max_sinkage=0.05, s
     wall_x = _walls(bw, dd + 2 * spacing, spacing, wall_layers)
     pad = (wall_layers + 4) * spacing
     half_h = 2 * spacing
-    cfg_kwargs = dict(body="plate", body_size=(0.5 * plate_width, half_h), friction=0.0)
+    cfg_kwargs = dict(body=StripPlate(0.5 * plate_width, half_h), friction=0.0)
     cfg_kwargs.update(config)
     cfg = _config(soil, spacing=spacing, dt=time_step(soil, spacing, cfl=cfl, speed=rate),
                  n_soil=len(soil_x), n_wall=len(wall_x),
@@ -314,7 +315,7 @@ def wheel_test(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0
     wall_x = _walls(length, depth + 2 * spacing, spacing, wall_layers)
     pad = (wall_layers + 4) * spacing
     omega_target = speed / (radius * (1.0 - slip))
-    cfg_kwargs = dict(body="wheel", body_size=(radius, 0.0), art_stress=0.3 if soil.c else 0.0)
+    cfg_kwargs = dict(body=RigidWheel(radius), art_stress=0.3 if soil.c else 0.0)
     cfg_kwargs.update(config)
     # the time step covers rim speeds up to slip 0.5 (and the actual one above), so that the
     # runs of a slip sweep share one Config and one compilation
@@ -366,7 +367,7 @@ def wheel_test_3d(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, sli
     # neighbour lists rebuilt every 20 steps: the half skin (0.15 dx) then holds for
     # particles up to 0.15 dx / (20 dt) ≈ 0.03 c_p (about 2 m/s in the paper's clays, twice
     # the rim speed at slip 0.5); faster ones raise flag 16
-    cfg_kwargs = dict(body="wheel", body_size=(radius, 0.5 * width), rebuild_every=20)
+    cfg_kwargs = dict(body=RigidWheel(radius, 0.5 * width), rebuild_every=20)
     cfg_kwargs.update(config)
     cfg, state = _bin_3d(soil, length, half, depth, spacing, wall_layers, symmetry,
                          2 * radius, body,
@@ -378,146 +379,3 @@ def wheel_test_3d(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, sli
                   "slip": slip, "speed": speed, "surface": depth, "breadth": 2 * half,
                   "symmetry": bool(symmetry), "settle": settle, "ramp": ramp,
                   "duration": duration})
-
-
-def _progress(done, total, t0, label):
-    frac = done / total
-    bar = "#" * int(30 * frac)
-    elapsed = time.perf_counter() - t0
-    eta = elapsed / frac - elapsed if frac > 0 else float("nan")
-    sys.stderr.write(f"\r{label} [{bar:<30}] {100 * frac:5.1f}%  {elapsed:6.1f} s  "
-                     f"eta {eta:6.1f} s")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
-
-
-_SERIES_KEYS = ("t", "centre", "velocity", "omega", "force", "moment")
-
-
-def _frame_row(state: State):
-    """The series values of one frame, in `_SERIES_KEYS` order (batched states: per run)."""
-    b = state.body
-    return state.t, b.centre, b.velocity, b.omega, b.force, b.moment
-
-
-def _frame_steps(cfg: Config, duration: float, frames: int):
-    """(steps per frame, number of frames): whole neighbour-rebuild chunks covering
-    `duration` [s] in about `frames` frames."""
-    per = cfg.rebuild_every
-    steps_total = max(per, int(round(duration / cfg.dt / per)) * per)
-    steps_frame = max(per, (steps_total // frames) // per * per)
-    return steps_frame, max(1, steps_total // steps_frame)
-
-
-def _check_flags(state, frame, steps_frame, where):
-    """Raise `SPHError` naming the steps of `frame`, `where(i)` (i: the first failing run of a
-    batch, 0 for a single run) and the flags' causes, if any run's failure flags are set."""
-    flags = np.atleast_1d(np.asarray(jax.device_get(jax.lax.stop_gradient(state.flags))))
-    if flags.any():
-        i = int(np.flatnonzero(flags)[0])
-        first = frame * steps_frame
-        raise SPHError(f"SPH run stopped between steps {first} and {first + steps_frame} "
-                       f"{where(i)}: {describe_flags(int(flags[i]))}")
-
-
-def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = False,
-        soil: SPHSoil | None = None, keep_states: bool = False, checkpoint: bool = True):
-    """Advance `scene` by `duration` [s] in `frames` frames; returns (final state, series).
-
-    `series`: dict of per-frame arrays: t [s], centre (frames, 2) [m], velocity [m/s], omega
-    [rad/s], force (frames, 2) [N/m] and moment [N·m/m] on the body (per unit width), plus
-    `states` if `keep_states`. Raises `SPHError` naming the frame's step range and the cause
-    when a failure flag is raised. `soil` overrides the scene's (for derivatives)."""
-    cfg = scene.cfg
-    soil = scene.soil if soil is None else soil
-    steps_frame, n_frames = _frame_steps(cfg, duration, frames)
-    state = scene.state
-    rows = {k: [] for k in _SERIES_KEYS}
-    states = []
-    t0 = time.perf_counter()
-    for k in range(n_frames):
-        state = advance(state, soil, cfg, steps_frame, checkpoint)
-        _check_flags(state, k, steps_frame,
-                     lambda i: f"(t ≤ {float(jax.lax.stop_gradient(state.t)):.4f} s)")
-        for key, val in zip(_SERIES_KEYS, _frame_row(state)):
-            rows[key].append(val)
-        if keep_states:
-            states.append(state)
-        if progress:
-            _progress(k + 1, n_frames, t0, scene.meta["kind"])
-    series = {k: jnp.stack(v) for k, v in rows.items()}
-    if keep_states:
-        series["states"] = states
-    return state, series
-
-
-@functools.partial(jax.jit, static_argnames=("cfg", "n_steps", "checkpoint"))
-def _advance_batch(states, soils, cfg, n_steps, checkpoint):
-    return jax.vmap(lambda st, so: advance(st, so, cfg, n_steps, checkpoint))(states, soils)
-
-
-def _stack(trees):
-    return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *trees)
-
-
-def _batch_sharding(n: int):
-    """A NamedSharding that splits a leading batch axis of `n` over the devices, or None
-    (one device, or a count that does not divide `n`)."""
-    devices = jax.devices()
-    if len(devices) < 2 or n % len(devices):
-        return None
-    mesh = jax.sharding.Mesh(np.array(devices), ("batch",))
-    return jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("batch"))
-
-
-def run_batch(scenes, duration: float, *, frames: int = 50, progress: bool = False,
-              keep_last: int = 0, checkpoint: bool = True, labels=None):
-    """Advance several scenes together: one vmapped call per frame instead of one run each.
-
-    The scenes must share one `Config` (same scene, spacing, bin and time step: a load and slip
-    sweep of `wheel_test` at one speed does, see its time step) and differ only in traced
-    values (the load, the slip and ω, the soil's parameters). With several devices (GPUs, or
-    CPU host devices) whose count divides the batch, the batch axis is split over them.
-    Returns a list of `(final state, series)` as `run` gives them, `series["states"]` holding
-    the last `keep_last` frames' states when `keep_last > 0`. Raises `ValueError` when the
-    configs differ and `SPHError` naming the scene (`labels[i]`, default its index) and the
-    step range when one fails; the others are lost with it (run one at a time to keep them).
-    """
-    scenes = list(scenes)
-    if not scenes:
-        return []
-    cfg = scenes[0].cfg
-    bad = [i for i, sc in enumerate(scenes) if sc.cfg != cfg]
-    if bad:
-        raise ValueError(f"scenes {bad} have another Config than scene 0 (spacing, bin, time "
-                         "step or body differ): run them separately")
-    labels = list(labels) if labels is not None else [str(i) for i in range(len(scenes))]
-    steps_frame, n_frames = _frame_steps(cfg, duration, frames)
-    states = _stack([sc.state for sc in scenes])
-    soils = _stack([sc.soil for sc in scenes])
-    sharding = _batch_sharding(len(scenes))
-    if sharding is not None:
-        states, soils = jax.device_put((states, soils), sharding)
-    rows = {k: [] for k in _SERIES_KEYS}
-    kept = []
-    t0 = time.perf_counter()
-    for k in range(n_frames):
-        states = _advance_batch(states, soils, cfg, steps_frame, checkpoint)
-        _check_flags(states, k, steps_frame,
-                     lambda i: f"(run {labels[i]} of a batch of {len(scenes)})")
-        for key, val in zip(_SERIES_KEYS, _frame_row(states)):
-            rows[key].append(val)
-        if keep_last > 0 and k >= n_frames - keep_last:
-            kept.append(states)
-        if progress:
-            _progress(k + 1, n_frames, t0, f"{scenes[0].meta['kind']} ×{len(scenes)}")
-    stacked = {key: np.asarray(jnp.stack(v)) for key, v in rows.items()}  # (frames, batch, …)
-    out = []
-    for i in range(len(scenes)):
-        pick = functools.partial(lambda a, i: a[i], i=i)
-        series = {key: jnp.asarray(v[:, i]) for key, v in stacked.items()}
-        if keep_last > 0:
-            series["states"] = [jax.tree_util.tree_map(pick, st) for st in kept]
-        out.append((jax.tree_util.tree_map(pick, states), series))
-    return out

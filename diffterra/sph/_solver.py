@@ -39,8 +39,9 @@ import numpy as np
 from ..soil import plane_strain_drucker_prager
 from ._material import SPHSoil
 
-__all__ = ["FLAGS", "Body", "Config", "State", "advance", "build_neighbours", "cone_measures",
-           "cone_of", "describe_flags", "return_map", "return_map_3d", "step"]
+__all__ = ["FLAGS", "Body", "Config", "NoBody", "RigidWheel", "State", "StripPlate", "advance",
+           "build_neighbours", "cone_measures", "cone_of", "describe_flags", "return_map",
+           "return_map_3d", "step"]
 
 #: Failure flags (bit → message); the run stops with the message naming the step.
 FLAGS = {
@@ -57,6 +58,30 @@ FLAGS = {
 
 def describe_flags(flags: int) -> str:
     return "; ".join(msg for bit, msg in FLAGS.items() if flags & bit)
+
+
+@dataclasses.dataclass(frozen=True)
+class NoBody:
+    """No rigid body in the scene (soil and walls only)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RigidWheel:
+    """A rigid wheel: `radius` [m]; in 3D a cylinder with flat sides (axis y, sharp tread
+    edge) of `half_width` [m] either side of its mid-plane. Its horizontal speed and ω are
+    prescribed (eq. 2, ramped), its vertical motion free under its load."""
+
+    radius: float
+    half_width: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class StripPlate:
+    """A rigid strip plate (2D): `half_width`, `half_height` [m]; pushed down at a constant
+    rate."""
+
+    half_width: float
+    half_height: float
 
 
 @dataclasses.dataclass(frozen=True)
@@ -79,8 +104,7 @@ class Config:
     art_stress: float = 0.0            # Gray–Monaghan ε (0: off; cohesive soil 0.3)
     art_exponent: float = 2.55
     gravity: float = 9.81
-    body: str = "none"                 # "none", "wheel" (circle) or "plate" (box)
-    body_size: tuple[float, float] = (0.0, 0.0)   # wheel (r, 0); plate (half width, half height)
+    body: NoBody | RigidWheel | StripPlate = NoBody()   # the rigid body's shape (static)
     contact_stiffness: float = 1.0     # penalty stiffness / E [-]
     friction: float = 0.4              # body–soil Coulomb friction coefficient
     stick_predictor: bool = True       # friction cap on the slip predicted with the step's
@@ -97,10 +121,10 @@ class Config:
         if len(self.domain) != 2 * self.dim:
             raise ValueError(f"Config.domain needs {2 * self.dim} bounds (lo, hi per axis) in "
                              f"{self.dim}D, got {len(self.domain)}")
-        if self.dim == 3 and (self.body not in ("none", "wheel") or self.cap
+        if self.dim == 3 and (isinstance(self.body, StripPlate) or self.cap
                               or self.art_stress > 0):
             raise ValueError("the 3D solver has no plate, compaction cap or artificial stress "
-                             "yet: body='none' or 'wheel', cap=False, art_stress=0")
+                             "yet: body NoBody() or RigidWheel, cap=False, art_stress=0")
         if self.symmetry and self.dim != 3:
             raise ValueError("the symmetry plane y = 0 is a 3D boundary (Config.dim = 3)")
 
@@ -144,19 +168,19 @@ class Body:
     keep a forward ω).
     """
 
-    centre: object
-    velocity: object
-    omega: object
-    load: object
-    mass: object
-    damping: object
-    slip: object
-    omega_target: object
-    rate: object
-    t_start: object
-    t_ramp: object
-    force: object
-    moment: object
+    centre: jax.Array
+    velocity: jax.Array
+    omega: jax.Array
+    load: jax.Array
+    mass: jax.Array
+    damping: jax.Array
+    slip: jax.Array
+    omega_target: jax.Array
+    rate: jax.Array
+    t_start: jax.Array
+    t_ramp: jax.Array
+    force: jax.Array
+    moment: jax.Array
 
 
 @jax.tree_util.register_dataclass
@@ -167,17 +191,17 @@ class State:
     (N = none), x_ref positions at the last rebuild; t [s]; flags (int, see FLAGS); body;
     p_cap (N,) [Pa] the compaction cap's current pressure (used when `Config.cap`)."""
 
-    x: object
-    v: object
-    sigma: object
-    rho: object
-    nbr: object
-    x_ref: object
-    t: object
-    steps: object
-    flags: object
+    x: jax.Array
+    v: jax.Array
+    sigma: jax.Array
+    rho: jax.Array
+    nbr: jax.Array
+    x_ref: jax.Array
+    t: jax.Array
+    steps: jax.Array
+    flags: jax.Array
     body: Body
-    p_cap: object = None
+    p_cap: jax.Array | None = None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -464,14 +488,15 @@ def _wheel_sdf_3d(rel, radius, half_width):
 def _body_sdf(x, body: Body, cfg: Config):
     """Signed distance [m] from the body surface and outward unit normal, per particle."""
     rel = x - body.centre
-    if cfg.dim == 3:
-        return _wheel_sdf_3d(rel, cfg.body_size[0], cfg.body_size[1])
-    if cfg.body == "wheel":
+    shape = cfg.body
+    if isinstance(shape, RigidWheel):
+        if cfg.dim == 3:
+            return _wheel_sdf_3d(rel, shape.radius, shape.half_width)
         r2 = jnp.sum(rel * rel, axis=-1)
         d = _safe_sqrt(r2)
         normal = rel / jnp.maximum(d, 1e-12)[:, None]
-        return d - cfg.body_size[0], normal
-    half = jnp.asarray(cfg.body_size, dtype=x.dtype)
+        return d - shape.radius, normal
+    half = jnp.asarray((shape.half_width, shape.half_height), dtype=x.dtype)
     q = jnp.abs(rel) - half
     qpos = jnp.maximum(q, 0.0)
     out = _safe_sqrt(jnp.sum(qpos * qpos, axis=-1))
@@ -484,14 +509,12 @@ def _body_sdf(x, body: Body, cfg: Config):
     return out + inside, normal
 
 
-def _body_kinematics(body: Body, cfg: Config, t):
-    """Prescribed horizontal velocity and ω of the body at time t (vertical handled apart)."""
-    if cfg.body == "wheel":
-        ramp = jnp.clip((t - body.t_start) / jnp.maximum(body.t_ramp, 1e-12), 0.0, 1.0)
-        omega = ramp * body.omega_target
-        vx = cfg.body_size[0] * omega * (1.0 - body.slip)    # eq. 2
-        return vx, omega
-    return jnp.zeros_like(body.rate), jnp.zeros_like(body.rate)
+def _wheel_drive(body: Body, wheel: RigidWheel, t):
+    """Prescribed horizontal velocity [m/s] and ω [rad/s] of the wheel at time t: ω ramped
+    linearly to its target over `t_ramp` after `t_start`, v = r ω (1 − s) (eq. 2)."""
+    ramp = jnp.clip((t - body.t_start) / jnp.maximum(body.t_ramp, 1e-12), 0.0, 1.0)
+    omega = ramp * body.omega_target
+    return wheel.radius * omega * (1.0 - body.slip), omega
 
 
 def _contact(x, v, mass, body: Body, soil: SPHSoil, cfg: Config, active, acc_other=None):
@@ -641,7 +664,7 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
     acc, wall_sigma, (v, rho, valid, gx, gz, rj) = _stress_forces(state, soil, cfg)
 
     body = state.body
-    if cfg.body != "none":
+    if not isinstance(cfg.body, NoBody):
         f_contact, force, moment = _contact(x, v, mass, body, soil, cfg, ~is_wall, acc)
         acc = acc + f_contact / mass
     new_v = v + dt * acc
@@ -682,17 +705,9 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
     new_rho = jnp.where(soil_mask, rho + dt * drho, rho0)
 
     t = state.t + dt
-    if cfg.body == "wheel":
-        vx_b, omega = _body_kinematics(body, cfg, t)
-        # vertical damping only while the wheel settles (t < t_start): afterwards the wheel
-        # is free under its load W (a dashpot would carry part of W while the wheel sinks)
-        damping = jnp.where(t < body.t_start, body.damping, 0.0)
-        az = (force[1] - body.load) / body.mass - damping * body.velocity[1]
-        vz_b = body.velocity[1] + dt * az
-        new_body = dataclasses.replace(
-            body, velocity=jnp.stack([vx_b, vz_b]), omega=omega,
-            centre=body.centre + dt * jnp.stack([vx_b, vz_b]), force=force, moment=moment)
-    elif cfg.body == "plate":
+    if isinstance(cfg.body, RigidWheel):
+        new_body = _wheel_update(body, cfg, t, force, moment)
+    elif isinstance(cfg.body, StripPlate):
         vz_b = jnp.where(t >= body.t_start, -body.rate, 0.0)
         vel = jnp.stack([jnp.zeros_like(vz_b), vz_b])
         new_body = dataclasses.replace(body, velocity=vel, centre=body.centre + dt * vel,
@@ -821,7 +836,7 @@ def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
     acc, wall_sigma, (v, valid, g, rj) = _stress_forces_3d(state, soil, cfg)
     x = state.x[:ns]
     body = state.body
-    if cfg.body == "wheel":
+    if isinstance(cfg.body, RigidWheel):
         f_contact, force, moment = _contact(x, v, mass, body, soil, cfg,
                                             jnp.ones(ns, bool), acc)
         acc = acc + f_contact / mass
@@ -866,14 +881,17 @@ def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
 
 
 def _wheel_update(body: Body, cfg: Config, t, force, moment) -> Body:
-    """The wheel after a step in 3D: horizontal speed and ω prescribed (eq. 2, ramped), the
-    vertical motion free under the load W [N] (damped only while settling), no lateral
-    motion; force (3,) [N] and moment [N·m] from the soil."""
-    vx_b, omega = _body_kinematics(body, cfg, t)
+    """The wheel after a step: horizontal speed and ω prescribed (`_wheel_drive`), the
+    vertical motion free under the load W (2D: per unit width [N/m], 3D [N]); damped only
+    while the wheel settles (t < t_start: afterwards a dashpot would carry part of W while the
+    wheel sinks); no lateral motion in 3D. `force` and `moment` from the soil."""
+    vx_b, omega = _wheel_drive(body, cfg.body, t)
+    zi = cfg.dim - 1
     damping = jnp.where(t < body.t_start, body.damping, 0.0)
-    az = (force[2] - body.load) / body.mass - damping * body.velocity[2]
-    vz_b = body.velocity[2] + cfg.dt * az
-    vel = jnp.stack([vx_b, jnp.zeros_like(vx_b), vz_b])
+    az = (force[zi] - body.load) / body.mass - damping * body.velocity[zi]
+    vz_b = body.velocity[zi] + cfg.dt * az
+    vel = (jnp.stack([vx_b, vz_b]) if cfg.dim == 2
+           else jnp.stack([vx_b, jnp.zeros_like(vx_b), vz_b]))
     return dataclasses.replace(body, velocity=vel, omega=omega,
                                centre=body.centre + cfg.dt * vel, force=force, moment=moment)
 
