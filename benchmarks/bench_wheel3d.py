@@ -108,8 +108,9 @@ def main(argv=None):
             f"{r['vertical_force_N'] / r['load_N']:.3f} | {r['theta_f_deg']:.1f} / "
             f"{r['theta_m_deg']:.1f} / {r['theta_r_deg']:.1f} | {r['particles']} "
             f"({r['wall_particles']}) | {r['wall_s']:.0f} |")
-    lines += ["", "Against the paper (3D FEM–SPH, deformable tire) and the 2D rig (plane strain, "
-              "`benchmarks/results/steady.md`, 0.8 m of travel):", "",
+    lines += ["", "Against the paper (3D FEM–SPH; a rigid wheel of the tire's outer contour, "
+              "hard normal contact, friction 0.4, SPH particles of ~18 mm) and the 2D rig "
+              "(plane strain, `benchmarks/results/steady.md`, 0.8 m of travel):", "",
               "| condition | quantity | this 3D run | paper | 2D rig |", "|---|---|---:|---:|---:|"]
     for r in rows:
         two = PLANE_STRAIN.get((r["soil"], r["load_N"], r["slip"]), {})

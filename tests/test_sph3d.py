@@ -347,3 +347,27 @@ def test_steady_state_needs_the_pull_and_the_heap_to_settle_too():
     assert not sph.steady_state(False, x, flat_pull, x, flat_heap, load, swept)["steady"]
     few = sph.steady_state(True, x[:2], flat_pull[:2], x[:2], flat_heap[:2], load, swept)
     assert few["steady"] and np.isnan(few["heap_growth_ratio"])
+
+
+@pytest.mark.slow  # ~5–10 min on 2 cores: 3D, 5 rollouts of ~1100 steps (one in forward mode)
+def test_3d_wheel_sinkage_jvp_matches_finite_differences():
+    """Forward-mode derivative of the sinkage through a short 3D wheel window (half bin
+    against the symmetry plane: settling, ω ramp and a few cm of drive; neighbour rebuilds,
+    contact, the Kt cone) w.r.t. c and φ: finite and within 2 % of central differences at a
+    step of 1e-4 of the value (the 2D twin in tests/test_sph.py explains the step)."""
+    soil = sph.SPH_SOILS["clay-w20"]
+    sc = sph.wheel_test_3d(soil, radius=0.1, width=0.06, load=60.0, spacing=0.02, travel=0.02,
+                           depth=0.06, breadth=0.14, settle=0.03, ramp=0.02, symmetry=True)
+
+    def sinkage(value, name):
+        state, _ = sph.run(sc, sc.meta["duration"], frames=2,
+                           soil=sc.soil.replace(**{name: value}))
+        return sc.meta["surface"] - (state.body.centre[2] - sc.meta["radius"])
+
+    for name in ("c", "phi"):
+        x0 = float(getattr(soil, name))
+        _, tangent = jax.jvp(lambda v: sinkage(v, name), (jnp.asarray(x0),), (jnp.asarray(1.0),))
+        h = 1e-4 * x0
+        fd = (float(sinkage(x0 + h, name)) - float(sinkage(x0 - h, name))) / (2 * h)
+        assert np.isfinite(float(tangent)) and fd != 0.0
+        assert abs(float(tangent) - fd) <= 0.02 * abs(fd), (name, float(tangent), fd)
