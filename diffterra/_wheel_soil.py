@@ -125,18 +125,54 @@ def entry_angle(sinkage, radius):
     return 2.0 * jnp.arcsin(_safe_sqrt(x))
 
 
+#: Taylor coefficients of sin and cos (x, x^3/3!, ...; 1, x^2/2!, ...) in Horner order, by
+#: the number of terms each float width needs on |x| <= pi/4 (first omitted term below 1e-17
+#: in float64, 2e-9 in float32)
+_SIN_TERMS = {8: 9, 4: 6}
+
+
+def _sin_cos_quarter(x):
+    """sin x and cos x for |x| <= π/4 [rad] by Taylor polynomials (Horner).
+
+    XLA's CPU sine is a scalar library call (~14 ns an element in float64 on the 2-core CI
+    machine, against ~1.5 ns for a vectorised multiply–add); on the quadrature nodes of the
+    contact arc these polynomials are vectorised (benchmarks/bench_bekker_wong.py).
+    """
+    terms = _SIN_TERMS[jnp.dtype(x.dtype).itemsize]
+    x2 = x * x
+    s = c = jnp.ones_like(x)
+    for k in range(terms - 1, 0, -1):   # sin: x (1 − x²/(2·3) (1 − x²/(4·5) (…)))
+        s = 1.0 - x2 * s * (1.0 / ((2 * k) * (2 * k + 1)))   # reciprocals: no division
+        c = 1.0 - x2 * c * (1.0 / ((2 * k - 1) * (2 * k)))
+    return x * s, c
+
+
+def _half_angle(d):
+    """sin(d/2), cos(d/2) for any d [rad]: d is reduced to |d| <= 2π (period 4π), then
+    sin and cos of d/8 (|d/8| <= π/4) are doubled twice."""
+    d = d - (4.0 * np.pi) * jnp.round(d / (4.0 * np.pi))
+    s, c = _sin_cos_quarter(0.125 * d)
+    for _ in range(2):   # sin 2a = 2 sin a cos a, cos 2a = (cos a − sin a)(cos a + sin a)
+        s, c = 2.0 * s * c, (c - s) * (c + s)
+    return s, c
+
+
+def _entry_sin_cos(sinkage, radius):
+    """sin θf and cos θf of eq. 5 by algebra: with x = z/(2r), cos θf = 1 − 2x and
+    sin θf = 2 √(x (1 − x)) (z clipped to [0, 2r] as in `entry_angle`)."""
+    x = jnp.clip(sinkage / (2.0 * radius), 0.0, 1.0)
+    return 2.0 * _safe_sqrt(x * (1.0 - x)), 1.0 - 2.0 * x
+
+
 def _rim_trig(sin_tf, cos_tf, d):
-    """Trigonometry of the rim point θ = θf − d [rad] from one sine evaluation.
+    """Trigonometry of the rim point θ = θf − d [rad] from the half angle d/2.
 
     Returns (cos θ − cos θf, sin θf − sin θ, cos θ, sin θ), written through half-angle
     identities so that the two differences are free of cancellation near the entry point
-    (cos θ − cos θf = 2 sin(θf − d/2) sin(d/2)) and only sin(d/2) is transcendental; its
-    cosine follows from a square root with the sign of cos(d/2).
+    (cos θ − cos θf = 2 sin(θf − d/2) sin(d/2)); sin(d/2) and cos(d/2) come from
+    polynomials (`_half_angle`), not from the library sine.
     """
-    half = 0.5 * d
-    sh = jnp.sin(half)
-    ch = jnp.where(jnp.abs(half) <= 0.5 * jnp.pi, 1.0, -1.0) * jnp.sqrt(
-        jnp.maximum(1.0 - sh * sh, 0.0))
+    sh, ch = _half_angle(d)
     sin_mid = sin_tf * ch - cos_tf * sh  # sin(θf − d/2)
     cos_mid = cos_tf * ch + sin_tf * sh  # cos(θf − d/2)
     cos_d = 1.0 - 2.0 * sh * sh
@@ -168,7 +204,7 @@ def _stress_modulus(wheel, soil):
 
 def _shear_stress(soil, sigma, j):
     """Janosi–Hanamoto shear stress τ [Pa] (eq. 3), odd in the shear displacement j [m]."""
-    return (soil.c + sigma * jnp.tan(soil.phi)) * _shear_mobilisation(j / soil.K)
+    return (soil.c + sigma * jnp.tan(soil.phi)) * _shear_mobilisation(j * (1.0 / soil.K))
 
 
 def _angles(wheel, angles, sinkage, slip):
@@ -318,7 +354,9 @@ def _arc_integrals(wheel, soil, angles, z, s, quadrature: Quadrature, components
     theta_f, theta_m, theta_r = _angles(wheel, angles, z, s)
     span_f, span_r = theta_f - theta_m, theta_m - theta_r
     span = theta_f - theta_r
-    sin_tf, cos_tf = jnp.sin(theta_f), jnp.cos(theta_f)
+    # sin θf, cos θf from eq. 5 without a library sine: XLA fuses per-wheel values into the
+    # node-shaped kernels and re-evaluates a sine there once per node (seen in the compiled HLO)
+    sin_tf, cos_tf = _entry_sin_cos(z, wheel.radius)
     kappa = _slip_velocity_ratio(s)
     modulus = _stress_modulus(wheel, soil)
     rear_ok = span_r > 0
