@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import diffterra as dt
+from diffterra import _compilation_cache
 
 from . import _solvers
 from ._data import QUANTITIES, Observations, PlateCurves
@@ -148,8 +149,25 @@ def _compiled(config: _Config):
     each place it evaluates the residual or the Jacobian is a copy of the model in the
     program. The other solvers keep their compiled loop."""
     transform = config.transform
-    model = jax.jit(jax.jacfwd(functools.partial(_residuals_and_predictions, config=config),
-                               has_aux=True))
+    jacobian = jax.jacfwd(functools.partial(_residuals_and_predictions, config=config),
+                          has_aux=True)
+
+    def flat_model(theta, *leaves):
+        jac, (r, wheel_pred, plate_pred, status) = jacobian(theta, _Data(*leaves))
+        return jac, r, wheel_pred, plate_pred, status
+
+    programs = {}
+
+    def model(theta, data):
+        # traced once per data shape; a program switched the traced-program cache on
+        # (`diffterra._compilation_cache`), so a second run of it skips tracing
+        args = (theta, *data)
+        shapes = tuple(jnp.shape(a) for a in args)
+        if shapes not in programs:
+            programs[shapes] = _compilation_cache.traced_program(
+                flat_model, args, key=f"inverse.fit model and Jacobian {config!r}")
+        jac, r, wheel_pred, plate_pred, status = programs[shapes](*args)
+        return jac, (r, wheel_pred, plate_pred, status)
 
     def theta_of_u(u):
         theta = _free_vector(transform.to_physical(u), transform.free)
