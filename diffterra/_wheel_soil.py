@@ -125,26 +125,28 @@ def entry_angle(sinkage, radius):
     return 2.0 * jnp.arcsin(_safe_sqrt(x))
 
 
-#: Taylor coefficients of sin and cos (x, x^3/3!, ...; 1, x^2/2!, ...) in Horner order, by
-#: the number of terms each float width needs on |x| <= pi/4 (first omitted term below 1e-17
-#: in float64, 2e-9 in float32)
-_SIN_TERMS = {8: 9, 4: 6}
+#: odd polynomial for sin x on |x| <= π/4: sin x ≈ x + x³ (S1 + x² (S2 + … + x² S6)), the
+#: coefficients of fdlibm's k_sin.c (Sun Microsystems, 1993; below 1 ulp in float64 there);
+#: float32 takes the first four
+_SIN_COEFFICIENTS = (-1.66666666666666324348e-01, 8.33333333332248946124e-03,
+                     -1.98412698298579493134e-04, 2.75573137070700676789e-06,
+                     -2.50507602534068634195e-08, 1.58969099521155010221e-10)
 
 
 def _sin_cos_quarter(x):
-    """sin x and cos x for |x| <= π/4 [rad] by Taylor polynomials (Horner).
+    """sin x and cos x for |x| <= π/4 [rad]: a polynomial sine, cos x = √(1 − sin² x).
 
     XLA's CPU sine is a scalar library call (~14 ns an element in float64 on the 2-core CI
     machine, against ~1.5 ns for a vectorised multiply–add); on the quadrature nodes of the
-    contact arc these polynomials are vectorised (benchmarks/bench_bekker_wong.py).
+    contact arc the polynomial is vectorised (benchmarks/bench_bekker_wong.py).
     """
-    terms = _SIN_TERMS[jnp.dtype(x.dtype).itemsize]
+    coefficients = _SIN_COEFFICIENTS[:6 if jnp.dtype(x.dtype).itemsize == 8 else 4]
     x2 = x * x
-    s = c = jnp.ones_like(x)
-    for k in range(terms - 1, 0, -1):   # sin: x (1 − x²/(2·3) (1 − x²/(4·5) (…)))
-        s = 1.0 - x2 * s * (1.0 / ((2 * k) * (2 * k + 1)))   # reciprocals: no division
-        c = 1.0 - x2 * c * (1.0 / ((2 * k - 1) * (2 * k)))
-    return x * s, c
+    p = coefficients[-1]
+    for c in coefficients[-2::-1]:
+        p = c + x2 * p
+    s = x + x * x2 * p
+    return s, jnp.sqrt(1.0 - s * s)
 
 
 def _half_angle(d):
@@ -157,6 +159,16 @@ def _half_angle(d):
     return s, c
 
 
+def _library_half_angle(d):
+    """sin(d/2), cos(d/2) from the library sine (fewer operations to trace and compile than
+    `_half_angle`: for per-wheel values, not per-node ones)."""
+    half = 0.5 * d
+    sh = jnp.sin(half)
+    ch = jnp.where(jnp.abs(half) <= 0.5 * jnp.pi, 1.0, -1.0) * jnp.sqrt(
+        jnp.maximum(1.0 - sh * sh, 0.0))
+    return sh, ch
+
+
 def _entry_sin_cos(sinkage, radius):
     """sin θf and cos θf of eq. 5 by algebra: with x = z/(2r), cos θf = 1 − 2x and
     sin θf = 2 √(x (1 − x)) (z clipped to [0, 2r] as in `entry_angle`)."""
@@ -164,15 +176,15 @@ def _entry_sin_cos(sinkage, radius):
     return 2.0 * _safe_sqrt(x * (1.0 - x)), 1.0 - 2.0 * x
 
 
-def _rim_trig(sin_tf, cos_tf, d):
+def _rim_trig(sin_tf, cos_tf, d, half_angle=_half_angle):
     """Trigonometry of the rim point θ = θf − d [rad] from the half angle d/2.
 
     Returns (cos θ − cos θf, sin θf − sin θ, cos θ, sin θ), written through half-angle
     identities so that the two differences are free of cancellation near the entry point
     (cos θ − cos θf = 2 sin(θf − d/2) sin(d/2)); sin(d/2) and cos(d/2) come from
-    polynomials (`_half_angle`), not from the library sine.
+    `half_angle` (the polynomial `_half_angle` on the quadrature nodes).
     """
-    sh, ch = _half_angle(d)
+    sh, ch = half_angle(d)
     sin_mid = sin_tf * ch - cos_tf * sh  # sin(θf − d/2)
     cos_mid = cos_tf * ch + sin_tf * sh  # cos(θf − d/2)
     cos_d = 1.0 - 2.0 * sh * sh
@@ -278,7 +290,7 @@ def _shear_sign_changes(sin_tf, cos_tf, kappa, span, steps=10):
     theta_f = jnp.arctan2(sin_tf, cos_tf)
 
     def g(d):
-        return d - kappa * _rim_trig(sin_tf, cos_tf, d)[1]
+        return d - kappa * _rim_trig(sin_tf, cos_tf, d, _library_half_angle)[1]
 
     def root(lo, hi, decreasing):
         lo = jnp.clip(lo, 0.0, span)
@@ -290,7 +302,7 @@ def _shear_sign_changes(sin_tf, cos_tf, kappa, span, steps=10):
 
         def newton(_, bracket):  # Newton, bisecting whenever the step leaves the bracket
             lo, hi, d = bracket
-            _, sin_gap, cos_t, _ = _rim_trig(sin_tf, cos_tf, d)
+            _, sin_gap, cos_t, _ = _rim_trig(sin_tf, cos_tf, d, _library_half_angle)
             g_d = d - kappa * sin_gap
             above = sign * g_d > 0
             lo, hi = jnp.where(above, d, lo), jnp.where(above, hi, d)

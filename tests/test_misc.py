@@ -126,3 +126,24 @@ def test_plots_show_the_model():
     np.testing.assert_allclose(axes[0].lines[0].get_ydata(),
                                dt.solve(wheel, soil, angles, 5000.0,
                                         np.array([0.1, 0.2, 0.3])).drawbar_pull, rtol=1e-12)
+
+
+def test_polynomial_half_angle_matches_the_library_sine():
+    """The quadrature's sin/cos of d/2 (a polynomial after range reduction, not the library
+    sine) against NumPy over several periods, in float64 and float32, and its derivative."""
+    import jax.numpy as jnp
+
+    from diffterra._wheel_soil import _half_angle
+
+    d = np.linspace(-30.0, 30.0, 200_001)
+    for dtype, tol in ((jnp.float64, 4e-15), (jnp.float32, 2e-6)):
+        x = jnp.asarray(d, dtype)
+        exact = np.asarray(x, float) / 2   # the argument as that width holds it
+        s, c = _half_angle(x)
+        np.testing.assert_allclose(np.asarray(s, float), np.sin(exact), rtol=0, atol=tol)
+        np.testing.assert_allclose(np.asarray(c, float), np.cos(exact), rtol=0, atol=tol)
+    small = np.geomspace(1e-12, 1.5, 2001)   # relative accuracy near the entry point
+    s, _ = _half_angle(jnp.asarray(small))
+    np.testing.assert_allclose(np.asarray(s), np.sin(small / 2), rtol=2e-15)
+    ds = jax.vmap(jax.grad(lambda x: _half_angle(x)[0]))(jnp.asarray(d[::100]))
+    np.testing.assert_allclose(np.asarray(ds), 0.5 * np.cos(d[::100] / 2), atol=4e-15)
