@@ -1,21 +1,30 @@
 """Speed against accuracy of the Bekker–Wong sinkage solve, measured in one run.
 
-Rows: diffterra at several quadrature orders, float64 and float32, batch sizes 1, 1e3, 1e5;
-the paper's method (sinkage swept 0.01–0.7 m in 0.002 m steps, the step whose Fz is closest
-to W taken, here vectorised in JAX with the default quadrature); a plain SciPy implementation
-(quad + brentq, `tests/scipy_reference.py`). Errors are relative, against the SciPy reference
-at epsrel = 1e-13 on a fixed random sample of each batch. The Jacobian column is the time of
-the full Jacobian of (sinkage, Fx, T) w.r.t. the nine parameters kc, kφ, n, c, φ, K, a0, a1, b0
+Rows: diffterra at several quadrature rules (order 12 is `diffterra.FAST_QUADRATURE`, order
+32 the default), float64 and float32, batch sizes 1, 1e3, 1e5; the paper's method (sinkage
+swept 0.01–0.7 m in 0.002 m steps, the step whose Fz is closest to W taken, here vectorised
+in JAX with the default quadrature); a plain SciPy implementation (quad + brentq,
+`tests/scipy_reference.py`). Errors are relative, against the SciPy reference at
+epsrel = 1e-13 on a fixed random sample of each batch. The Jacobian column is the time of the
+full Jacobian of (sinkage, Fx, T) w.r.t. the nine parameters kc, kφ, n, c, φ, K, a0, a1, b0
 (forward mode, implicit differentiation) divided by the forward solve, at the same batch.
 
-    python benchmarks/bench_bekker_wong.py [--quick] [--out benchmarks/results/bekker_wong.md]
+    python benchmarks/bench_bekker_wong.py [--quick] [--baseline PATH]
+        [--out benchmarks/results/bekker_wong.md]
+
+`--baseline PATH`: a checkout of an earlier commit (`git worktree add /tmp/base COMMIT`); its
+diffterra rows run in a subprocess of this script in the same run, and the report gives the
+ratio of the times (timing noise here is about ±30 %).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
 import sys
+import tempfile
 import time
 import warnings
 
@@ -33,6 +42,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 
 import scipy_reference as ref  # noqa: E402
+from _report import commit_of, write_report  # noqa: E402
 
 import diffterra as dt  # noqa: E402
 import diffterra.presets as P  # noqa: E402
@@ -85,12 +95,19 @@ def cast(tree, dtype):
     return jax.tree.map(lambda x: jnp.asarray(x, dtype), tree)
 
 
-def diffterra_rows(sizes, orders, checks):
+#: (order, power) of the quadrature rules in the rows; order 12 is FAST_QUADRATURE, 32 the
+#: default (given as numbers, so that a baseline checkout without the names runs them too)
+RULES = ((8, 4), (12, 4), (16, 4), (32, 4))
+QUICK_RULES = ((12, 4), (32, 4))
+RULE_NAMES = {(12, 4): "order 12 (fast rule)", (32, 4): "order 32 (default)"}
+
+
+def diffterra_rows(sizes, rules, checks):
     rows = []
     for dtype in (jnp.float64, jnp.float32):
         params = cast((WHEEL, SOIL, ANGLES), dtype)
-        for order in orders:
-            quad = dt.Quadrature(order=order)
+        for order, power in rules:
+            quad = dt.Quadrature(order=order, power=power)
 
             def forward(p, w, s, quad=quad):
                 sol = _solve(*p, w, s, quad, None, 60)
@@ -119,7 +136,8 @@ def diffterra_rows(sizes, orders, checks):
                 t = timeit(fwd, params, w, s)
                 tj = timeit(jac, params, w, s, repeat=3) if size <= 1000 else np.nan
                 ez, efx = rel_errors(z, fx, checks[size])
-                rows.append(dict(method=f"diffterra order {order}", dtype=dtype.__name__,
+                name = RULE_NAMES.get((order, power), f"order {order}")
+                rows.append(dict(method=f"diffterra {name}", dtype=dtype.__name__,
                                  batch=size, solves_per_s=size / t, us_per_solve=1e6 * t / size,
                                  err_z=ez, err_fx=efx, jac_ratio=tj / t, compile_s=compile_s))
                 print(_fmt_row(rows[-1]), flush=True)
@@ -221,34 +239,69 @@ def _fmt_row(r):
                        _num(r["compile_s"], ".1f")))
 
 
+def baseline_rows(path, quick):
+    """This script's diffterra rows run against the diffterra of checkout `path`."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "rows.json")
+        cmd = [sys.executable, os.path.abspath(__file__), "--rows-json", out]
+        env = dict(os.environ, PYTHONPATH=os.path.abspath(path))
+        subprocess.run(cmd + (["--quick"] if quick else []), check=True, env=env, cwd=path)
+        with open(out) as f:
+            return json.load(f)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="batch sizes 1 and 1e3, two orders")
+    ap.add_argument("--quick", action="store_true", help="batch sizes 1 and 1e3, two rules")
+    ap.add_argument("--baseline", help="path of another checkout, measured in the same run")
+    ap.add_argument("--rows-json", help=argparse.SUPPRESS)   # the baseline's subprocess
     ap.add_argument("--out", default=os.path.join(HERE, "results", "bekker_wong.md"))
     args = ap.parse_args(argv)
     sizes = (1, 1000) if args.quick else (1, 1000, 100_000)
-    orders = (8, 32) if args.quick else (8, 16, 32)
-    print("reference solves ...", flush=True)
+    rules = QUICK_RULES if args.quick else RULES
+    print(f"diffterra from {os.path.dirname(os.path.dirname(dt.__file__))}; reference "
+          "solves ...", flush=True)
     checks = {n: reference_points(*operating_points(n)) for n in sizes}
     print(" | ".join(HEAD))
-    rows = diffterra_rows(sizes, orders, checks)
+    rows = diffterra_rows(sizes, rules, checks)
+    if args.rows_json:
+        with open(args.rows_json, "w") as f:
+            json.dump(rows, f)
+        return
+    base = {}
+    if args.baseline:
+        print(f"baseline {args.baseline} ...", flush=True)
+        base = {(r["method"], r["dtype"], r["batch"]): r
+                for r in baseline_rows(args.baseline, args.quick)}
     rows += sharded_row(sizes[-1], checks)
     rows += paper_grid_rows(sizes[:2], checks)
     rows += scipy_row(checks)
     overhead = dispatch_overhead_us()
     print(f"dispatch overhead of a trivial jitted call: {overhead:.1f} µs")
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    with open(args.out, "w") as f:
-        f.write("# Bekker–Wong sinkage solve: speed against accuracy\n\n")
-        f.write(f"Machine: {os.cpu_count()} CPU cores, JAX {jax.__version__}, devices "
-                f"{[d.platform for d in jax.devices()]}. Wheel r = 0.4154 m, b = 0.285 m, "
-                "clay at 20 % moisture (paper Table 3/4), loads 2–9 kN, slips 0–0.6. "
-                f"A trivial jitted call (two scalars) costs {overhead:.1f} µs here.\n\n")
-        f.write("| " + " | ".join(HEAD) + " |\n|" + "---|" * len(HEAD) + "\n")
-        for r in rows:
-            f.write("| " + _fmt_row(r) + " |\n")
-    print(f"\nwritten {args.out}")
+    head = HEAD + (("baseline µs/solve", "baseline / this", "baseline Jacobian / forward")
+                   if base else ())
+    cmd = ("python benchmarks/bench_bekker_wong.py" + (" --quick" if args.quick else "")
+           + (f" --baseline {args.baseline}" if args.baseline else ""))
+    lines = ["# Bekker–Wong sinkage solve: speed against accuracy", "",
+             f"Generated by `{cmd}` (this tree: commit {commit_of(os.path.dirname(HERE))}"
+             + (f"; baseline: commit {commit_of(args.baseline)}" if base else "")
+             + f") on {time.strftime('%Y-%m-%d')}. Machine: {os.cpu_count()} CPU cores, JAX "
+             f"{jax.__version__}, devices {[d.platform for d in jax.devices()]}. Wheel "
+             "r = 0.4154 m, b = 0.285 m, clay at 20 % moisture (paper Table 3/4), loads 2–9 kN, "
+             f"slips 0–0.6. A trivial jitted call (two scalars) costs {overhead:.1f} µs here. "
+             "Timing noise on this machine is about ±30 %.", "",
+             "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = _fmt_row(r)
+        if base:
+            b = base.get((r["method"], r["dtype"], r["batch"]))
+            cells += (" | " + " | ".join((_num(b["us_per_solve"], ".3g"),
+                                          _num(b["us_per_solve"] / r["us_per_solve"], ".2f")
+                                          + "×", _num(b["jac_ratio"], ".2f")))
+                      if b else " | – | – | –")
+        lines.append("| " + cells + " |")
+    write_report(lines, args.out)
 
 
 if __name__ == "__main__":

@@ -4,6 +4,8 @@ The public API is this file. SI units everywhere (m, N, Pa, rad); see the README
 """
 
 from ._kinematics import slip_ratio as slip_ratio
+from ._quadrature import DEFAULT_QUADRATURE as DEFAULT_QUADRATURE
+from ._quadrature import FAST_QUADRATURE as FAST_QUADRATURE
 from ._quadrature import Quadrature as Quadrature
 from ._sinkage import SinkageError as SinkageError
 from ._sinkage import Solution as Solution

@@ -38,8 +38,10 @@ class Quadrature:
     - `order`: Gauss–Legendre nodes in each of the four sub-pieces of the contact arc.
     - `power`: exponent q of the end-clustering substitution.
 
-    The default reaches ≤ 1e-10 relative error in Fx, Fz and T for n in [0.2, 1.6], drive and
-    skid (measured in `tests/test_misc.py` and `benchmarks/bench_bekker_wong.py`).
+    The default (order 32) reaches ≤ 1e-10 relative error in Fx, Fz and T for n in
+    [0.2, 1.6], drive and skid; `FAST_QUADRATURE` (order 12: 48 nodes instead of 128) ≤ 1e-8
+    there, at about half the cost of a solve (measured in `tests/test_misc.py` and
+    `benchmarks/bench_bekker_wong.py`).
     """
 
     order: int = 32
@@ -71,4 +73,7 @@ def _nodes(order: int, power: int):
     return u, wu
 
 
+#: the default rule: ≤ 1e-10 relative error in the forces for n in [0.2, 1.6], drive and skid
 DEFAULT_QUADRATURE = Quadrature()
+#: the fast rule: ≤ 1e-8 relative error there (the accuracy of most measurements is 1e-2)
+FAST_QUADRATURE = Quadrature(order=12)

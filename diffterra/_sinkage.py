@@ -11,10 +11,13 @@ import numpy as np
 from ._checks import check_inputs
 from ._quadrature import DEFAULT_QUADRATURE, Quadrature
 from ._wheel_soil import (
+    _MATERIALISE_FROM,
     ContactAngles,
     Forces,
     Soil,
     Wheel,
+    _angles,
+    _arc_integrals,
     _forces,
     _params,
     _pytree_dataclass,
@@ -79,8 +82,11 @@ def static_sinkage(wheel: Wheel, soil: Soil, load) -> jax.Array:
 _NO_ANGLES = ContactAngles(0.0, 0.0, 0.0, 0.0)
 
 
-def _bracketed_secant(residual, z0, z_max, load, p, rtol, max_steps):
+def _bracketed_secant(evaluate, z0, z_max, load, p, rtol, max_steps):
     """Safeguarded root of residual(z) = Fz(z) − W on [0, z_max], elementwise over a batch.
+
+    `evaluate(z)` returns (residual, aux): aux (a pytree of arrays shaped like z, here Fx and T
+    from the same quadrature pass) is carried along and returned at the final z.
 
     Fz grows roughly like z^(n+1/2), so h(z) = Fz^p − W^p with p = 1/(n + 1/2) is nearly linear
     in z. The first step is the power-law Newton step z·(W/Fz)^p (exact for Fz ∝ z^(n+1/2)),
@@ -89,7 +95,7 @@ def _bracketed_secant(residual, z0, z_max, load, p, rtol, max_steps):
     bracket [lo, hi] bisects; a step past z_max first evaluates Fz(z_max), and an entry whose
     load exceeds Fz(z_max) ends with lo = z_max (no root: over capacity).
 
-    Returns (z, residual at z, lo, iterations).
+    Returns (z, residual at z, lo, iterations, aux at z).
     """
     dtype = z0.dtype
     tol = rtol * load
@@ -120,7 +126,7 @@ def _bracketed_secant(residual, z0, z_max, load, p, rtol, max_steps):
         beyond = valid & (z_try >= hi) & ~hi_known
         z_new = jnp.where(inside, z_try, jnp.where(beyond, hi, 0.5 * (lo + hi)))
         z_new = jnp.where(st["done"], z, z_new)
-        f_new = residual(z_new)
+        f_new, aux_new = evaluate(z_new)
         h_new, ok_new = transformed(f_new)
         below = f_new < 0
         lo_new = jnp.where(below, z_new, lo)
@@ -134,17 +140,17 @@ def _bracketed_secant(residual, z0, z_max, load, p, rtol, max_steps):
                     h_prev=jnp.where(active, h, st["h_prev"]),
                     ok_prev=jnp.where(active, ok, st["ok_prev"]),
                     lo=lo_new, hi=hi_new, hi_known=hi_known_new, done=done,
-                    it=st["it"] + active.astype(jnp.int32), k=st["k"] + 1)
+                    it=st["it"] + active.astype(jnp.int32), k=st["k"] + 1, aux=aux_new)
 
-    f0 = residual(z0)
+    f0, aux0 = evaluate(z0)
     h0, ok0 = transformed(f0)
     below = f0 < 0
     state = dict(z=z0, f=f0, h=h0, ok=ok0, z_prev=z0, h_prev=h0, ok_prev=ok0,
                  lo=jnp.where(below, z0, 0.0), hi=jnp.where(below, z_max, z0),
                  hi_known=~below, done=(jnp.abs(f0) <= tol) | (load <= 0),
-                 it=jnp.zeros(z0.shape, jnp.int32), k=jnp.asarray(0))
+                 it=jnp.zeros(z0.shape, jnp.int32), k=jnp.asarray(0), aux=aux0)
     st = jax.lax.while_loop(cond, body, state)
-    return st["z"], st["f"], st["lo"], st["it"]
+    return st["z"], st["f"], st["lo"], st["it"], st["aux"]
 
 
 def _tangent_solve(g, y):
@@ -186,41 +192,98 @@ def _solve(wheel, soil, angles, load, slip, quadrature, rtol, max_steps, implici
 def _solve_broadcast(wheel, soil, angles, w, s, quadrature, rtol, max_steps, implicit,
                      guess=None):
     rtol = _default_rtol(w.dtype) if rtol is None else rtol
+    guess = jnp.full_like(w, jnp.nan) if guess is None else guess
+    if implicit:
+        return _implicit_solve(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps)
+    # differentiate through the iterations (forward mode); tests compare with implicit
+    return _iterate(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps)
+
+
+def _contact_forces(wheel, soil, angles, z, s, quadrature):
+    """(Fx, Fz, T) [N, N, N·m] and (θf, θm, θr) [rad] at sinkage z: one quadrature pass."""
+    (ix, iz, it), theta = _arc_integrals(wheel, soil, angles, z, s, quadrature)
+    rb = wheel.radius * wheel.width
+    return (rb * ix, rb * iz, wheel.radius * rb * it), theta
+
+
+def _iterate(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps):
+    """The sinkage iterations; in large batches every step's one quadrature pass gives Fz, Fx
+    and T together, so the forces at the root come with it (no pass after the solve)."""
     nondiff = jax.lax.stop_gradient
     r = nondiff(wheel.radius)
     # start from the caller's guess (warm start) where it is usable, else from eq. 13; kept
     # strictly inside (0, r); a zero load sits at z = 0
     z_start = nondiff(_static_sinkage(wheel, soil, w))
-    if guess is not None:
-        guess = nondiff(guess)
-        z_start = jnp.where(jnp.isfinite(guess) & (guess > 0), guess, z_start)
+    guess = nondiff(guess)
+    z_start = jnp.where(jnp.isfinite(guess) & (guess > 0), guess, z_start)
     z_init = jnp.where(w > 0, jnp.clip(z_start, jnp.finfo(w.dtype).eps * r, 0.999 * r), 0.0)
     p = nondiff(1.0 / (soil.n + 0.5))
 
-    def residual(z):
-        return _vertical_force(wheel, soil, angles, z, s, quadrature) - w
+    # Large batches: every pass computes Fx, Fz and T (the node values computed once,
+    # `_wheel_soil._materialise`); small ones: Fz alone, then one pass for Fx and T (there the
+    # loop that keeps the node values costs more than it saves)
+    fused = w.size * 4 * quadrature.order >= _MATERIALISE_FROM
 
-    def root(residual_fn, z_start):
-        z, f, lo, it = _bracketed_secant(residual_fn, z_start, r, nondiff(w), p, rtol,
-                                         max_steps)
-        # aux leaves must be floating: custom_root's JVP builds integer zero tangents otherwise
-        return z, (f, lo, it.astype(z.dtype))
+    def evaluate(z):
+        if not fused:
+            return _vertical_force(wheel, soil, angles, z, s, quadrature) - w, ()
+        (fx, fz, torque), _ = _contact_forces(wheel, soil, angles, z, s, quadrature)
+        return fz - w, (fx, torque)
 
-    if implicit:
-        z, (res, lo, it) = jax.lax.custom_root(residual, z_init, root, _tangent_solve,
-                                               has_aux=True)
-    else:  # differentiate through the iterations (forward mode); tests compare with implicit
-        z, (res, lo, it) = root(residual, z_init)
-    it = it.astype(jnp.int32)
+    z, res, lo, it, forces = _bracketed_secant(evaluate, z_init, r, nondiff(w), p, rtol,
+                                               max_steps)
+    if fused:
+        fx, torque = forces
+    else:
+        out = _forces(wheel, soil, angles, z, s, quadrature, vertical_force=w)
+        fx, torque = out.drawbar_pull, out.torque
     over = lo >= r
-    # Fz = W + residual: at the root its derivative is that of W (implicit function theorem),
-    # so only Fx and T need a last quadrature pass.
-    out = _forces(wheel, soil, angles, z, s, quadrature, vertical_force=w + nondiff(res))
     conv = ~over & (jnp.abs(res) <= rtol * w)
     status = jnp.where(over, OVER_CAPACITY, jnp.where(conv, CONVERGED, MAX_ITERATIONS))
-    return Solution(**{f: getattr(out, f) for f in Forces.__dataclass_fields__},
-                    residual=res, iterations=it, converged=conv,
-                    status=status.astype(jnp.int32))
+    theta_f, theta_m, theta_r = _angles(wheel, angles, z, s)
+    # Fz = W + residual: at the root its derivative is that of W (implicit function theorem)
+    return Solution(sinkage=z, drawbar_pull=fx, vertical_force=w + nondiff(res),
+                    torque=torque, theta_f=theta_f, theta_m=theta_m, theta_r=theta_r, residual=res,
+                    iterations=it, converged=conv, status=status.astype(jnp.int32))
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(6, 7, 8))
+def _implicit_solve(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps):
+    """`_iterate`, differentiated by the implicit function theorem instead of through the
+    iterations: with F(p, z) = (Fx, Fz, T) at parameters p and Fz(p, z) = W,
+
+        dz = (dW − ∂Fz/∂p·dp) / (∂Fz/∂z),   dF = ∂F/∂p·dp + ∂F/∂z·dz,
+
+    from one forward-mode pass over the quadrature in p and one in z at the root. This is what
+    `jax.lax.custom_root` does for z alone; written as a JVP rule it also differentiates the
+    forces that the solve's last pass computed, so no pass follows the solve."""
+    return _iterate(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps)
+
+
+@_implicit_solve.defjvp
+def _implicit_solve_jvp(quadrature, rtol, max_steps, primals, tangents):
+    wheel, soil, angles, w, s, guess = primals
+    d_wheel, d_soil, d_angles, d_w, d_s, _ = tangents
+    sol = _iterate(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps)
+    z = sol.sinkage
+
+    def at(wheel, soil, angles, s, z):
+        return _contact_forces(wheel, soil, angles, z, s, quadrature)
+
+    _, (df_p, dtheta_p) = jax.jvp(lambda *a: at(*a, z), (wheel, soil, angles, s),
+                                  (d_wheel, d_soil, d_angles, d_s))
+    _, (df_z, dtheta_z) = jax.jvp(lambda zz: at(wheel, soil, angles, s, zz), (z,),
+                                  (jnp.ones_like(z),))
+    slope = df_z[1]
+    ok = slope != 0
+    dz = jnp.where(ok, (d_w - df_p[1]) / jnp.where(ok, slope, 1.0), 0.0)
+    dfx, dtorque = (a + b * dz for a, b in ((df_p[0], df_z[0]), (df_p[2], df_z[2])))
+    dtf, dtm, dtr = (a + b * dz for a, b in zip(dtheta_p, dtheta_z))
+    discrete = np.zeros(np.shape(z), jax.dtypes.float0)
+    tangent = Solution(sinkage=dz, drawbar_pull=dfx, vertical_force=d_w, torque=dtorque,
+                       theta_f=dtf, theta_m=dtm, theta_r=dtr, residual=jnp.zeros_like(z),
+                       iterations=discrete, converged=discrete, status=discrete)
+    return sol, tangent
 
 
 _solve_jit = jax.jit(_solve, static_argnames=("quadrature", "rtol", "max_steps", "implicit"))

@@ -337,6 +337,48 @@ def _sort3(a, b, c):
     return jnp.minimum(lo, c), jnp.maximum(lo, jnp.minimum(hi, c)), jnp.maximum(hi, c)
 
 
+#: node values (wheels × nodes) from which `_materialise` pays: below it, recomputing the
+#: stresses costs less than the loop's fixed overhead (a single solve at the default rule has
+#: 512 node values per pass)
+_MATERIALISE_FROM = 4096
+
+
+@jax.custom_jvp
+def _materialise(values):
+    """`values` (a tuple of arrays), kept as buffers that XLA computes once.
+
+    Where several reductions read the same node values (σ, τ, cos θ, sin θ for Fx, Fz and T),
+    XLA's CPU compiler fuses the producers into each reduction and so evaluates the stresses,
+    with their exp, log and expm1, once per component (4–6× the cost of one component in
+    `benchmarks/bench_bekker_wong.py`'s development measurements); it also removes
+    `jax.lax.optimization_barrier` on the CPU. A while loop is a fusion boundary it keeps:
+    this one runs zero times (its trip count depends on the data, so the compiler cannot drop
+    it). Identity for differentiation (the tangents pass through)."""
+    return _kept(values)
+
+
+def _kept(values):
+    start = jnp.isnan(values[0].reshape(-1)[0]).astype(jnp.int32)   # 0 or 1, never < 0
+    _, values = jax.lax.while_loop(lambda c: c[0] < 0,
+                                   lambda c: (c[0] + 1, tuple(-v for v in c[1])),
+                                   (start, tuple(values)))
+    return values
+
+
+def _kept_linear(value):
+    """`_kept` of one array as a linear map JAX can transpose (reverse mode): the identity
+    written as a `custom_linear_solve` whose solves are `_kept`. One array at a time: a
+    tangent that is a known constant (an instantiated zero) then stays out of the transpose."""
+    return jax.lax.custom_linear_solve(lambda x: x, value,
+                                       solve=lambda _, b: _kept((b,))[0],
+                                       transpose_solve=lambda _, b: _kept((b,))[0])
+
+
+@_materialise.defjvp
+def _materialise_jvp(primals, tangents):
+    return _kept(primals[0]), tuple(_kept_linear(t) for t in tangents[0])
+
+
 def _integrands_at(d, ex, sin_tf, cos_tf, span_f, span, rear_scale, modulus, soil, wheel,
                    kappa, components):
     """The integrands of eqs. (10)–(11) and of the torque at arc distances d = θf − θ,
@@ -347,6 +389,9 @@ def _integrands_at(d, ex, sin_tf, cos_tf, span_f, span, rear_scale, modulus, soi
     sigma, tau, cos_t, sin_t = _rim_stresses(d, sin_tf, cos_tf, span_f, span, rear_scale,
                                              modulus, jax.tree.map(ex, soil),
                                              ex(wheel.radius), kappa)
+    if len(components) > 1 and sigma.size >= _MATERIALISE_FROM:
+        # shared by the components: computed once, not once for each
+        sigma, tau, cos_t, sin_t = _materialise((sigma, tau, cos_t, sin_t))
     parts = {"x": tau * cos_t - sigma * sin_t, "z": sigma * cos_t + tau * sin_t, "t": tau}
     return jnp.stack([parts[c] for c in components])
 

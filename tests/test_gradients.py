@@ -159,3 +159,41 @@ def test_forces_gradients_check_grads(paper):
 
     jax.test_util.check_grads(f, (0.05, 0.2, 0.92, -51e3), order=1, modes=("fwd", "rev"),
                               eps=1e-6, rtol=1e-5)
+
+
+def test_batched_solve_takes_the_fused_path_and_agrees_with_single_solves():
+    """A large batch solves with Fx and T from every iteration's pass (node values kept once,
+    `_wheel_soil._materialise`); single solves take the other path (Fz alone, then a forces
+    pass). Values, forward- and reverse-mode derivatives must agree between the two, and the
+    batch's reverse-mode gradient with central differences."""
+    import diffterra.presets as P
+    from diffterra._wheel_soil import _MATERIALISE_FROM
+
+    wheel, angles = P.PAPER_WHEEL, P.paper_angles("clay-w20", 7000.0)
+    rng = np.random.default_rng(3)
+    loads = rng.uniform(2000.0, 9000.0, 48)
+    slips = rng.uniform(-0.3, 0.6, 48)
+    assert loads.size * 4 * dt.Quadrature().order >= _MATERIALISE_FROM   # fused
+    assert 4 * dt.Quadrature().order < _MATERIALISE_FROM                 # single: not fused
+
+    def pull_and_torque(c, load, slip):
+        soil = dt.Soil(P.CLAY_W20.kc, P.CLAY_W20.kphi, P.CLAY_W20.n, c, P.CLAY_W20.phi,
+                       P.CLAY_W20.K)
+        sol = dt.solve(wheel, soil, angles, load, slip)
+        return jnp.stack([sol.sinkage, sol.drawbar_pull, sol.torque])
+
+    c = jnp.asarray(P.CLAY_W20.c)
+    batch = np.asarray(pull_and_torque(c, loads, slips))
+    single = np.stack([np.asarray(pull_and_torque(c, w, s)) for w, s in zip(loads, slips)], -1)
+    np.testing.assert_allclose(batch, single, rtol=1e-12, atol=1e-12)
+    d_batch = np.asarray(jax.jacfwd(pull_and_torque)(c, loads, slips))
+    d_single = np.stack([np.asarray(jax.jacfwd(pull_and_torque)(c, w, s))
+                         for w, s in zip(loads[:6], slips[:6])], -1)
+    np.testing.assert_allclose(d_batch[:, :6], d_single, rtol=1e-9, atol=1e-15)
+    # reverse mode through the fused path (the kept node values' tangents transposed)
+    total = lambda c: jnp.sum(pull_and_torque(c, loads, slips)[1])  # noqa: E731
+    g = float(jax.grad(total)(c))
+    assert g == pytest.approx(float(np.sum(d_batch[1])), rel=1e-10)
+    h = 1.0   # Pa, against c ≈ 4.8 kPa
+    fd = (float(total(c + h)) - float(total(c - h))) / (2 * h)
+    assert g == pytest.approx(fd, rel=1e-6)

@@ -65,6 +65,7 @@ def test_quadrature_converges_and_default_meets_1e10():
     assert errs[0] > errs[1] > errs[2]
     assert errs[2] < 1e-5
     assert max_err(dt.Quadrature()) <= 1e-10
+    assert max_err(dt.FAST_QUADRATURE) <= 1e-8 < max_err(dt.Quadrature(order=8))
     # plain Gauss–Legendre (power 1) converges only algebraically: far worse at equal nodes
     assert max_err(dt.Quadrature(order=24, power=1)) > 100 * errs[2]
 
