@@ -18,11 +18,14 @@ the same start:
   gain of exact derivatives from that of compiling the loop;
 - the conventional workflow (noise-free data only, one run): `least_squares` "trf" with
   finite differences on a plain SciPy model of the same equations (quad + brentq,
-  `tests/scipy_reference.py`, epsrel 1e-10).
+  `tests/scipy_reference.py`, epsrel 1e-10);
+- optimistix's LevenbergMarquardt and Dogleg (when optimistix is installed), the whole loop
+  compiled with the same residual.
 
 A first table times the first fit of a process (compilation included) for both LM drivers.
 
-    python benchmarks/bench_inversion.py [--repeat 5] [--out benchmarks/results/inversion.md]
+    python benchmarks/bench_inversion.py [--repeat 5] [--no-scipy-model]
+        [--out benchmarks/results/inversion.md]
 """
 
 from __future__ import annotations
@@ -148,6 +151,8 @@ def run(noise, repeat, scipy_model):
         iters = sum(int(s.nfev) for s, _ in outs)
         rows[label] = (t, iters, [v for _, v in outs], [float(s.cost) for s, _ in outs])
 
+    rows.update(optimistix_rows(probs, repeat))
+
     def err(params_list, target):
         return max(abs(pr[k] / tg[k] - 1) for pr, tg in zip(params_list, target)
                    for k in DEFAULT_FREE)
@@ -161,6 +166,55 @@ def run(noise, repeat, scipy_model):
 
     target = [t for *_, t, _ in probs] if noise == 0 else reference
     return {label: (t, it, err(pl, target), sum(c)) for label, (t, it, pl, c) in rows.items()}
+
+
+#: compile time of the first optimistix fit of each solver (filled by `optimistix_rows`)
+OPTIMISTIX_COMPILE = {}
+
+
+def optimistix_rows(probs, repeat):
+    """optimistix (the maintained JAX least-squares library, successor of jaxopt) on the same
+    residual: its Levenberg–Marquardt and Dogleg, the whole loop compiled. Skipped when
+    optimistix is not installed (it is not a diffterra dependency)."""
+    try:
+        import optimistix as optx
+    except ImportError:
+        return {}
+    rows = {}
+    for label, make in (("optimistix LevenbergMarquardt (whole loop compiled)",
+                         lambda: optx.LevenbergMarquardt(rtol=TOL, atol=TOL)),
+                        ("optimistix Dogleg (whole loop compiled)",
+                         lambda: optx.Dogleg(rtol=TOL, atol=TOL))):
+        setups = []
+        for _, o, p, _, s in probs:
+            soil, angles = as_pytrees(s)
+            config, data, u0, *_ = _setup(
+                o, p, free=DEFAULT_FREE, soil=soil, angles=angles, init=None, scales=None,
+                weights=None, loss="linear", f_scale=3.0, solver="lm", settings=None,
+                quadrature=dt.Quadrature())
+            res_u = residual_fn(config)
+            def solve(u0, data, res_u=res_u, solver=make()):
+                sol = optx.least_squares(res_u, solver, u0, args=data, max_steps=1000,
+                                         throw=False)
+                return sol.value, sol.stats["num_steps"]
+            solve = jax.jit(solve)
+            t0 = time.perf_counter()
+            jax.block_until_ready(solve(u0, data))
+            OPTIMISTIX_COMPILE.setdefault(label, []).append(time.perf_counter() - t0)
+            setups.append((config, data, u0, solve))
+
+        def fit(setups=setups):
+            outs = []
+            for config, data, u0, solve in setups:
+                u, steps = jax.block_until_ready(solve(u0, data))
+                values = config.transform.to_physical(u)
+                cost = 0.5 * float(np.sum(np.asarray(residual_fn(config)(u, data)) ** 2))
+                outs.append((int(steps), {k: float(v) for k, v in values.items()}, cost))
+            return outs
+        t, outs = best_of(fit, repeat)
+        rows[label] = (t, sum(n for n, _, _ in outs), [v for _, v, _ in outs],
+                       [c for *_, c in outs])
+    return rows
 
 
 def _scipy_model_fit(obs, plates, start, epsrel=1e-10):
@@ -228,6 +282,11 @@ def main(argv=None):
         for label, (t, it, e, c) in res.items():
             lines.append(f"| {label} | {t:.3f} | {t / base:.1f} | {it} | {e:.1e} | {c:.4g} |")
         lines.append("")
+    if OPTIMISTIX_COMPILE:
+        lines += ["First call of each optimistix solver (tracing and compiling its loop with the "
+                  "model inside), per clay: " + "; ".join(
+                      f"{k.split(' (')[0]} {', '.join(f'{t:.1f}' for t in v)} s"
+                      for k, v in OPTIMISTIX_COMPILE.items()) + ".", ""]
     write_report(lines, args.out)
 
 

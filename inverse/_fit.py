@@ -179,7 +179,8 @@ def _compiled(config: _Config):
         dtheta_du, theta = chart(u)
         jac, (r, wheel_pred, plate_pred, status) = model(theta, data)
         return dict(u=u, theta=theta, residuals=r, jacobian=jac, wheel_pred=wheel_pred,
-                    plate_pred=plate_pred, status=status, jac_u=jac @ dtheta_du)
+                    plate_pred=plate_pred, status=status,
+                    jac_u=np.asarray(jac) @ np.asarray(dtheta_du))   # host: no dispatch
 
     if config.solver == "lm":
         def run(u0, data):

@@ -32,17 +32,30 @@ class SolverSettings:
     - `xtol`: LM stops when a step changes u by ≤ xtol·(‖u‖ − xtol) (jaxopt's form);
     - `gtol`: stop when the gradient of the cost w.r.t. u is ≤ gtol (∞-norm for LM, 2-norm
       for the optax solvers);
+    - `ftol`: "lm" only: stop when an accepted step's actual and predicted reductions of the
+      cost are both ≤ ftol·cost (MINPACK's test, SciPy's `ftol`); 0 switches it off;
     - `damping`: LM's initial damping relative to max diag(JᵀJ) (Madsen–Nielsen's τ; jaxopt's
       default 1e-6. Larger values saved a few iterations in development but led one start
       with missing values onto the a0 + a1 = 1 bound);
-    - `learning_rate`: Adam only.
+    - `learning_rate`: Adam only;
+    - `scaled`: "lm" only: damp with μ·D, D the running maximum of diag(JᵀJ) (Marquardt's
+      scaling, as MINPACK's lmder), and double μ on each rejected step; False: jaxopt's μ·I
+      and its doubling of the doubling factor (with `max_step=inf`, jaxopt's steps exactly);
+    - `max_step`: "lm" only: a step longer than this in any unconstrained coordinate is
+      shortened to it (2: a positive parameter changes by at most e² ≈ 7.4× a step). From a
+      start far off, the first Gauss–Newton steps otherwise overshoot by orders of magnitude
+      and the damping they provoke takes tens of steps to unwind (13 against 35–40 iterations
+      on the benchmark grid, `benchmarks/results/inversion.md`).
     """
 
     maxiter: int | None = None
     xtol: float = 1e-10
     gtol: float = 1e-10
+    ftol: float = 1e-10
+    max_step: float = 2.0
     damping: float = 1e-6
     learning_rate: float = 0.02
+    scaled: bool = True
 
 
 _DEFAULT_MAXITER = {"lm": 100, "jaxopt-lm": 100, "lbfgs": 500, "adam": 5000}
@@ -76,13 +89,18 @@ def levenberg_marquardt_host(point, u0, settings: SolverSettings):
     dict with the residual vector "residuals" and the Jacobian "jac_u" ∂r/∂u, both from one
     compiled call. Returns (u, iterations, converged).
 
-    The same iteration as `jaxopt.LevenbergMarquardt` (`materialize_jac=True`, Cholesky,
-    stop_criterion "madsen-nielsen"; Madsen & Nielsen, *Introduction to Optimization and Data
-    Fitting*, 2010, sec. 6.2): damping μ₀ = τ·max diag(JᵀJ); step (JᵀJ + μI)δ = −Jᵀr; gain
-    ratio ϱ = (F − F_new)/(½δᵀ(μδ − Jᵀr)); accept if ϱ > 0 and μ ← μ·max(1/3, 1 − (2ϱ − 1)³),
-    else μ ← 2^k μ. Stop when ‖Jᵀr‖∞ ≤ gtol or ‖δ‖ ≤ xtol(‖u‖ − xtol) (jaxopt's form), after
-    at least one step. The 6 × 6 algebra runs in float64 NumPy; jaxopt's own loop, run from
-    Python, spent ~10 ms per iteration dispatching small operations."""
+    With `SolverSettings(scaled=False, max_step=inf)` the same iteration as
+    `jaxopt.LevenbergMarquardt` (`materialize_jac=True`, Cholesky, stop_criterion
+    "madsen-nielsen"; Madsen & Nielsen, *Introduction to Optimization and Data Fitting*, 2010,
+    sec. 6.2): damping μ₀ = τ·max diag(JᵀJ); step (JᵀJ + μI)δ = −Jᵀr; gain ratio
+    ϱ = (F − F_new)/(−Jᵀr·δ − ½δᵀJᵀJδ) (the decrease the quadratic model predicts; equal to
+    ½δᵀ(μδ − Jᵀr) for the unshortened step); accept if ϱ > 0 and μ ← μ·max(1/3,
+    1 − (2ϱ − 1)³), else μ ← 2^k μ. Stop when ‖Jᵀr‖∞ ≤ gtol or ‖δ‖ ≤ xtol(‖u‖ − xtol)
+    (jaxopt's form), after at least one step, or on MINPACK's ftol test. The default
+    (`scaled`, `max_step` 2) damps with μ·D (D the running maximum of diag(JᵀJ), μ₀ = τ),
+    doubles μ on a rejection and shortens steps to |δu|∞ ≤ max_step. The 6 × 6 algebra runs in
+    float64 NumPy; jaxopt's own loop, run from Python, spent ~10 ms per iteration dispatching
+    small operations."""
     maxiter = settings.maxiter or _DEFAULT_MAXITER["lm"]
     cap = 2.0**32
 
@@ -94,30 +112,43 @@ def levenberg_marquardt_host(point, u0, settings: SolverSettings):
 
     u = np.asarray(u0, np.float64)
     r, jtj, g = evaluate(u)
-    mu = settings.damping * float(np.max(np.diag(jtj)))
+    if settings.scaled:   # μ relative to each parameter's own curvature
+        scale = np.maximum(np.diag(jtj), np.finfo(float).tiny)
+        mu = settings.damping
+    else:
+        scale = np.ones(u.size)
+        mu = settings.damping * float(np.max(np.diag(jtj)))
     nu = 2.0
     k = 0
     while k < maxiter:
         cost = 0.5 * float(r @ r)
-        a = jtj + mu * np.eye(u.size)
+        a = jtj + mu * np.diag(scale)
         try:
             delta = -_cho_solve(a, g)
         except np.linalg.LinAlgError:  # not positive definite in floating point
             delta = -np.linalg.lstsq(a, g, rcond=None)[0]
         k += 1
+        big = float(np.max(np.abs(delta)))
+        if big > settings.max_step:   # a bounded step in u (the model's prediction below
+            delta = delta * (settings.max_step / big)   # is that of the shortened step)
         u_new = u + delta
         r_new, jtj_new, g_new = evaluate(u_new)
-        denom = 0.5 * float(delta @ (mu * delta - g))
+        denom = -float(g @ delta) - 0.5 * float(delta @ (jtj @ delta))   # predicted decrease
         ok = denom != 0 and np.all(np.isfinite(jtj_new)) and np.all(np.isfinite(g_new))
         # a trial point whose Jacobian is not finite is rejected (the damping grows)
         gain = (cost - 0.5 * float(r_new @ r_new)) / denom if ok else -1.0
         if gain > 0:
             u, r, jtj, g = u_new, r_new, jtj_new, g_new
+            if settings.scaled:
+                scale = np.maximum(scale, np.diag(jtj))
             mu *= max(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3)
             nu = 2.0
+            # MINPACK's ftol test: actual and predicted reduction both below ftol·cost
+            if cost - 0.5 * float(r @ r) <= settings.ftol * cost and denom <= settings.ftol * cost:
+                break
         else:
             mu = min(mu * nu, cap)
-            nu = min(2.0 * nu, cap)
+            nu = min(2.0 * nu, cap) if not settings.scaled else 2.0
         if (np.max(np.abs(g)) <= settings.gtol
                 or np.linalg.norm(delta) <= settings.xtol * (np.linalg.norm(u) - settings.xtol)):
             break

@@ -149,13 +149,22 @@ def test_lbfgs_agrees_with_lm():
 
 
 def test_host_lm_takes_jaxopts_steps():
-    """The default "lm" (stepped on the host around one compiled model + Jacobian) follows
-    jaxopt's compiled Levenberg–Marquardt: same minimum, iteration counts within a few (the
-    stopping test is checked at a slightly different point of the iteration)."""
+    """The "lm" loop (stepped on the host around one compiled model + Jacobian) with jaxopt's
+    damping μ·I follows jaxopt's compiled Levenberg–Marquardt: same minimum, iteration counts
+    within a few (the stopping test is checked at a slightly different point of the
+    iteration). The default (Marquardt's scaled damping, bounded steps) reaches the same
+    minimum in fewer steps."""
     obs, plates = synthetic_dataset(noise=0.01, angle_noise=math.radians(0.5), seed=7)
     kw = dict(soil=_start()[0], angles=_start()[1])
-    host = inv.fit(obs, plates, **kw)
+    host = inv.fit(obs, plates, settings=inv.SolverSettings(scaled=False,
+                                                            max_step=math.inf), **kw)
     ref = inv.fit(obs, plates, solver="jaxopt-lm", **kw)
+    scaled = inv.fit(obs, plates, **kw)
+    assert scaled.converged
+    for p in SIX:
+        assert scaled.params[p] == pytest.approx(ref.params[p], rel=1e-7), p
+    assert scaled.cost == pytest.approx(ref.cost, rel=1e-10)
+    assert scaled.iterations < ref.iterations, (scaled.iterations, ref.iterations)
     assert host.converged and ref.converged
     for p in SIX:
         assert host.params[p] == pytest.approx(ref.params[p], rel=1e-8), p
