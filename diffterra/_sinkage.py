@@ -17,7 +17,6 @@ from ._wheel_soil import (
     Soil,
     Wheel,
     _angles,
-    _arc_integrals,
     _forces,
     _params,
     _pytree_dataclass,
@@ -199,13 +198,6 @@ def _solve_broadcast(wheel, soil, angles, w, s, quadrature, rtol, max_steps, imp
     return _iterate(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps)
 
 
-def _contact_forces(wheel, soil, angles, z, s, quadrature):
-    """(Fx, Fz, T) [N, N, N·m] and (θf, θm, θr) [rad] at sinkage z: one quadrature pass."""
-    (ix, iz, it), theta = _arc_integrals(wheel, soil, angles, z, s, quadrature)
-    rb = wheel.radius * wheel.width
-    return (rb * ix, rb * iz, wheel.radius * rb * it), theta
-
-
 def _iterate(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps):
     """The sinkage iterations; in large batches every step's one quadrature pass gives Fz, Fx
     and T together, so the forces at the root come with it (no pass after the solve)."""
@@ -227,8 +219,8 @@ def _iterate(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps):
     def evaluate(z):
         if not fused:
             return _vertical_force(wheel, soil, angles, z, s, quadrature) - w, ()
-        (fx, fz, torque), _ = _contact_forces(wheel, soil, angles, z, s, quadrature)
-        return fz - w, (fx, torque)
+        f = _forces(wheel, soil, angles, z, s, quadrature)
+        return f.vertical_force - w, (f.drawbar_pull, f.torque)
 
     z, res, lo, it, forces = _bracketed_secant(evaluate, z_init, r, nondiff(w), p, rtol,
                                                max_steps)
@@ -268,21 +260,19 @@ def _implicit_solve_jvp(quadrature, rtol, max_steps, primals, tangents):
     z = sol.sinkage
 
     def at(wheel, soil, angles, s, z):
-        return _contact_forces(wheel, soil, angles, z, s, quadrature)
+        return _forces(wheel, soil, angles, z, s, quadrature)
 
-    _, (df_p, dtheta_p) = jax.jvp(lambda *a: at(*a, z), (wheel, soil, angles, s),
-                                  (d_wheel, d_soil, d_angles, d_s))
-    _, (df_z, dtheta_z) = jax.jvp(lambda zz: at(wheel, soil, angles, s, zz), (z,),
-                                  (jnp.ones_like(z),))
-    slope = df_z[1]
+    _, d_p = jax.jvp(lambda *a: at(*a, z), (wheel, soil, angles, s),
+                     (d_wheel, d_soil, d_angles, d_s))
+    _, d_z = jax.jvp(lambda zz: at(wheel, soil, angles, s, zz), (z,), (jnp.ones_like(z),))
+    slope = d_z.vertical_force
     ok = slope != 0
-    dz = jnp.where(ok, (d_w - df_p[1]) / jnp.where(ok, slope, 1.0), 0.0)
-    dfx, dtorque = (a + b * dz for a, b in ((df_p[0], df_z[0]), (df_p[2], df_z[2])))
-    dtf, dtm, dtr = (a + b * dz for a, b in zip(dtheta_p, dtheta_z))
+    dz = jnp.where(ok, (d_w - d_p.vertical_force) / jnp.where(ok, slope, 1.0), 0.0)
+    total = {f: getattr(d_p, f) + getattr(d_z, f) * dz
+             for f in ("drawbar_pull", "torque", "theta_f", "theta_m", "theta_r")}
     discrete = np.zeros(np.shape(z), jax.dtypes.float0)
-    tangent = Solution(sinkage=dz, drawbar_pull=dfx, vertical_force=d_w, torque=dtorque,
-                       theta_f=dtf, theta_m=dtm, theta_r=dtr, residual=jnp.zeros_like(z),
-                       iterations=discrete, converged=discrete, status=discrete)
+    tangent = Solution(sinkage=dz, vertical_force=d_w, residual=jnp.zeros_like(z),
+                       iterations=discrete, converged=discrete, status=discrete, **total)
     return sol, tangent
 
 
