@@ -26,4 +26,31 @@ from ._wheel_soil import contact_stresses as contact_stresses
 from ._wheel_soil import entry_angle as entry_angle
 from ._wheel_soil import forces as forces
 
+#: the public API (what `from ... import *` and the API reference take)
+__all__ = [
+    "slip_ratio",
+    "DEFAULT_QUADRATURE",
+    "FAST_QUADRATURE",
+    "Quadrature",
+    "SinkageError",
+    "Solution",
+    "load_capacity",
+    "solve",
+    "static_sinkage",
+    "sweep",
+    "SlipResult",
+    "best_efficiency_slip",
+    "max_drawbar_pull_slip",
+    "slip_for_drawbar_pull",
+    "tractive_efficiency",
+    "ContactAngles",
+    "Forces",
+    "Soil",
+    "Wheel",
+    "contact_stresses",
+    "entry_angle",
+    "forces",
+]
+
+
 __version__ = "0.1.0"

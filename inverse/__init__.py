@@ -30,3 +30,28 @@ from ._params import PARAMETERS as PARAMETERS
 from ._params import UNITS as UNITS
 from ._solvers import SOLVERS as SOLVERS
 from ._solvers import SolverSettings as SolverSettings
+
+#: the public API (what `from ... import *` and the API reference take)
+__all__ = [
+    "QUANTITIES",
+    "DataError",
+    "Observations",
+    "PlateCurves",
+    "read_observations",
+    "read_plates",
+    "write_observations",
+    "write_plates",
+    "DEFAULT_SCALES",
+    "LOSSES",
+    "FitResult",
+    "fit",
+    "LinearFit",
+    "linear_fit",
+    "plate_regression",
+    "DEFAULT_FREE",
+    "PARAMETERS",
+    "UNITS",
+    "SOLVERS",
+    "SolverSettings",
+]
+

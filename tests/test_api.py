@@ -186,3 +186,20 @@ def test_quadrature_setting_validation():
         dt.Quadrature(order=1)
     with pytest.raises(ValueError, match="power"):
         dt.Quadrature(order=4, power=0)
+
+
+def test_public_namespaces_list_what_users_call():
+    """Every name in a public namespace's __all__ resolves; the SPH internals stay out of it
+    (importable from their modules)."""
+    import diffterra.sph
+    import diffterra.vision
+    import inverse
+
+    for module in (dt, inverse, diffterra.sph, diffterra.vision):
+        assert len(set(module.__all__)) == len(module.__all__)
+        for name in module.__all__:
+            assert hasattr(module, name), (module.__name__, name)
+    for internal in ("build_neighbours", "return_map", "capacities", "FLAGS"):
+        assert internal not in diffterra.sph.__all__
+    assert {"solve", "forces", "Soil", "FAST_QUADRATURE"} <= set(dt.__all__)
+    assert {"wheel_run", "WheelRun", "RigidWheel"} <= set(diffterra.sph.__all__)

@@ -56,3 +56,52 @@ from ._solver import advance as advance
 from ._solver import build_neighbours as build_neighbours
 from ._solver import return_map as return_map
 from ._solver import step as step
+
+#: the public API (what `from ... import *` and the API reference take); internals such as
+#: the neighbour search stay importable from their modules
+__all__ = [
+    "SPH_SOILS",
+    "SPHSoil",
+    "WheelResult",
+    "contact_forces",
+    "mean_profile",
+    "rim_contact_profile",
+    "rim_profile_from_forces",
+    "rut_and_bow_wave",
+    "rut_cross_section",
+    "savgol",
+    "soil_surface",
+    "steady_state",
+    "steady_window",
+    "wheel_result",
+    "wheel_series",
+    "RimProfile",
+    "contact_angles_from_rim",
+    "rim_stress_profile",
+    "SPHError",
+    "run",
+    "run_batch",
+    "SOLVER_VERSION",
+    "WheelRun",
+    "default_cache_dir",
+    "plate_run",
+    "wheel_run",
+    "wheel_runs",
+    "Scene",
+    "column_collapse",
+    "geostatic_bin",
+    "geostatic_bin_3d",
+    "plate_test",
+    "time_step",
+    "wheel_test",
+    "wheel_test_3d",
+    "Body",
+    "Config",
+    "NoBody",
+    "RigidWheel",
+    "State",
+    "StripPlate",
+    "advance",
+    "step",
+]
+

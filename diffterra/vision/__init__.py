@@ -12,3 +12,19 @@ from ._render import save_png as save_png
 from ._render import stress_measure as stress_measure
 from ._synthetic import draw_contact_image as draw_contact_image
 from ._synthetic import synthetic_wheel_state as synthetic_wheel_state
+
+#: the public API (what `from ... import *` and the API reference take)
+__all__ = [
+    "ExtractionSettings",
+    "ImageAngles",
+    "ImageError",
+    "contact_angles_from_image",
+    "load_image",
+    "RenderSettings",
+    "render_stress_image",
+    "save_png",
+    "stress_measure",
+    "draw_contact_image",
+    "synthetic_wheel_state",
+]
+
