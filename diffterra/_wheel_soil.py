@@ -338,8 +338,8 @@ def _sort3(a, b, c):
 
 
 #: node values (wheels × nodes) from which `_materialise` pays: below it, recomputing the
-#: stresses costs less than the loop's fixed overhead (a single solve at the default rule has
-#: 512 node values per pass)
+#: stresses costs less than the loop's fixed overhead (a single wheel at the default rule has
+#: 4 × 32 = 128 node values per pass, a batch of 32 wheels 4096)
 _MATERIALISE_FROM = 4096
 
 
@@ -353,11 +353,13 @@ def _materialise(values):
     `benchmarks/bench_bekker_wong.py`'s development measurements); it also removes
     `jax.lax.optimization_barrier` on the CPU. A while loop is a fusion boundary it keeps:
     this one runs zero times (its trip count depends on the data, so the compiler cannot drop
-    it). Identity for differentiation (the tangents pass through)."""
+    it). Identity for differentiation; the tangents are kept the same way (forward mode
+    carries one per parameter direction, each read by every component)."""
     return _kept(values)
 
 
 def _kept(values):
+    """The zero-trip while loop of `_materialise` (no derivative rule of its own)."""
     start = jnp.isnan(values[0].reshape(-1)[0]).astype(jnp.int32)   # 0 or 1, never < 0
     _, values = jax.lax.while_loop(lambda c: c[0] < 0,
                                    lambda c: (c[0] + 1, tuple(-v for v in c[1])),
