@@ -103,6 +103,16 @@ def best_of(fn, repeat):
     return min(times), result
 
 
+def problem_setup(obs, plates, start):
+    """(config, data, u0) of `inverse.fit`'s default problem, for the solvers run beside it."""
+    soil, angles = as_pytrees(start)
+    config, data, u0, *_ = _setup(
+        obs, plates, free=DEFAULT_FREE, soil=soil, angles=angles, init=None, scales=None,
+        weights=None, loss="linear", f_scale=3.0, solver="lm", settings=None,
+        quadrature=dt.Quadrature())
+    return config, data, u0
+
+
 def run(noise, repeat, scipy_model):
     probs = problems(noise)
     rows = {}
@@ -128,11 +138,7 @@ def run(noise, repeat, scipy_model):
                                   True)):
         setups = []
         for _, o, p, _, s in probs:
-            soil, angles = as_pytrees(s)
-            config, data, u0, *_ = _setup(
-                o, p, free=DEFAULT_FREE, soil=soil, angles=angles, init=None, scales=None,
-                weights=None, loss="linear", f_scale=3.0, solver="lm", settings=None,
-                quadrature=dt.Quadrature())
+            config, data, u0 = problem_setup(o, p, s)
             res_u = jax.jit(residual_fn(config))
             jac_u = jax.jit(jax.jacfwd(residual_fn(config)))
             setups.append((config, data, np.asarray(u0), res_u, jac_u))
@@ -187,11 +193,7 @@ def optimistix_rows(probs, repeat):
                          lambda: optx.Dogleg(rtol=TOL, atol=TOL))):
         setups = []
         for _, o, p, _, s in probs:
-            soil, angles = as_pytrees(s)
-            config, data, u0, *_ = _setup(
-                o, p, free=DEFAULT_FREE, soil=soil, angles=angles, init=None, scales=None,
-                weights=None, loss="linear", f_scale=3.0, solver="lm", settings=None,
-                quadrature=dt.Quadrature())
+            config, data, u0 = problem_setup(o, p, s)
             res_u = residual_fn(config)
             def solve(u0, data, res_u=res_u, solver=make()):
                 sol = optx.least_squares(res_u, solver, u0, args=data, max_steps=1000,
@@ -219,11 +221,7 @@ def optimistix_rows(probs, repeat):
 
 def _scipy_model_fit(obs, plates, start, epsrel=1e-10):
     """The conventional route: SciPy optimiser, finite differences, SciPy model."""
-    soil, angles = as_pytrees(start)
-    config, data, u0, *_ = _setup(
-        obs, plates, free=DEFAULT_FREE, soil=soil, angles=angles, init=None, scales=None,
-        weights=None, loss="linear", f_scale=3.0, solver="lm", settings=None,
-        quadrature=dt.Quadrature())
+    config, data, u0 = problem_setup(obs, plates, start)
     observed, mask, inv_scale = (np.asarray(x) for x in (data.observed, data.mask,
                                                          data.inv_scale))
 
