@@ -137,8 +137,9 @@ def _sin_cos_quarter(x):
     """sin x and cos x for |x| <= π/4 [rad]: a polynomial sine, cos x = √(1 − sin² x).
 
     XLA's CPU sine is a scalar library call (~14 ns an element in float64 on the 2-core CI
-    machine, against ~1.5 ns for a vectorised multiply–add); on the quadrature nodes of the
-    contact arc the polynomial is vectorised (benchmarks/bench_bekker_wong.py).
+    machine against ~1.5 ns for a vectorised multiply–add, ad hoc timings of jitted
+    snippets); on the quadrature nodes of the contact arc the polynomial is vectorised (the
+    solve's speed: benchmarks/bench_bekker_wong.py).
     """
     coefficients = _SIN_COEFFICIENTS[:6 if jnp.dtype(x.dtype).itemsize == 8 else 4]
     x2 = x * x
@@ -349,8 +350,8 @@ def _materialise(values):
 
     Where several reductions read the same node values (σ, τ, cos θ, sin θ for Fx, Fz and T),
     XLA's CPU compiler fuses the producers into each reduction and so evaluates the stresses,
-    with their exp, log and expm1, once per component (4–6× the cost of one component in
-    `benchmarks/bench_bekker_wong.py`'s development measurements); it also removes
+    with their exp, log and expm1, once per component (4–6× the cost of one component in ad
+    hoc timings of the pass, seen as such in the compiled HLO); it also removes
     `jax.lax.optimization_barrier` on the CPU. A while loop is a fusion boundary it keeps:
     this one runs zero times (its trip count depends on the data, so the compiler cannot drop
     it). Identity for differentiation; the tangents are kept the same way (forward mode
