@@ -9,12 +9,14 @@ epsrel = 1e-13 on a fixed random sample of each batch. The Jacobian column is th
 full Jacobian of (sinkage, Fx, T) w.r.t. the nine parameters kc, kφ, n, c, φ, K, a0, a1, b0
 (forward mode, implicit differentiation) divided by the forward solve, at the same batch.
 
-    python benchmarks/bench_bekker_wong.py [--quick] [--baseline PATH]
+    python benchmarks/bench_bekker_wong.py [--quick] [--baseline PATH] [--rounds K]
         [--out benchmarks/results/bekker_wong.md]
 
 `--baseline PATH`: a checkout of an earlier commit (`git worktree add /tmp/base COMMIT`); its
 diffterra rows run in a subprocess of this script in the same run, and the report gives the
-ratio of the times (timing noise here is about ±30 %).
+ratio of the times (timing noise here is about ±30 %). `--rounds K`: the diffterra rows of
+this tree and of the baseline are measured K times in turn and each row keeps its best times,
+so that a slow spell of the machine does not fall on one side only.
 """
 
 from __future__ import annotations
@@ -139,7 +141,8 @@ def diffterra_rows(sizes, rules, checks):
                 name = RULE_NAMES.get((order, power), f"order {order}")
                 rows.append(dict(method=f"diffterra {name}", dtype=dtype.__name__,
                                  batch=size, solves_per_s=size / t, us_per_solve=1e6 * t / size,
-                                 err_z=ez, err_fx=efx, jac_ratio=tj / t, compile_s=compile_s))
+                                 err_z=ez, err_fx=efx, jac_ratio=tj / t, compile_s=compile_s,
+                                 jac_us=1e6 * tj / size))
                 print(_fmt_row(rows[-1]), flush=True)
     return rows
 
@@ -250,11 +253,33 @@ def baseline_rows(path, quick):
             return json.load(f)
 
 
+def best_of(rounds):
+    """Rows of several rounds merged row by row: the fastest forward and Jacobian times (the
+    Jacobian ratio is the ratio of the two), the first round's compile time."""
+    best = {}
+    for rows in rounds:
+        for r in rows:
+            key = (r["method"], r["dtype"], r["batch"])
+            if key not in best:
+                best[key] = dict(r)
+                continue
+            b = best[key]
+            b["us_per_solve"] = min(b["us_per_solve"], r["us_per_solve"])
+            b["jac_us"] = np.fmin(b["jac_us"], r["jac_us"])
+    for b in best.values():
+        b["solves_per_s"] = 1e6 / b["us_per_solve"]
+        b["jac_ratio"] = b["jac_us"] / b["us_per_solve"]
+    return list(best.values())
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="batch sizes 1 and 1e3, two rules")
     ap.add_argument("--baseline", help="path of another checkout, measured in the same run")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="measure the diffterra rows this many times (this tree and the "
+                         "baseline in turn) and keep each row's best (timing noise ±30 %%)")
     ap.add_argument("--rows-json", help=argparse.SUPPRESS)   # the baseline's subprocess
     ap.add_argument("--out", default=os.path.join(HERE, "results", "bekker_wong.md"))
     args = ap.parse_args(argv)
@@ -263,17 +288,21 @@ def main(argv=None):
     print(f"diffterra from {os.path.dirname(os.path.dirname(dt.__file__))}; reference "
           "solves ...", flush=True)
     checks = {n: reference_points(*operating_points(n)) for n in sizes}
-    print(" | ".join(HEAD))
-    rows = diffterra_rows(sizes, rules, checks)
-    if args.rows_json:
-        with open(args.rows_json, "w") as f:
-            json.dump(rows, f)
-        return
-    base = {}
-    if args.baseline:
-        print(f"baseline {args.baseline} ...", flush=True)
-        base = {(r["method"], r["dtype"], r["batch"]): r
-                for r in baseline_rows(args.baseline, args.quick)}
+    if args.rounds < 1:
+        ap.error(f"--rounds must be at least 1, got {args.rounds}")
+    ours, theirs = [], []
+    for k in range(1 if args.rows_json else args.rounds):
+        print(f"round {k + 1} of {args.rounds}\n" + " | ".join(HEAD), flush=True)
+        ours.append(diffterra_rows(sizes, rules, checks))
+        if args.rows_json:
+            with open(args.rows_json, "w") as f:
+                json.dump(ours[0], f, default=float)
+            return
+        if args.baseline:
+            print(f"baseline {args.baseline} ...", flush=True)
+            theirs.append(baseline_rows(args.baseline, args.quick))
+    rows = best_of(ours)
+    base = {(r["method"], r["dtype"], r["batch"]): r for r in best_of(theirs)}
     rows += sharded_row(sizes[-1], checks)
     rows += paper_grid_rows(sizes[:2], checks)
     rows += scipy_row(checks)
@@ -282,7 +311,8 @@ def main(argv=None):
     head = HEAD + (("baseline µs/solve", "baseline / this", "baseline Jacobian / forward")
                    if base else ())
     cmd = ("python benchmarks/bench_bekker_wong.py" + (" --quick" if args.quick else "")
-           + (f" --baseline {args.baseline}" if args.baseline else ""))
+           + (f" --baseline {args.baseline}" if args.baseline else "")
+           + (f" --rounds {args.rounds}" if args.rounds > 1 else ""))
     lines = ["# Bekker–Wong sinkage solve: speed against accuracy", "",
              f"Generated by `{cmd}` (this tree: commit {commit_of(os.path.dirname(HERE))}"
              + (f"; baseline: commit {commit_of(args.baseline)}" if base else "")
@@ -290,7 +320,9 @@ def main(argv=None):
              f"{jax.__version__}, devices {[d.platform for d in jax.devices()]}. Wheel "
              "r = 0.4154 m, b = 0.285 m, clay at 20 % moisture (paper Table 3/4), loads 2–9 kN, "
              f"slips 0–0.6. A trivial jitted call (two scalars) costs {overhead:.1f} µs here. "
-             "Timing noise on this machine is about ±30 %.", "",
+             "Timing noise on this machine is about ±30 %"
+             + (f"; each diffterra row is the best of {args.rounds} rounds (this tree and the "
+                "baseline measured in turn)" if args.rounds > 1 else "") + ".", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = _fmt_row(r)

@@ -165,6 +165,11 @@ def _tangent_solve(g, y):
 CHUNK = 1024
 
 
+#: node values (wheels × nodes) per group of the implicit derivative's tangent pass
+#: (`_implicit_solve_jvp`): 256 wheels at the default rule, 682 at the fast one
+_TANGENT_NODES = 32768
+
+
 def _solve(wheel, soil, angles, load, slip, quadrature, rtol, max_steps, implicit=True,
            sinkage_guess=None):
     extra = () if sinkage_guess is None else (sinkage_guess,)
@@ -259,12 +264,34 @@ def _implicit_solve_jvp(quadrature, rtol, max_steps, primals, tangents):
     sol = _iterate(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps)
     z = sol.sinkage
 
-    def at(wheel, soil, angles, s, z):
-        return _forces(wheel, soil, angles, z, s, quadrature)
+    def partials(primal, tangent):
+        """(∂F/∂p·dp, ∂F/∂z) at the root, elementwise over the wheels."""
+        wheel, soil, angles, s, z = primal
 
-    _, d_p = jax.jvp(lambda *a: at(*a, z), (wheel, soil, angles, s),
-                     (d_wheel, d_soil, d_angles, d_s))
-    _, d_z = jax.jvp(lambda zz: at(wheel, soil, angles, s, zz), (z,), (jnp.ones_like(z),))
+        def at(wheel, soil, angles, s, z):
+            return _forces(wheel, soil, angles, z, s, quadrature)
+
+        _, d_p = jax.jvp(lambda *a: at(*a, z), (wheel, soil, angles, s), tangent)
+        _, d_z = jax.jvp(lambda zz: at(wheel, soil, angles, s, zz), (z,), (jnp.ones_like(z),))
+        return d_p, d_z
+
+    primal = (wheel, soil, angles, s, z)
+    tangent = (d_wheel, d_soil, d_angles, d_s)
+    # In a batch the tangent pass goes over groups of wheels whose node values fit in cache:
+    # a Jacobian carries one tangent per parameter direction (nine in bench_bekker_wong.py),
+    # and over 1000 wheels at once the tangent pass ran about half as fast (ad hoc timings)
+    group = max(1, _TANGENT_NODES // (4 * quadrature.order))
+    if z.size > group:
+        size, pad = z.size, -z.size % group
+
+        def to_groups(x):
+            return jnp.pad(x.reshape(-1), (0, pad), mode="edge").reshape(-1, group)
+
+        d_p, d_z = jax.lax.map(lambda a: partials(*a), jax.tree.map(to_groups,
+                                                                    (primal, tangent)))
+        d_p, d_z = jax.tree.map(lambda x: x.reshape(-1)[:size].reshape(z.shape), (d_p, d_z))
+    else:
+        d_p, d_z = partials(primal, tangent)
     slope = d_z.vertical_force
     ok = slope != 0
     dz = jnp.where(ok, (d_w - d_p.vertical_force) / jnp.where(ok, slope, 1.0), 0.0)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import typing
 
 import jax
 import jax.numpy as jnp
@@ -205,19 +206,13 @@ def _slip_velocity_ratio(slip):
 def _shear_mobilisation(x):
     """(1 − e^(−|x|)) sign(x): eq. (3)'s factor made odd in j, smooth with slope 1 at x = 0."""
     pos = x >= 0
-    xp = jnp.where(pos, x, 0.0)
-    xn = jnp.where(pos, 0.0, x)
-    return jnp.where(pos, -jnp.expm1(-xp), jnp.expm1(xn))
+    m = jnp.expm1(jnp.where(pos, -x, x))   # e^(−|x|) − 1: one exponential a node, slope ∓1
+    return jnp.where(pos, -m, m)
 
 
 def _stress_modulus(wheel, soil):
     """r^n (kc/b + kφ) [Pa]: σ = r^n (kc/b + kφ) (cos θ − cos θf)^n (eqs. 1 and 9)."""
     return wheel.radius**soil.n * (soil.kc / wheel.width + soil.kphi)
-
-
-def _shear_stress(soil, sigma, j):
-    """Janosi–Hanamoto shear stress τ [Pa] (eq. 3), odd in the shear displacement j [m]."""
-    return (soil.c + sigma * jnp.tan(soil.phi)) * _shear_mobilisation(j * (1.0 / soil.K))
 
 
 def _angles(wheel, angles, sinkage, slip):
@@ -245,29 +240,59 @@ def contact_stresses(wheel: Wheel, soil: Soil, angles: ContactAngles, sinkage, s
     the parameters.
     """
     wheel, soil, angles, (z, s, theta) = _params(wheel, soil, angles, sinkage, slip, theta)
-    theta_f, theta_m, theta_r = _angles(wheel, angles, z, s)
-    span_f, span_r = theta_f - theta_m, theta_m - theta_r
-    rear_ok = span_r > 0
-    rear_scale = jnp.where(rear_ok, span_f / jnp.where(rear_ok, span_r, 1.0), 0.0)
-    sigma, tau, _, _ = _rim_stresses(
-        theta_f - theta, jnp.sin(theta_f), jnp.cos(theta_f), span_f, theta_f - theta_r,
-        rear_scale, _stress_modulus(wheel, soil), soil, wheel.radius, _slip_velocity_ratio(s))
+    theta_f, _, theta_r = _angles(wheel, angles, z, s)
+    sigma, tau, _, _ = _rim_stresses(theta_f - theta, _rim_constants(wheel, soil, angles, z, s))
     inside = (theta <= theta_f) & (theta >= theta_r)
     return jnp.where(inside, sigma, 0.0), jnp.where(inside, tau, 0.0)
 
 
-def _rim_stresses(d, sin_tf, cos_tf, span_f, span, rear_scale, modulus, soil, radius, kappa):
-    """σ, τ [Pa] and cos θ, sin θ at arc distances d = θf − θ [rad] (eqs. 3, 4, 8, 9).
+class _RimConstants(typing.NamedTuple):
+    """Per-wheel values that the stresses at each rim point read (eqs. 3, 4, 8, 9),
+    computed once per wheel and expanded to the quadrature nodes."""
+
+    sin_tf: jax.Array      # sin θf [-]
+    cos_tf: jax.Array      # cos θf [-]
+    span_f: jax.Array      # θf − θm [rad]
+    span: jax.Array        # θf − θr [rad]
+    rear_scale: jax.Array  # (θf − θm)/(θm − θr) [-] (eq. 8), 0 for an empty rear part
+    modulus: jax.Array     # r^n (kc/b + kφ) [Pa]
+    n: jax.Array           # sinkage exponent [-]
+    cohesion: jax.Array    # c [Pa]
+    friction: jax.Array    # tan φ [-]
+    shear_scale: jax.Array  # r/K [-]: j/K = (r/K)·(d − κ(sin θf − sin θ))
+    kappa: jax.Array       # v/(rω) [-] (`_slip_velocity_ratio`)
+
+
+def _rim_constants(wheel, soil, angles, z, s):
+    """`_RimConstants` at sinkage z [m] and slip s (inputs broadcast to one shape)."""
+    theta_f, theta_m, theta_r = _angles(wheel, angles, z, s)
+    span_f, span_r = theta_f - theta_m, theta_m - theta_r
+    rear_ok = span_r > 0
+    # sin θf, cos θf from eq. 5 by algebra, without a library sine
+    sin_tf, cos_tf = _entry_sin_cos(z, wheel.radius)
+    return _RimConstants(
+        sin_tf=sin_tf, cos_tf=cos_tf, span_f=span_f, span=theta_f - theta_r,
+        rear_scale=jnp.where(rear_ok, span_f / jnp.where(rear_ok, span_r, 1.0), 0.0),
+        modulus=_stress_modulus(wheel, soil), n=soil.n, cohesion=soil.c,
+        friction=jnp.tan(soil.phi), shear_scale=wheel.radius / soil.K,
+        kappa=_slip_velocity_ratio(s))
+
+
+def _rim_stresses(d, k: _RimConstants):
+    """σ, τ [Pa] and cos θ, sin θ at arc distances d = θf − θ [rad] (eqs. 3, 4, 8, 9), with
+    the per-wheel constants `k` shaped like d.
 
     On the rear part (d > θf − θm) the equivalent angle of eq. (8) is
     θf − θe = (D − d)·(θf − θm)/(θm − θr) with D = θf − θr; `rear_scale` is that ratio.
     """
-    _, sin_gap, cos_t, sin_t = _rim_trig(sin_tf, cos_tf, d)
-    d_e = jnp.where(d <= span_f, d, (span - d) * rear_scale)  # θf − θ, or θf − θe
-    gap = _rim_trig(sin_tf, cos_tf, d_e)[0]
-    sigma = modulus * _safe_pow(gap, soil.n)
-    j = radius * (d - kappa * sin_gap)
-    return sigma, _shear_stress(soil, sigma, j), cos_t, sin_t
+    _, sin_gap, cos_t, sin_t = _rim_trig(k.sin_tf, k.cos_tf, d)
+    d_e = jnp.where(d <= k.span_f, d, (k.span - d) * k.rear_scale)  # θf − θ, or θf − θe
+    gap = _rim_trig(k.sin_tf, k.cos_tf, d_e)[0]
+    sigma = k.modulus * _safe_pow(gap, k.n)
+    # eq. (3) with j of eq. (4): τ = (c + σ tan φ)(1 − e^(−j/K)), odd in j
+    tau = (k.cohesion + sigma * k.friction) * _shear_mobilisation(
+        k.shear_scale * (d - k.kappa * sin_gap))
+    return sigma, tau, cos_t, sin_t
 
 
 _COMPONENTS = ("x", "z", "t")
@@ -338,14 +363,25 @@ def _sort3(a, b, c):
     return jnp.minimum(lo, c), jnp.maximum(lo, jnp.minimum(hi, c)), jnp.maximum(hi, c)
 
 
+#: the highest quadrature order at which large batches lay the nodes out flat
+#: (`_arc_integrals`)
+_FLAT_UP_TO = 16
+
 #: node values (wheels × nodes) from which `_materialise` pays: below it, recomputing the
 #: stresses costs less than the loop's fixed overhead (a single wheel at the default rule has
 #: 4 × 32 = 128 node values per pass, a batch of 32 wheels 4096)
 _MATERIALISE_FROM = 4096
 
 
+def _materialise(tree):
+    """The arrays of `tree` (a pytree), kept as buffers that XLA computes once
+    (`_materialise_leaves`)."""
+    leaves, treedef = jax.tree.flatten(tree)
+    return jax.tree.unflatten(treedef, _materialise_leaves(tuple(leaves)))
+
+
 @jax.custom_jvp
-def _materialise(values):
+def _materialise_leaves(values):
     """`values` (a tuple of arrays), kept as buffers that XLA computes once.
 
     Where several reductions read the same node values (σ, τ, cos θ, sin θ for Fx, Fz and T),
@@ -377,21 +413,15 @@ def _kept_linear(value):
                                        transpose_solve=lambda _, b: _kept((b,))[0])
 
 
-@_materialise.defjvp
+@_materialise_leaves.defjvp
 def _materialise_jvp(primals, tangents):
     return _kept(primals[0]), tuple(_kept_linear(t) for t in tangents[0])
 
 
-def _integrands_at(d, ex, sin_tf, cos_tf, span_f, span, rear_scale, modulus, soil, wheel,
-                   kappa, components):
+def _integrands_at(d, k: _RimConstants, components):
     """The integrands of eqs. (10)–(11) and of the torque at arc distances d = θf − θ,
-    stacked on a leading axis in the order of `components`. `ex` expands per-wheel values to
-    the shape of d."""
-    sin_tf, cos_tf, span_f, span, rear_scale, modulus, kappa = (
-        ex(x) for x in (sin_tf, cos_tf, span_f, span, rear_scale, modulus, kappa))
-    sigma, tau, cos_t, sin_t = _rim_stresses(d, sin_tf, cos_tf, span_f, span, rear_scale,
-                                             modulus, jax.tree.map(ex, soil),
-                                             ex(wheel.radius), kappa)
+    stacked on a leading axis in the order of `components` (`k` shaped like d)."""
+    sigma, tau, cos_t, sin_t = _rim_stresses(d, k)
     if len(components) > 1 and sigma.size >= _MATERIALISE_FROM:
         # shared by the components: computed once, not once for each
         sigma, tau, cos_t, sin_t = _materialise((sigma, tau, cos_t, sin_t))
@@ -412,17 +442,10 @@ def _arc_integrals(wheel, soil, angles, z, s, quadrature: Quadrature, components
     a zero width.
     """
     theta_f, theta_m, theta_r = _angles(wheel, angles, z, s)
-    span_f, span_r = theta_f - theta_m, theta_m - theta_r
-    span = theta_f - theta_r
-    # sin θf, cos θf from eq. 5 without a library sine: XLA fuses per-wheel values into the
-    # node-shaped kernels and re-evaluates a sine there once per node (seen in the compiled HLO)
-    sin_tf, cos_tf = _entry_sin_cos(z, wheel.radius)
-    kappa = _slip_velocity_ratio(s)
-    modulus = _stress_modulus(wheel, soil)
-    rear_ok = span_r > 0
-    rear_scale = jnp.where(rear_ok, span_f / jnp.where(rear_ok, span_r, 1.0), 0.0)
+    k = _rim_constants(wheel, soil, angles, z, s)
+    span_f, span = k.span_f, k.span
 
-    (d1, ok1), (d2, ok2) = _shear_sign_changes(sin_tf, cos_tf, kappa, span)
+    (d1, ok1), (d2, ok2) = _shear_sign_changes(k.sin_tf, k.cos_tf, k.kappa, span)
     # a missing sign change becomes a plain split strictly inside the rear part, so that the
     # exit singularity always stays in the last sub-piece
     d1 = jnp.where(ok1, d1, span_f + (span - span_f) / 3.0)
@@ -433,21 +456,37 @@ def _arc_integrals(wheel, soil, angles, z, s, quadrature: Quadrature, components
     # from the exit; its length is taken oriented (span − p3, not |·|) so that the moving exit
     # end keeps its derivative f(D)·dD when the piece has zero width (θm = θr).
     pieces = ((jnp.zeros_like(p1), p1, 0), (p1, p2, 1), (p2, p3, 1), (span, p3, 0))
-    lengths = jnp.stack([p1, p2 - p1, p3 - p2, span - p3], -1)[..., :, None]
-
-    # Nodes on a trailing axis (..., piece, node). Against unrolling the node loop (one fused
-    # kernel per block of nodes) this compiled several times faster with no loss in batch
-    # throughput in development measurements on the 2-core CPU.
+    starts = jnp.stack([p[0] for p in pieces], -1)  # (..., 4)
+    ends = jnp.stack([p[1] for p in pieces], -1)
+    lengths = jnp.stack([p1, p2 - p1, p3 - p2, span - p3], -1)
     u_np, w_np = quadrature.nodes()
-    starts = jnp.stack([p[0] for p in pieces], -1)[..., :, None]  # (..., 4, 1)
-    ends = jnp.stack([p[1] for p in pieces], -1)[..., :, None]
     rules = np.array([p[2] for p in pieces])
-    u = jnp.asarray(u_np[rules], z.dtype)  # (4, N)
-    w = jnp.asarray(w_np[rules], z.dtype)
-    d = starts + u * (ends - starts)  # (..., 4, N)
-    vals = _integrands_at(d, lambda x: x[..., None, None], sin_tf, cos_tf, span_f, span,
-                          rear_scale, modulus, soil, wheel, kappa, components)  # (C, ..., 4, N)
-    integrals = jnp.sum(vals * (w * lengths), axis=(-2, -1))
+    order = quadrature.order
+    if z.size * 4 * order >= _MATERIALISE_FROM and order <= _FLAT_UP_TO:
+        # Large batches at low orders: pieces × nodes as one trailing axis (..., 4N). With
+        # the fast rule (order 12) in a batch of 1000 the float32 solve ran 1.6× faster this
+        # way, float64 about the same; at order 32 float32 ran 0.7× (and a single wheel
+        # slower at any order), so those keep the (..., 4, N) layout (ad hoc A/B timings
+        # of the solve, the best of 3 rounds; the solve's speed: bench_bekker_wong.py).
+        u = jnp.asarray(u_np[rules].reshape(-1), z.dtype)  # (4N,)
+        w = jnp.asarray(w_np[rules].reshape(-1), z.dtype)
+
+        def per_node(x):   # (..., 4) -> (..., 4N)
+            return jnp.repeat(x, order, axis=-1)
+
+        d = per_node(starts) + u * per_node(ends - starts)
+        weights = w * per_node(lengths)
+        vals = _integrands_at(d, jax.tree.map(lambda x: x[..., None], k), components)
+        integrals = jnp.sum(vals * weights, axis=-1)
+    else:
+        # Nodes on a trailing axis (..., piece, node). Against unrolling the node loop (one
+        # fused kernel per block of nodes) this compiled several times faster with no loss
+        # in batch throughput in development measurements on the 2-core CPU.
+        u = jnp.asarray(u_np[rules], z.dtype)  # (4, N)
+        w = jnp.asarray(w_np[rules], z.dtype)
+        d = starts[..., None] + u * (ends - starts)[..., None]  # (..., 4, N)
+        vals = _integrands_at(d, jax.tree.map(lambda x: x[..., None, None], k), components)
+        integrals = jnp.sum(vals * (w * lengths[..., None]), axis=(-2, -1))
     return integrals, (theta_f, theta_m, theta_r)
 
 

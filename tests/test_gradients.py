@@ -161,25 +161,29 @@ def test_forces_gradients_check_grads(paper):
                               eps=1e-6, rtol=1e-5)
 
 
-def test_batched_solve_takes_the_fused_path_and_agrees_with_single_solves():
+@pytest.mark.parametrize("quadrature", [dt.DEFAULT_QUADRATURE, dt.FAST_QUADRATURE],
+                         ids=["default", "fast"])
+def test_batched_solve_takes_the_fused_path_and_agrees_with_single_solves(quadrature):
     """A large batch solves with Fx and T from every iteration's pass (node values kept once,
-    `_wheel_soil._materialise`); single solves take the other path (Fz alone, then a forces
-    pass). Values, forward- and reverse-mode derivatives must agree between the two, and the
+    `_wheel_soil._materialise`; at the fast rule's order the nodes also lie on one flat axis);
+    single solves take the other path (Fz alone, then a forces pass, nodes as (piece, node)).
+    Values, forward- and reverse-mode derivatives must agree between the two, and the
     batch's reverse-mode gradient with central differences."""
     import diffterra.presets as P
-    from diffterra._wheel_soil import _MATERIALISE_FROM
+    from diffterra._wheel_soil import _FLAT_UP_TO, _MATERIALISE_FROM
 
     wheel, angles = P.PAPER_WHEEL, P.paper_angles("clay-w20", 7000.0)
     rng = np.random.default_rng(3)
-    loads = rng.uniform(2000.0, 9000.0, 48)
-    slips = rng.uniform(-0.3, 0.6, 48)
-    assert loads.size * 4 * dt.Quadrature().order >= _MATERIALISE_FROM   # fused
-    assert 4 * dt.Quadrature().order < _MATERIALISE_FROM                 # single: not fused
+    size = -(-_MATERIALISE_FROM // (4 * quadrature.order))   # the smallest fused batch
+    loads = rng.uniform(2000.0, 9000.0, size)
+    slips = rng.uniform(-0.3, 0.6, size)
+    assert 4 * quadrature.order < _MATERIALISE_FROM                 # single: not fused
+    assert (quadrature.order <= _FLAT_UP_TO) == (quadrature is dt.FAST_QUADRATURE)
 
     def pull_and_torque(c, load, slip):
         soil = dt.Soil(P.CLAY_W20.kc, P.CLAY_W20.kphi, P.CLAY_W20.n, c, P.CLAY_W20.phi,
                        P.CLAY_W20.K)
-        sol = dt.solve(wheel, soil, angles, load, slip)
+        sol = dt.solve(wheel, soil, angles, load, slip, quadrature=quadrature)
         return jnp.stack([sol.sinkage, sol.drawbar_pull, sol.torque])
 
     c = jnp.asarray(P.CLAY_W20.c)
@@ -197,3 +201,32 @@ def test_batched_solve_takes_the_fused_path_and_agrees_with_single_solves():
     h = 1.0   # Pa, against c ≈ 4.8 kPa
     fd = (float(total(c + h)) - float(total(c - h))) / (2 * h)
     assert g == pytest.approx(fd, rel=1e-6)
+
+
+def test_batch_jacobian_over_tangent_groups_matches_single_wheels():
+    """Past `_TANGENT_NODES` node values the implicit derivative's tangent pass runs over
+    groups of wheels (the last group padded): the batch's Jacobian in nine parameters must
+    match single-wheel Jacobians, at the first, a middle and the padded last entries."""
+    import diffterra.presets as P
+    from diffterra._sinkage import _TANGENT_NODES
+
+    wheel, angles0 = P.PAPER_WHEEL, P.paper_angles("clay-w20", 7000.0)
+    quadrature = dt.FAST_QUADRATURE
+    group = _TANGENT_NODES // (4 * quadrature.order)
+    size = group + 7                                   # two groups, the second padded
+    rng = np.random.default_rng(5)
+    loads = rng.uniform(2000.0, 9000.0, size)
+    slips = rng.uniform(-0.3, 0.6, size)
+    x0 = jnp.array([P.CLAY_W20.kc, P.CLAY_W20.kphi, P.CLAY_W20.n, P.CLAY_W20.c,
+                    P.CLAY_W20.phi, P.CLAY_W20.K, angles0.a0, angles0.a1, angles0.b0])
+
+    def outputs(x, load, slip):
+        soil = dt.Soil(*(x[i] for i in range(6)))
+        angles = dt.ContactAngles(x[6], x[7], x[8], angles0.b1)
+        sol = dt.solve(wheel, soil, angles, load, slip, quadrature=quadrature)
+        return jnp.stack([sol.sinkage, sol.drawbar_pull, sol.torque])
+
+    jac = np.asarray(jax.jacfwd(outputs)(x0, loads, slips))   # (3, size, 9)
+    for i in (0, group // 2, group, size - 1):
+        single = np.asarray(jax.jacfwd(outputs)(x0, loads[i], slips[i]))
+        np.testing.assert_allclose(jac[:, i], single, rtol=1e-9, atol=1e-12 * np.abs(single).max())
