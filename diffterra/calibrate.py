@@ -428,6 +428,13 @@ def _fmt(x, digits=3):
 
 
 def _plots(result, out_dir):
+    """The report's figures (PNG file names); none without matplotlib (the `plot` extra)."""
+    from ._optional import available
+
+    if not available("matplotlib"):
+        print("figures not written: they need matplotlib (pip install 'diffterra[plot]')",
+              file=sys.stderr)
+        return []
     import matplotlib
 
     matplotlib.use("Agg")

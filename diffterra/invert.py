@@ -279,6 +279,12 @@ def _write_outputs(out_dir, result_json, obs, plates, joint, models):
             w = csv.writer(f)
             w.writerow(header)
             w.writerows(rows)
+    from ._optional import available
+
+    if not available("matplotlib"):
+        print("fit.png not written: figures need matplotlib (pip install 'diffterra[plot]')",
+              file=sys.stderr)
+        return
     import matplotlib
 
     matplotlib.use("Agg")

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
 import numpy as np
 
+from ._optional import require
 from ._sinkage import solve
 from ._wheel_soil import contact_stresses
+
+plt = require("matplotlib.pyplot", "diffterra.plot")
 
 
 def rim_stresses(wheel, soil, angles, *, load, slip, ax=None, samples=400):

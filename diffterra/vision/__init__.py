@@ -1,6 +1,8 @@
 """The paper's image-based contact-angle path (section 5.1): stress-contour rendering of a
-particle state and OpenCV extraction of θf, θm, θr. NumPy/OpenCV/Matplotlib; no JAX needed."""
+particle state and OpenCV extraction of θf, θm, θr. NumPy/OpenCV/Matplotlib (the `vision`
+extra: pip install 'diffterra[vision]'); no JAX needed."""
 
+from . import _dependencies  # noqa: F401  (first: says which extra is missing)
 from ._extract import ExtractionSettings as ExtractionSettings
 from ._extract import ImageAngles as ImageAngles
 from ._extract import ImageError as ImageError
