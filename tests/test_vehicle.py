@@ -72,6 +72,24 @@ def test_slip_for_drawbar_pull_inverts_the_model_and_its_gradient():
     assert bool(brake.converged) and float(brake.slip) < 0
 
 
+def test_slip_for_drawbar_pull_hits_its_target_and_the_inverse_slope():
+    """Default-suite form of the slip-for-pull tests: the slip found gives the target pull
+    (forward model), and its derivative w.r.t. the target is 1/(∂Fx/∂s), the slope of the
+    forward model by central differences in slip at that point."""
+    target = jnp.array(600.0)
+
+    def slip_of(f):
+        return dt.slip_for_drawbar_pull(WHEEL, SOIL, ANGLES, 5000.0, f).slip
+
+    res = dt.slip_for_drawbar_pull(WHEEL, SOIL, ANGLES, 5000.0, target)
+    assert bool(res.converged) and int(res.status) == 0
+    s = float(res.slip)
+    pull = lambda x: float(dt.solve(WHEEL, SOIL, ANGLES, 5000.0, x).drawbar_pull)  # noqa: E731
+    assert pull(s) == pytest.approx(600.0, rel=1e-9)
+    slope = central_fd(pull, s, 1e-5)
+    assert float(jax.grad(slip_of)(target)) == pytest.approx(1.0 / slope, rel=1e-6)
+
+
 @pytest.mark.slow
 def test_unachievable_pull_is_flagged():
     peak = dt.max_drawbar_pull_slip(WHEEL, SOIL, ANGLES, 5000.0)
