@@ -282,6 +282,7 @@ def _implicit_solve_jvp(quadrature, rtol, max_steps, primals, tangents):
     # and over 1000 wheels at once the tangent pass ran about half as fast (ad hoc timings)
     group = max(1, _TANGENT_NODES // (4 * quadrature.order))
     if z.size > group:
+        group = -(-z.size // -(-z.size // group))   # equal groups: little padding
         size, pad = z.size, -z.size % group
 
         def to_groups(x):

@@ -363,9 +363,14 @@ def _sort3(a, b, c):
     return jnp.minimum(lo, c), jnp.maximum(lo, jnp.minimum(hi, c)), jnp.maximum(hi, c)
 
 
-#: the highest quadrature order at which large batches lay the nodes out flat
-#: (`_arc_integrals`)
-_FLAT_UP_TO = 16
+def _flat_layout(order: int) -> bool:
+    """Whether a large batch lays its nodes out as one axis of 4·order (else (4, order)).
+
+    Measured (benchmarks/results/bekker_wong.md, batch 1000, against the (4, order) layout
+    throughout): the fast rule's order 12 ran 1.9× faster in float32 this way, while orders 8
+    and 16 ran at 0.4–0.5× (an axis of 12 does not fill the CPU's 8-wide float32 vectors, one
+    of 48 does; 8 and 16 do either way)."""
+    return order % 8 != 0
 
 #: node values (wheels × nodes) from which `_materialise` pays: below it, recomputing the
 #: stresses costs less than the loop's fixed overhead (a single wheel at the default rule has
@@ -462,12 +467,9 @@ def _arc_integrals(wheel, soil, angles, z, s, quadrature: Quadrature, components
     u_np, w_np = quadrature.nodes()
     rules = np.array([p[2] for p in pieces])
     order = quadrature.order
-    if z.size * 4 * order >= _MATERIALISE_FROM and order <= _FLAT_UP_TO:
-        # Large batches at low orders: pieces × nodes as one trailing axis (..., 4N). With
-        # the fast rule (order 12) in a batch of 1000 the float32 solve ran 1.6× faster this
-        # way, float64 about the same; at order 32 float32 ran 0.7× (and a single wheel
-        # slower at any order), so those keep the (..., 4, N) layout (ad hoc A/B timings
-        # of the solve, the best of 3 rounds; the solve's speed: bench_bekker_wong.py).
+    if z.size * 4 * order >= _MATERIALISE_FROM and _flat_layout(order):
+        # large batches at orders that are not a multiple of 8: pieces × nodes as one
+        # trailing axis (..., 4N) (`_flat_layout`)
         u = jnp.asarray(u_np[rules].reshape(-1), z.dtype)  # (4N,)
         w = jnp.asarray(w_np[rules].reshape(-1), z.dtype)
 

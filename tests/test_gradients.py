@@ -170,7 +170,7 @@ def test_batched_solve_takes_the_fused_path_and_agrees_with_single_solves(quadra
     Values, forward- and reverse-mode derivatives must agree between the two, and the
     batch's reverse-mode gradient with central differences."""
     import diffterra.presets as P
-    from diffterra._wheel_soil import _FLAT_UP_TO, _MATERIALISE_FROM
+    from diffterra._wheel_soil import _MATERIALISE_FROM, _flat_layout
 
     wheel, angles = P.PAPER_WHEEL, P.paper_angles("clay-w20", 7000.0)
     rng = np.random.default_rng(3)
@@ -178,7 +178,7 @@ def test_batched_solve_takes_the_fused_path_and_agrees_with_single_solves(quadra
     loads = rng.uniform(2000.0, 9000.0, size)
     slips = rng.uniform(-0.3, 0.6, size)
     assert 4 * quadrature.order < _MATERIALISE_FROM                 # single: not fused
-    assert (quadrature.order <= _FLAT_UP_TO) == (quadrature is dt.FAST_QUADRATURE)
+    assert _flat_layout(quadrature.order) == (quadrature is dt.FAST_QUADRATURE)
 
     def pull_and_torque(c, load, slip):
         soil = dt.Soil(P.CLAY_W20.kc, P.CLAY_W20.kphi, P.CLAY_W20.n, c, P.CLAY_W20.phi,
@@ -213,7 +213,9 @@ def test_batch_jacobian_over_tangent_groups_matches_single_wheels():
     wheel, angles0 = P.PAPER_WHEEL, P.paper_angles("clay-w20", 7000.0)
     quadrature = dt.FAST_QUADRATURE
     group = _TANGENT_NODES // (4 * quadrature.order)
-    size = group + 7                                   # two groups, the second padded
+    size = 2 * group + 2                      # three equal groups, the last one padded
+    groups = -(-size // group)
+    assert groups == 3 and groups * -(-size // groups) > size
     rng = np.random.default_rng(5)
     loads = rng.uniform(2000.0, 9000.0, size)
     slips = rng.uniform(-0.3, 0.6, size)
@@ -227,6 +229,6 @@ def test_batch_jacobian_over_tangent_groups_matches_single_wheels():
         return jnp.stack([sol.sinkage, sol.drawbar_pull, sol.torque])
 
     jac = np.asarray(jax.jacfwd(outputs)(x0, loads, slips))   # (3, size, 9)
-    for i in (0, group // 2, group, size - 1):
+    for i in (0, group // 2, size // 2, size - 1):
         single = np.asarray(jax.jacfwd(outputs)(x0, loads[i], slips[i]))
         np.testing.assert_allclose(jac[:, i], single, rtol=1e-9, atol=1e-12 * np.abs(single).max())
