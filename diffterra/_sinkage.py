@@ -277,11 +277,13 @@ def _implicit_solve_jvp(quadrature, rtol, max_steps, primals, tangents):
 
     primal = (wheel, soil, angles, s, z)
     tangent = (d_wheel, d_soil, d_angles, d_s)
-    # In a batch the tangent pass goes over groups of wheels whose node values fit in cache:
-    # a Jacobian carries one tangent per parameter direction (nine in bench_bekker_wong.py),
-    # and over 1000 wheels at once the tangent pass ran about half as fast (ad hoc timings)
+    # In a large batch the tangent pass goes over groups of wheels whose node values fit in
+    # cache: a Jacobian carries one tangent per parameter direction (nine in
+    # bench_bekker_wong.py). At the default rule in a batch of 1000 (128 000 node values)
+    # that made the Jacobian 1.5–1.8× faster; at the fast rule (48 000) grouping made it
+    # slower (bekker_wong.md, two runs), so batches below two groups stay whole.
     group = max(1, _TANGENT_NODES // (4 * quadrature.order))
-    if z.size > group:
+    if z.size * 4 * quadrature.order > 2 * _TANGENT_NODES:
         group = -(-z.size // -(-z.size // group))   # equal groups: little padding
         size, pad = z.size, -z.size % group
 

@@ -216,6 +216,7 @@ def test_batch_jacobian_over_tangent_groups_matches_single_wheels():
     size = 2 * group + 2                      # three equal groups, the last one padded
     groups = -(-size // group)
     assert groups == 3 and groups * -(-size // groups) > size
+    assert size * 4 * quadrature.order > 2 * _TANGENT_NODES            # grouped at all
     rng = np.random.default_rng(5)
     loads = rng.uniform(2000.0, 9000.0, size)
     slips = rng.uniform(-0.3, 0.6, size)
