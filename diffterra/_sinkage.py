@@ -178,19 +178,23 @@ def _solve(wheel, soil, angles, load, slip, quadrature, rtol, max_steps, implici
     if w.size <= CHUNK:
         return _solve_broadcast(wheel, soil, angles, w, s, quadrature, rtol, max_steps, implicit,
                                 guess)
-    shape, size = w.shape, w.size
-    pad = -size % CHUNK
+    return _map_in_groups(
+        lambda a: _solve_broadcast(*a[:5], quadrature, rtol, max_steps, implicit, a[5]),
+        (wheel, soil, angles, w, s, guess), CHUNK, w.shape)
 
-    def to_chunks(x):
-        return jnp.pad(x.reshape(-1), (0, pad), mode="edge").reshape(-1, CHUNK)
 
-    def from_chunks(x):
-        return x.reshape(-1)[:size].reshape(shape)
+def _map_in_groups(fn, args, group: int, shape):
+    """`fn` over the arrays of `args` (all of `shape`) in groups of `group` entries, one group
+    at a time (`lax.map`; the last group padded with copies of the last entry), the results
+    (arrays of the group's shape) put back into `shape`."""
+    size = int(np.prod(shape))
+    pad = -size % group
 
-    args = jax.tree.map(to_chunks, (wheel, soil, angles, w, s, guess))
-    out = jax.lax.map(
-        lambda a: _solve_broadcast(*a[:5], quadrature, rtol, max_steps, implicit, a[5]), args)
-    return jax.tree.map(from_chunks, out)
+    def to_groups(x):
+        return jnp.pad(x.reshape(-1), (0, pad), mode="edge").reshape(-1, group)
+
+    out = jax.lax.map(fn, jax.tree.map(to_groups, args))
+    return jax.tree.map(lambda x: x.reshape(-1)[:size].reshape(shape), out)
 
 
 def _solve_broadcast(wheel, soil, angles, w, s, quadrature, rtol, max_steps, implicit,
@@ -285,14 +289,7 @@ def _implicit_solve_jvp(quadrature, rtol, max_steps, primals, tangents):
     group = max(1, _TANGENT_NODES // (4 * quadrature.order))
     if z.size * 4 * quadrature.order > 2 * _TANGENT_NODES:
         group = -(-z.size // -(-z.size // group))   # equal groups: little padding
-        size, pad = z.size, -z.size % group
-
-        def to_groups(x):
-            return jnp.pad(x.reshape(-1), (0, pad), mode="edge").reshape(-1, group)
-
-        d_p, d_z = jax.lax.map(lambda a: partials(*a), jax.tree.map(to_groups,
-                                                                    (primal, tangent)))
-        d_p, d_z = jax.tree.map(lambda x: x.reshape(-1)[:size].reshape(z.shape), (d_p, d_z))
+        d_p, d_z = _map_in_groups(lambda a: partials(*a), (primal, tangent), group, z.shape)
     else:
         d_p, d_z = partials(primal, tangent)
     slope = d_z.vertical_force

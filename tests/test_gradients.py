@@ -233,3 +233,31 @@ def test_batch_jacobian_over_tangent_groups_matches_single_wheels():
     for i in (0, group // 2, size // 2, size - 1):
         single = np.asarray(jax.jacfwd(outputs)(x0, loads[i], slips[i]))
         np.testing.assert_allclose(jac[:, i], single, rtol=1e-9, atol=1e-12 * np.abs(single).max())
+
+
+def test_batch_past_one_chunk_matches_single_wheels():
+    """Batches of more than `_sinkage.CHUNK` wheels are solved chunk by chunk (`lax.map`, the
+    last chunk padded): values and the derivative w.r.t. c at the first, the chunk-edge and
+    the last entries must match single-wheel solves."""
+    import diffterra.presets as P
+    from diffterra._sinkage import CHUNK
+
+    wheel, angles = P.PAPER_WHEEL, P.paper_angles("clay-w20", 7000.0)
+    size = CHUNK + 6
+    rng = np.random.default_rng(11)
+    loads = rng.uniform(2000.0, 9000.0, size)
+    slips = rng.uniform(-0.3, 0.6, size)
+
+    def outputs(c, load, slip):
+        soil = dt.Soil(P.CLAY_W20.kc, P.CLAY_W20.kphi, P.CLAY_W20.n, c, P.CLAY_W20.phi,
+                       P.CLAY_W20.K)
+        sol = dt.solve(wheel, soil, angles, load, slip, quadrature=dt.FAST_QUADRATURE)
+        return jnp.stack([sol.sinkage, sol.drawbar_pull, sol.torque])
+
+    c = jnp.asarray(P.CLAY_W20.c)
+    values, d_c = (np.asarray(a) for a in jax.jvp(lambda c: outputs(c, loads, slips), (c,),
+                                                  (jnp.ones_like(c),)))
+    for i in (0, CHUNK - 1, CHUNK, size - 1):
+        v, d = jax.jvp(lambda c, i=i: outputs(c, loads[i], slips[i]), (c,), (jnp.ones_like(c),))
+        np.testing.assert_allclose(values[:, i], np.asarray(v), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(d_c[:, i], np.asarray(d), rtol=1e-9, atol=1e-15)
