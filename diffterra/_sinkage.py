@@ -28,10 +28,13 @@ from ._wheel_soil import (
 CONVERGED = 0
 OVER_CAPACITY = 1  # no root below the wheel radius: load exceeds Fz(z = r)
 MAX_ITERATIONS = 2
+STALLED = 3  # rtol below the quadrature's rounding: stopped at the closest point reached
 STATUS_MESSAGES = {
     CONVERGED: "converged",
     OVER_CAPACITY: "load exceeds what the soil carries at sinkage = wheel radius",
     MAX_ITERATIONS: "sinkage solve hit the iteration limit",
+    STALLED: "rtol below what the quadrature's rounding resolves: the solve stopped at the "
+             "closest sinkage it reached (see `residual`)",
 }
 
 
@@ -43,8 +46,10 @@ class SinkageError(ValueError):
 class Solution(Forces):
     """`Forces` at the sinkage that balances the load, plus solver diagnostics.
 
-    - `residual`: Fz − W [N]; `iterations`: Newton/bisection steps taken;
-    - `converged`: bool; `status`: 0 converged, 1 load over capacity, 2 iteration limit.
+    - `residual`: Fz − W [N]; `iterations`: solver steps taken (power-law, secant,
+      interpolation or bisection);
+    - `converged`: bool; `status`: 0 converged, 1 load over capacity, 2 iteration limit,
+      3 stalled (rtol below the quadrature's rounding; `STATUS_MESSAGES`).
     """
 
     residual: jax.Array
@@ -89,12 +94,16 @@ def _bracketed_secant(evaluate, z0, z_max, load, p, rtol, max_steps):
 
     Fz grows roughly like z^(n+1/2), so h(z) = Fz^p − W^p with p = 1/(n + 1/2) is nearly linear
     in z. The first step is the power-law Newton step z·(W/Fz)^p (exact for Fz ∝ z^(n+1/2)),
-    later steps are secant steps on h, which converge superlinearly and, unlike Newton, need no
-    derivative evaluation: each step costs one fused evaluation of Fz. A step that leaves the
-    bracket [lo, hi] bisects; a step past z_max first evaluates Fz(z_max), and an entry whose
-    load exceeds Fz(z_max) ends with lo = z_max (no root: over capacity).
+    the second a secant step on h, later ones inverse quadratic interpolation through the last
+    three points (order 1.84 against the secant's 1.62; on the paper's clay every entry of
+    `benchmarks/bench_bekker_wong.py`'s sample meets 1e-10·W after three steps, where secant
+    steps left 11 % needing a fourth). None needs a derivative: each step costs one fused
+    evaluation of Fz. A step that leaves the bracket [lo, hi] bisects; a step past z_max first
+    evaluates Fz(z_max), and an entry whose load exceeds Fz(z_max) ends with lo = z_max (no
+    root: over capacity). A step below z's rounding stops the entry (stalled: the tolerance
+    is finer than the quadrature resolves).
 
-    Returns (z, residual at z, lo, iterations, aux at z).
+    Returns (z, residual at z, lo, iterations, aux at z, stalled).
     """
     dtype = z0.dtype
     tol = rtol * load
@@ -119,12 +128,30 @@ def _bracketed_secant(evaluate, z0, z_max, load, p, rtol, max_steps):
         dh = h - st["h_prev"]
         secant_ok = ok & st["ok_prev"] & (jnp.abs(dh) > tiny) & (dz != 0)
         secant = z - h * dz / jnp.where(secant_ok, dh, 1.0)
+        # inverse quadratic interpolation through the last three points (z as a quadratic
+        # in h), where they are distinct: order 1.84 against the secant's 1.62
+        ha, hb, za, zb = st["h_prev2"], st["h_prev"], st["z_prev2"], st["z_prev"]
+        dab, dac, dbc = ha - hb, ha - h, hb - h
+        quad_ok = (secant_ok & st["ok_prev2"] & (st["k"] >= 2) & (jnp.abs(dab) > tiny)
+                   & (jnp.abs(dac) > tiny))
+        one = jnp.where(quad_ok, 1.0, 0.0) + jnp.where(quad_ok, 0.0, 1.0)
+        iqi = (za * hb * h / jnp.where(quad_ok, dab * dac, one)
+               - zb * ha * h / jnp.where(quad_ok, dab * dbc, one)
+               + z * ha * hb / jnp.where(quad_ok, dac * dbc, one))
+        secant = jnp.where(quad_ok & jnp.isfinite(iqi), iqi, secant)
         z_try = jnp.where(first, power_step, secant)
         valid = ok & jnp.where(first, True, secant_ok) & jnp.isfinite(z_try)
         inside = valid & (z_try > lo) & (z_try < hi)
         beyond = valid & (z_try >= hi) & ~hi_known
         z_new = jnp.where(inside, z_try, jnp.where(beyond, hi, 0.5 * (lo + hi)))
-        z_new = jnp.where(st["done"], z, z_new)
+        # a step below z's rounding, or the last two points alike to rounding (h is monotone
+        # in z): the tolerance is below what the quadrature's rounding resolves; stop on the
+        # point reached (the status says it did not converge) rather than bisect a bracket
+        # whose far end may still be the start
+        stalled = ~first & ok & st["ok_prev"] & (
+            (dz == 0) | (jnp.abs(dh) <= tiny)
+            | (valid & (jnp.abs(z_try - z) <= 8 * jnp.finfo(dtype).eps * jnp.abs(z))))
+        z_new = jnp.where(st["done"] | stalled, z, z_new)
         f_new, aux_new = evaluate(z_new)
         h_new, ok_new = transformed(f_new)
         below = f_new < 0
@@ -132,24 +159,31 @@ def _bracketed_secant(evaluate, z0, z_max, load, p, rtol, max_steps):
         hi_new = jnp.where(below, hi, z_new)
         hi_known_new = hi_known | (z_new >= hi)
         collapsed = (hi_new - lo_new) <= 4 * jnp.finfo(dtype).eps * hi_new
-        done = st["done"] | (jnp.abs(f_new) <= tol) | collapsed
+        converged = (jnp.abs(f_new) <= tol) | collapsed
+        done = st["done"] | stalled | converged
         active = ~st["done"]
         return dict(z=z_new, f=f_new, h=h_new, ok=ok_new,
                     z_prev=jnp.where(active, z, st["z_prev"]),
                     h_prev=jnp.where(active, h, st["h_prev"]),
                     ok_prev=jnp.where(active, ok, st["ok_prev"]),
+                    z_prev2=jnp.where(active, st["z_prev"], st["z_prev2"]),
+                    h_prev2=jnp.where(active, st["h_prev"], st["h_prev2"]),
+                    ok_prev2=jnp.where(active, st["ok_prev"], st["ok_prev2"]),
                     lo=lo_new, hi=hi_new, hi_known=hi_known_new, done=done,
+                    stalled=st["stalled"] | (active & stalled & ~converged),
                     it=st["it"] + active.astype(jnp.int32), k=st["k"] + 1, aux=aux_new)
 
     f0, aux0 = evaluate(z0)
     h0, ok0 = transformed(f0)
     below = f0 < 0
     state = dict(z=z0, f=f0, h=h0, ok=ok0, z_prev=z0, h_prev=h0, ok_prev=ok0,
+                 z_prev2=z0, h_prev2=h0, ok_prev2=ok0,
                  lo=jnp.where(below, z0, 0.0), hi=jnp.where(below, z_max, z0),
                  hi_known=~below, done=(jnp.abs(f0) <= tol) | (load <= 0),
+                 stalled=jnp.zeros(z0.shape, bool),
                  it=jnp.zeros(z0.shape, jnp.int32), k=jnp.asarray(0), aux=aux0)
     st = jax.lax.while_loop(cond, body, state)
-    return st["z"], st["f"], st["lo"], st["it"], st["aux"]
+    return st["z"], st["f"], st["lo"], st["it"], st["aux"], st["stalled"]
 
 
 def _tangent_solve(g, y):
@@ -231,8 +265,8 @@ def _iterate(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps):
         f = _forces(wheel, soil, angles, z, s, quadrature)
         return f.vertical_force - w, (f.drawbar_pull, f.torque)
 
-    z, res, lo, it, forces = _bracketed_secant(evaluate, z_init, r, nondiff(w), p, rtol,
-                                               max_steps)
+    z, res, lo, it, forces, stalled = _bracketed_secant(evaluate, z_init, r, nondiff(w), p,
+                                                        rtol, max_steps)
     if fused:
         fx, torque = forces
     else:
@@ -240,7 +274,8 @@ def _iterate(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps):
         fx, torque = out.drawbar_pull, out.torque
     over = lo >= r
     conv = ~over & (jnp.abs(res) <= rtol * w)
-    status = jnp.where(over, OVER_CAPACITY, jnp.where(conv, CONVERGED, MAX_ITERATIONS))
+    status = jnp.where(over, OVER_CAPACITY, jnp.where(
+        conv, CONVERGED, jnp.where(stalled, STALLED, MAX_ITERATIONS)))
     theta_f, theta_m, theta_r = _angles(wheel, angles, z, s)
     # Fz = W + residual: at the root its derivative is that of W (implicit function theorem)
     return Solution(sinkage=z, drawbar_pull=fx, vertical_force=w + nondiff(res),
@@ -322,7 +357,8 @@ def solve(wheel: Wheel, soil: Soil, angles: ContactAngles, load, slip, *,
       simulation (broadcasts; entries that are NaN or ≤ 0 fall back to eq. 13). It changes
       the iterations, not the answer (to the solver tolerance) nor its derivatives.
 
-    Sinkage is found by a bracketed Newton solve on [0, r] started from eq. 13 and differentiated
+    Sinkage is found by a bracketed solve on [0, r] started from eq. 13 (a power-law Newton step,
+    then secant and inverse quadratic interpolation steps) and differentiated
     implicitly with `jax.lax.custom_root`: dz/dp = −(∂Fz/∂p)/(∂Fz/∂z), never through the
     iterations. A load above `load_capacity` (Fz at z = r) returns `converged=False`, status 1,
     and the finite forces at z = r.
@@ -353,6 +389,11 @@ def _raise_if_failed(sol, wheel, soil, angles, load, slip):
             f"slip={pick(slip):.6g}{where}: the largest load this soil carries at that slip is "
             f"{capacity:.6g} N (Fz at z = r){more}. Use a wider/larger wheel, a "
             "lighter load, or solve(..., throw=False) and read `converged`.")
+    if status[idx] == STALLED:
+        raise SinkageError(
+            f"sinkage solve stopped short of rtol for load={pick(load):.6g} N at "
+            f"slip={pick(slip):.6g}{where}: residual {pick(sol.residual):.3g} N is the "
+            f"quadrature's rounding{more}; use a larger rtol (default 1e-10 in float64).")
     raise SinkageError(
         f"sinkage solve did not converge for load={pick(load):.6g} N at slip={pick(slip):.6g}"
         f"{where}: residual {pick(sol.residual):.3g} N after {int(np.asarray(sol.iterations)[idx])}"

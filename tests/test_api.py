@@ -181,6 +181,27 @@ def test_over_capacity_raises_eagerly_and_flags_under_jit(paper):
     assert mixed.converged.tolist() == [True, False]
 
 
+def test_a_tolerance_below_rounding_stops_at_the_root_and_says_so(paper):
+    """rtol = 1e-15 W is finer than the quadrature's rounding for most of a batch of 200
+    operating points (2–9 kN, slip 0–0.6): the entries that cannot meet it stop where their
+    steps fall below z's rounding (status 3, stalled), at the default solve's sinkage to
+    1e-9, instead of bisecting a bracket whose far end is still the start (which left
+    sinkages 70 % off after 8 steps, measured before the stop); eagerly it raises, naming
+    the residual and the way out."""
+    wheel, soil, angles = paper
+    rng = np.random.default_rng(1)
+    loads, slips = rng.uniform(2000.0, 9000.0, 200), rng.uniform(0.0, 0.6, 200)
+    ref = dt.solve(wheel, soil, angles, loads, slips)
+    assert bool(jnp.all(ref.converged))
+    tight = dt.solve(wheel, soil, angles, loads, slips, rtol=1e-15, max_steps=8, throw=False)
+    status = np.asarray(tight.status)
+    assert set(status.tolist()) <= {0, 3} and (status == 3).sum() > 10
+    np.testing.assert_allclose(tight.sinkage, ref.sinkage, rtol=1e-9)
+    assert np.all(np.abs(np.asarray(tight.residual)[status == 3]) > 1e-15 * loads[status == 3])
+    with pytest.raises(dt.SinkageError, match="rounding.*larger rtol"):
+        dt.solve(wheel, soil, angles, loads, slips, rtol=1e-15)
+
+
 def test_quadrature_setting_validation():
     with pytest.raises(ValueError, match="order"):
         dt.Quadrature(order=1)
