@@ -45,7 +45,7 @@ COLUMNS = ("soil", "load_N", "slip", "steady", "steady_sinkage", "pull_trend_W_p
            "heap_growth_ratio", "sinkage_m", "rut_depth_m", "berm_height_m", "drawbar_pull_N",
            "torque_Nm", "vertical_force_N", "theta_f_deg", "theta_m_deg", "theta_r_deg",
            "particles", "wall_particles", "steps", "wall_s", "spacing_m", "travel_m",
-           "float32", "speed_m_s", "breadth_m", "depth_m", "solver_version")
+           "float32", "speed_m_s", "breadth_m", "depth_m", "side_walls", "solver_version")
 
 
 def main(argv=None):
@@ -61,6 +61,9 @@ def main(argv=None):
                     help="bin breadth across [m] (default the paper's 0.57; half simulated)")
     ap.add_argument("--depth", type=float, default=None,
                     help="soil depth [m] (default the paper's 0.3)")
+    ap.add_argument("--side-walls", choices=[w.value for w in sph.SideWalls],
+                    default=sph.SideWalls.DUMMY.value,
+                    help="the bin's side walls: rough dummy particles or free slip")
     ap.add_argument("--flow-stress-ratio", type=float, default=None,
                     help="the 3D cone's Kt instead of the preset's (1: circular cone)")
     ap.add_argument("--cache", default=sph.default_cache_dir(), help="run cache directory")
@@ -74,6 +77,7 @@ def main(argv=None):
         run = sph.wheel_run(soil if args.flow_stress_ratio is None else material, load=load,
                             slip=slip, spacing=args.spacing, speed=args.speed,
                             breadth=args.breadth, depth=args.depth,
+                            side_walls=sph.SideWalls(args.side_walls),
                             travel=args.travel, float32=args.float32, dim=3,
                             cache_dir=args.cache, progress=True)
         s = run.summary
@@ -81,6 +85,7 @@ def main(argv=None):
                    slip=slip, spacing_m=args.spacing, speed_m_s=args.speed,
                    breadth_m=0.57 if args.breadth is None else args.breadth,
                    depth_m=0.3 if args.depth is None else args.depth,
+                   side_walls=args.side_walls,
                    travel_m=args.travel, float32=args.float32,
                    solver_version=sph.SOLVER_VERSION)
         row.update({k: s.get(k, math.nan) for k in COLUMNS if k not in row})
@@ -104,6 +109,7 @@ def main(argv=None):
            + (f" --speed {args.speed:g}" if args.speed != 0.5 else "")
            + (f" --breadth {args.breadth:g}" if args.breadth is not None else "")
            + (f" --depth {args.depth:g}" if args.depth is not None else "")
+           + (f" --side-walls {args.side_walls}" if args.side_walls != "dummy" else "")
            + f" --out {args.out}")
     breadth_mm = 570 if args.breadth is None else round(1e3 * args.breadth)
     depth_mm = 300 if args.depth is None else round(1e3 * args.depth)
@@ -117,6 +123,8 @@ def main(argv=None):
                 else f"a bin section {breadth_mm} mm (the paper's: 570 mm)")
              + f" × {depth_mm} mm"
              + ("" if args.depth is None else " deep (the paper's: 300 mm)")
+             + (", free-slip side walls" if args.side_walls == "free-slip"
+                else ", side walls of dummy particles (rough)")
              + " simulated as its half against a free-slip "
              f"symmetry plane at the wheel's mid-plane, dx = {args.spacing * 1e3:g} mm, "
              f"{args.travel} m of travel at {args.speed:g} m/s after 0.15 s of settling and a "

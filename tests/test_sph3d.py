@@ -224,14 +224,16 @@ def _twins(**kw):
     return full, half, twin
 
 
-def test_half_width_scene_steps_as_its_full_width_twin():
+@pytest.mark.parametrize("side_walls", list(sph.SideWalls))
+def test_half_width_scene_steps_as_its_full_width_twin(side_walls):
     """The symmetry plane (mirror images of every particle in the sums, free slip): a tiny
     wheel pressed into the soil and spun up, 300 steps; each half-scene particle follows its
     full-scene twin to rounding (position, velocity, stress), and the wheel's force and
     moment, reported for the whole wheel, are the full scene's. A wrong mirror sign of a
-    shear stress or of v_y, or a missing doubling, fails it."""
+    shear stress or of v_y, or a missing doubling, fails it. With free-slip side walls the
+    full scene has mirror planes at y = ±B and its half y = 0 and B (other image indices)."""
     kw = dict(radius=0.1, width=0.06, load=60.0, spacing=0.02, travel=0.0, depth=0.06,
-              breadth=0.14, settle=0.0, ramp=0.005)
+              breadth=0.14, settle=0.0, ramp=0.005, side_walls=side_walls)
     full, half, twin = _twins(**kw)
     assert half.cfg.n_soil * 2 == full.cfg.n_soil
     out = []
@@ -280,6 +282,36 @@ def test_half_width_wheel_run_agrees_with_full_width_within_2_percent():
     assert abs(dp_h.mean() - dp_f.mean()) < 0.02 * load
 
 
+def test_free_slip_side_wall_keeps_a_bin_spanning_wheel_in_plane_strain():
+    """A wheel wider than the bin (its flat sides outside) between the symmetry plane and a
+    free-slip side wall is a plane-strain problem: after 300 steps of pressing in and spin-up
+    no particle moves across (v_y and the shear stresses σxy, σyz zero to rounding) and every
+    row y = const carries the same fields. Rough dummy walls hold the soil back: the same
+    scene with them moves across at 50 % of the largest speed (measured), so it fails there."""
+    soil = sph.SPH_SOILS["clay-w20"]
+    sc = sph.wheel_test_3d(soil, radius=0.1, width=0.06, load=60.0, spacing=0.02, travel=0.0,
+                           depth=0.06, breadth=0.08, settle=0.0, ramp=0.005, symmetry=True,
+                           side_walls=sph.SideWalls.FREE_SLIP)
+    cfg = dataclasses.replace(sc.cfg, body=_solver.RigidWheel(0.1, 1.0))
+    body = dataclasses.replace(sc.state.body, centre=sc.state.body.centre
+                               - jnp.array([0.0, 0.0, 0.0102]))
+    out = _solver.advance(dataclasses.replace(sc.state, body=body), sc.soil, cfg, 300)
+    assert int(out.flags) == 0
+    ns = cfg.n_soil
+    x0 = np.asarray(sc.state.x[:ns])
+    v, s = np.asarray(out.v[:ns]), np.asarray(out.sigma[:ns])
+    assert float(out.body.force[2]) > 0.5 * 60.0 and np.abs(v).max() > 1e-2   # it moved
+    assert np.abs(v[:, 1]).max() < 1e-12 * np.abs(v).max()
+    assert np.abs(s[:, [3, 5]]).max() < 1e-12 * np.abs(s).max()
+    rows = [np.flatnonzero(np.isclose(x0[:, 1], y)) for y in np.unique(np.round(x0[:, 1], 9))]
+    assert len(rows) == 4
+    rows = [r[np.lexsort((x0[r, 2], x0[r, 0]))] for r in rows]
+    for r in rows[1:]:
+        np.testing.assert_allclose(s[r], s[rows[0]], rtol=0, atol=1e-12 * np.abs(s).max())
+        np.testing.assert_allclose(v[r][:, [0, 2]], v[rows[0]][:, [0, 2]], rtol=0,
+                                   atol=1e-12 * np.abs(v).max())
+
+
 def test_rut_cross_section_reads_a_known_rut_and_berm():
     """A lattice surface (dx 1 cm, level 0.30 m) with a 4 cm rut over |y| < 6 cm and a 2 cm
     berm over 8 cm < |y| < 12 cm, laid down behind a wheel at x = 1.5 m (r 0.4 m): the
@@ -303,12 +335,15 @@ def test_rut_cross_section_reads_a_known_rut_and_berm():
     assert np.isnan(behind["rut_depth_m"])
 
 
-def test_3d_neighbour_list_with_mirror_images_matches_brute_force():
-    """The 3D cell list against the brute-force distances, with the symmetry plane: each
-    particle's neighbours are the particles and the mirror images (x, −y, z) (indices N + j)
-    within the cutoff, each once, compacted; a too small run capacity is flagged."""
+@pytest.mark.parametrize("side_walls", list(sph.SideWalls))
+def test_3d_neighbour_list_with_mirror_images_matches_brute_force(side_walls):
+    """The 3D cell list against the brute-force distances, with the symmetry plane (and
+    free-slip side wall y = B): each particle's neighbours are the particles and the mirror
+    images (x, −y, z) (indices N + j; across the wall (x, 2B − y, z), indices 2N + j) within
+    the cutoff, each once, compacted; images far beyond a plane are no candidates; a too
+    small run capacity is flagged."""
     sc = sph.geostatic_bin_3d(sph.SPH_SOILS["clay-w20"], length=0.08, breadth=0.1, depth=0.06,
-                              spacing=0.01, symmetry=True)
+                              spacing=0.01, symmetry=True, side_walls=side_walls)
     cfg = sc.cfg
     rng = np.random.default_rng(4)
     x = np.asarray(sc.state.x) + rng.uniform(-0.3, 0.3, size=sc.state.x.shape) * cfg.spacing
@@ -317,16 +352,19 @@ def test_3d_neighbour_list_with_mirror_images_matches_brute_force():
     nbr = np.asarray(nbr)
     assert not bool(overflow)
     n = len(x)
-    both = np.concatenate([x, x * np.array([1.0, -1.0, 1.0])])
-    d2 = ((x[:, None] - both[None]) ** 2).sum(-1)
-    mirrored = 0
+    assert cfg.mirrors == ((0.0,) if side_walls is sph.SideWalls.DUMMY else (0.0, 0.05))
+    images = np.concatenate([x] + [x * np.array([1.0, -1.0, 1.0]) + np.array([0, 2 * p, 0])
+                                   for p in cfg.mirrors])
+    d2 = ((x[:, None] - images[None]) ** 2).sum(-1)
+    mirrored = np.zeros(len(cfg.mirrors), int)
     for i in range(n):
-        truth = set(np.flatnonzero((d2[i] <= cfg.cutoff**2) & (np.arange(2 * n) != i)))
-        got = nbr[i][nbr[i] < 2 * n]
+        truth = set(np.flatnonzero((d2[i] <= cfg.cutoff**2) & (np.arange(len(images)) != i)))
+        got = nbr[i][nbr[i] < len(images)]
         assert len(got) == len(set(got)) and set(got) == truth
         assert (nbr[i][len(truth):] == cfg.n_table).all()
-        mirrored += int((got >= n).sum())
-    assert mirrored > n                        # the plane's neighbours are in the lists
+        for k in range(len(cfg.mirrors)):
+            mirrored[k] += int(((got >= (k + 1) * n) & (got < (k + 2) * n)).sum())
+    assert np.all(mirrored > n)                # each plane's neighbours are in the lists
     small = dataclasses.replace(cfg, cell_capacity=20)
     assert bool(sph.build_neighbours(jnp.asarray(x), small)[1])
 

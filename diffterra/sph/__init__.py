@@ -37,6 +37,7 @@ from ._runs import plate_run as plate_run
 from ._runs import wheel_run as wheel_run
 from ._runs import wheel_runs as wheel_runs
 from ._scenes import Scene as Scene
+from ._scenes import SideWalls as SideWalls
 from ._scenes import capacities as capacities
 from ._scenes import column_collapse as column_collapse
 from ._scenes import geostatic_bin as geostatic_bin
@@ -88,6 +89,7 @@ __all__ = [
     "wheel_run",
     "wheel_runs",
     "Scene",
+    "SideWalls",
     "column_collapse",
     "geostatic_bin",
     "geostatic_bin_3d",

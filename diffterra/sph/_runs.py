@@ -236,8 +236,9 @@ def _soil_of(soil) -> tuple[str, SPHSoil]:
 
 
 def _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius, width,
-                  frames, snapshots, float32, ramp=None, dim=2, breadth=None):
-    from ._scenes import WHEEL_BIN_BREADTH, WHEEL_BIN_DEPTH, WHEEL_RAMP_S, whole_rows
+                  frames, snapshots, float32, ramp=None, dim=2, breadth=None,
+                  side_walls=None):
+    from ._scenes import WHEEL_BIN_BREADTH, WHEEL_BIN_DEPTH, WHEEL_RAMP_S, SideWalls, whole_rows
 
     if dim not in (2, 3):
         raise ValueError(f"dim must be 2 (plane strain) or 3, got {dim}")
@@ -248,8 +249,12 @@ def _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radi
     if dim == 3:   # half the bin against the symmetry plane at the wheel's mid-plane
         extra.update(dim=3, symmetry=True,
                      breadth=float(WHEEL_BIN_BREADTH if breadth is None else breadth))
-    elif breadth is not None:
-        raise ValueError("breadth is the 3D bin's [m]; a plane-strain run has none")
+        walls = SideWalls.DUMMY if side_walls is None else SideWalls(side_walls)
+        if walls is not SideWalls.DUMMY:    # in the key only where not the (older) default
+            extra["side_walls"] = walls.value
+    elif breadth is not None or side_walls is not None:
+        raise ValueError("breadth and side_walls are the 3D bin's; a plane-strain run has "
+                         "none")
     return dict(soil=name, soil_values=_soil_values(sp, dim), **extra,
                 load=float(load), slip=float(slip), spacing=float(spacing),
                 speed=float(speed), travel=float(travel), depth=float(depth),
@@ -278,7 +283,8 @@ def _wheel_scene(sp, params):
               depth=params["depth"], cfl=params["cfl"], ramp=_ramp(params),
               dtype=jnp.float32 if params["float32"] else jnp.float64)
     if params.get("dim", 2) == 3:
-        return _scenes.wheel_test_3d(sp, breadth=params["breadth"], symmetry=True, **kw)
+        return _scenes.wheel_test_3d(sp, breadth=params["breadth"], symmetry=True,
+                                     side_walls=params.get("side_walls", "dummy"), **kw)
     return _scenes.wheel_test(sp, **kw)
 
 
@@ -323,7 +329,8 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
               depth: float | None = None, cfl: float = 0.2, radius: float = 0.4154,
               width: float = 0.285, frames: int = 40, snapshots: int = 8,
               float32: bool = False, ramp: float | None = None, cache_dir: str | None = None,
-              progress: bool = False, dim: int = 2, breadth: float | None = None) -> WheelRun:
+              progress: bool = False, dim: int = 2, breadth: float | None = None,
+              side_walls=None) -> WheelRun:
     """Run (or load from `cache_dir`) one single-wheel test; see `wheel_test` (2D) and
     `wheel_test_3d` (3D) for the scene.
 
@@ -336,13 +343,13 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     `WHEEL_RAMP_S`, 0.15 s; the paper ramps ω "over a designated period" it does not state).
     `dim`: 2 (plane strain) or 3 (half the bin, `breadth` [m] across in all, default the
     paper's 0.57, against a symmetry plane at the wheel's mid-plane; forces of the whole
-    wheel).
+    wheel); `side_walls`: the 3D bin's (`SideWalls`, default `SideWalls.DUMMY`).
     """
     name, sp = _soil_of(soil)
     if ramp is not None and not ramp > 0:
         raise ValueError(f"ramp must be positive [s], got {ramp}")
     params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius,
-                           width, frames, snapshots, float32, ramp, dim, breadth)
+                           width, frames, snapshots, float32, ramp, dim, breadth, side_walls)
     path = _cache_path(cache_dir, "wheel", params)
     if path is not None and os.path.exists(path):
         return _load(path, params)
@@ -362,7 +369,7 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
                frames: int = 40, snapshots: int = 8, float32: bool = False,
                ramp: float | None = None, cache_dir: str | None = None,
                progress: bool = False, batch: bool | None = None, dim: int = 2,
-               breadth: float | None = None) -> list:
+               breadth: float | None = None, side_walls=None) -> list:
     """Several single-wheel tests, `conditions` a sequence of (load [N], slip [-]); the other
     arguments as `wheel_run`. Returns the `WheelRun`s in the order of `conditions`.
 
@@ -383,7 +390,8 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
     runs, todo = [None] * len(conditions), []
     for i, (load, slip) in enumerate(conditions):
         params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl,
-                               radius, width, frames, snapshots, float32, ramp, dim, breadth)
+                               radius, width, frames, snapshots, float32, ramp, dim, breadth,
+                               side_walls)
         path = _cache_path(cache_dir, "wheel", params)
         if path is not None and os.path.exists(path):
             runs[i] = _load(path, params)

@@ -11,6 +11,7 @@ metadata); `_rollout.run(scene, ...)` advances it.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 
 import jax
@@ -27,8 +28,22 @@ from ._solver import (
     lattice_grad_scale,
 )
 
-__all__ = ["Scene", "column_collapse", "geostatic_bin", "geostatic_bin_3d", "plate_test",
-           "time_step", "wheel_test", "wheel_test_3d"]
+__all__ = ["Scene", "SideWalls", "column_collapse", "geostatic_bin", "geostatic_bin_3d",
+           "plate_test", "time_step", "wheel_test", "wheel_test_3d"]
+
+
+class SideWalls(enum.Enum):
+    """How a 3D bin's side walls (y = ± breadth / 2) meet the soil.
+
+    DUMMY: three rows of fixed dummy particles whose stress is extrapolated from the soil
+    beside them (Adami et al. 2012) and whose velocity is zero: the wall holds the soil's
+    shear stress (a rough wall). FREE_SLIP: a frictionless wall, the mirror images of the
+    particles across it (`Config.slip_walls`): normal support only, the soil slides along it.
+    The paper's box is "a rigid body with fully constrained boundary conditions" in contact
+    with the SPH particles (its friction is not stated)."""
+
+    DUMMY = "dummy"
+    FREE_SLIP = "free-slip"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -178,16 +193,19 @@ def _box(lo, hi, dx):
     return np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
 
 
-def _walls_3d(length, y_lo, y_hi, depth, dx, layers, side_lo=True):
+def _walls_3d(length, y_lo, y_hi, depth, dx, layers, side_lo=True, side_hi=True):
     """Dummy wall particles of a 3D box [0, length] × [y_lo, y_hi] × [0, depth]: a floor
     under the box and its wall frame, and side walls of `layers` rows to `depth` (none at
-    y = y_lo without `side_lo`: a symmetry plane there, the floor and end walls stop at it)."""
+    y = y_lo without `side_lo`, at y = y_hi without `side_hi`: a mirror plane there, the
+    floor and end walls stop at it)."""
     t = layers * dx
     lo = y_lo - t if side_lo else y_lo
-    parts = [_box((-t, lo, -t), (length + t, y_hi + t, 0.0), dx),                 # floor
-             _box((-t, lo, 0.0), (0.0, y_hi + t, depth), dx),                     # x = 0
-             _box((length, lo, 0.0), (length + t, y_hi + t, depth), dx),          # x = L
-             _box((0.0, y_hi, 0.0), (length, y_hi + t, depth), dx)]               # y = y_hi
+    hi = y_hi + t if side_hi else y_hi
+    parts = [_box((-t, lo, -t), (length + t, hi, 0.0), dx),                       # floor
+             _box((-t, lo, 0.0), (0.0, hi, depth), dx),                           # x = 0
+             _box((length, lo, 0.0), (length + t, hi, depth), dx)]                # x = L
+    if side_hi:
+        parts.append(_box((0.0, y_hi, 0.0), (length, y_hi + t, depth), dx))      # y = y_hi
     if side_lo:
         parts.append(_box((0.0, y_lo - t, 0.0), (length, y_lo, depth), dx))      # y = y_lo
     return np.concatenate(parts)
@@ -204,17 +222,22 @@ def _geostatic_stress_3d(z, surface, soil: SPHSoil):
 
 
 def _bin_3d(soil, length, half_breadth, depth, spacing, wall_layers, symmetry, headroom,
-            body, dt, dtype, config):
+            body, dt, dtype, config, side_walls=SideWalls.DUMMY):
     """Soil box [0, length] × [−half_breadth, half_breadth] × [0, depth] [m] in its walls,
     geostatic: the whole box, or with `symmetry` its half y ≥ 0 against the symmetry plane
-    y = 0 (`Config.symmetry`; the neighbour grid covers the mirror half). Returns (cfg,
-    state)."""
+    y = 0 (`Config.symmetry`; the neighbour grid covers the mirror half); side walls as
+    `side_walls` (`SideWalls`). Returns (cfg, state)."""
+    side_walls = SideWalls(side_walls)
+    slip = side_walls is SideWalls.FREE_SLIP
     y_lo = 0.0 if symmetry else -half_breadth
     soil_x = _box((0.0, y_lo, 0.0), (length, half_breadth, depth), spacing)
     wall_x = _walls_3d(length, y_lo, half_breadth, depth + 2 * spacing, spacing, wall_layers,
-                       side_lo=not symmetry)
+                       side_lo=not (symmetry or slip), side_hi=not slip)
+    planes = (((half_breadth,) if symmetry else (-half_breadth, half_breadth)) if slip
+              else ())
     pad = (wall_layers + 4) * spacing
-    cfg = _config(soil, dim=3, symmetry=bool(symmetry), spacing=spacing, dt=dt,
+    cfg = _config(soil, dim=3, symmetry=bool(symmetry), slip_walls=planes, spacing=spacing,
+                  dt=dt,
                   n_soil=len(soil_x), n_wall=len(wall_x),
                   domain=(-pad, length + pad, -half_breadth - pad, half_breadth + pad, -pad,
                           depth + headroom + pad), **config)
@@ -224,18 +247,19 @@ def _bin_3d(soil, length, half_breadth, depth, spacing, wall_layers, symmetry, h
 
 
 def geostatic_bin_3d(soil: SPHSoil, *, length=0.2, breadth=0.2, depth=0.15, spacing=0.01,
-                     symmetry=False, dtype=jnp.float64, wall_layers=3,
-                     cfl=0.2, **config):
+                     symmetry=False, side_walls=SideWalls.DUMMY, dtype=jnp.float64,
+                     wall_layers=3, cfl=0.2, **config):
     """Soil at rest in a 3D box (floor and four side walls) of `length` × `breadth` ×
     `depth` [m], centred on y = 0, geostatic initial stress (σxx = σyy = K0 σzz, K0 =
     ν/(1 − ν)); sizes rounded to whole rows of `spacing` (the breadth to an even number).
-    With `symmetry` only the half y ≥ 0 is simulated, against the symmetry plane y = 0. The
-    3D solver (`Config.dim = 3`) with the Abaqus cone of `cone_of(soil)`."""
+    With `symmetry` only the half y ≥ 0 is simulated, against the symmetry plane y = 0; side
+    walls as `side_walls` (`SideWalls`). The 3D solver (`Config.dim = 3`) with the Abaqus
+    cone of `cone_of(soil)`."""
     length, depth = whole_rows(length, spacing), whole_rows(depth, spacing)
     half = whole_rows(0.5 * breadth, spacing)
     cfg, state = _bin_3d(soil, length, half, depth, spacing, wall_layers, symmetry, 0.0,
                          _no_body(dtype, 3), time_step(soil, spacing, cfl=cfl), dtype,
-                         config)
+                         config, side_walls)
     return Scene(cfg, state, _cast_soil(soil, dtype),
                  {"kind": "geostatic", "length": length, "breadth": 2 * half, "depth": depth,
                   "symmetry": bool(symmetry)})
@@ -341,7 +365,7 @@ def wheel_test(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0
 
 def wheel_test_3d(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0.2,
                   speed=0.5, spacing=0.02, travel=0.8, depth=WHEEL_BIN_DEPTH[3],
-                  breadth=WHEEL_BIN_BREADTH, symmetry=False,
+                  breadth=WHEEL_BIN_BREADTH, symmetry=False, side_walls=SideWalls.DUMMY,
                   settle=WHEEL_SETTLE_S, ramp=WHEEL_RAMP_S,
                   dtype=jnp.float64, wall_layers=3, cfl=0.2, **config):
     """Single-wheel test in 3D: a rigid cylinder of `radius` and `width` [m] with flat sides
@@ -352,7 +376,8 @@ def wheel_test_3d(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, sli
     paper's 300 mm), length as in 2D. With `symmetry` only the half
     y ≥ 0 is simulated against a free-slip symmetry plane at the mid-plane: half the
     particles, the same forces (`Body.force` and `moment` are the whole wheel's, N and N·m,
-    either way). No artificial stress (not built in 3D yet)."""
+    either way). Side walls as `side_walls` (`SideWalls`: rough dummy particles or free
+    slip). No artificial stress (not built in 3D yet)."""
     depth = whole_rows(depth, spacing)
     half = whole_rows(max(0.5 * breadth, 0.5 * width + 2 * spacing), spacing)
     x_start = radius + 0.1
@@ -372,10 +397,11 @@ def wheel_test_3d(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, sli
     cfg, state = _bin_3d(soil, length, half, depth, spacing, wall_layers, symmetry,
                          2 * radius, body,
                          time_step(soil, spacing, cfl=cfl, speed=speed + rim_speed), dtype,
-                         cfg_kwargs)
+                         cfg_kwargs, side_walls)
     duration = settle + ramp + travel / speed
     return Scene(cfg, state, _cast_soil(soil, dtype),
                  {"kind": "wheel", "dim": 3, "radius": radius, "width": width, "load": load,
                   "slip": slip, "speed": speed, "surface": depth, "breadth": 2 * half,
-                  "symmetry": bool(symmetry), "settle": settle, "ramp": ramp,
+                  "symmetry": bool(symmetry), "side_walls": SideWalls(side_walls).value,
+                  "settle": settle, "ramp": ramp,
                   "duration": duration})

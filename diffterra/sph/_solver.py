@@ -17,7 +17,9 @@ Int. J. Numer. Anal. Meth. Geomech. 32:1537–1570.
   Coulomb friction capped at the sticking force; forces per unit width (plane strain).
 - 3D (`Config.dim = 3`): the same scheme with 6 stress components and the paper's Abaqus cone;
   optionally a free-slip symmetry plane y = 0 (`Config.symmetry`: mirror images of all
-  particles join the neighbour sums; the wheel's forces are those of the whole wheel).
+  particles join the neighbour sums; the wheel's forces are those of the whole wheel) and
+  free-slip side walls y = const (`Config.slip_walls`: mirror images across each, in place
+  of dummy wall particles, which hold the soil's shear stress).
 - Symplectic Euler in `lax.scan` (velocity kicked with σⁿ; stress, density and positions
   advanced with vⁿ⁺¹); neighbour list rebuilt every `rebuild_every` steps under
   `stop_gradient`, fixed capacity, overflow reported as a flag.
@@ -114,6 +116,9 @@ class Config:
     dim: int = 2                       # 2: plane strain (x, z); 3: (x, y, z), z vertical
     symmetry: bool = False             # 3D: free-slip symmetry plane y = 0 (the particles
                                        # have y ≥ 0; their mirror images join every sum)
+    slip_walls: tuple[float, ...] = ()  # 3D: free-slip side walls y = p [m], p ≠ 0 (the soil
+                                       # on the side of y = 0; mirror images across each
+                                       # join every sum)
 
     def __post_init__(self):
         if self.dim not in (2, 3):
@@ -127,6 +132,9 @@ class Config:
                              "yet: body NoBody() or RigidWheel, cap=False, art_stress=0")
         if self.symmetry and self.dim != 3:
             raise ValueError("the symmetry plane y = 0 is a 3D boundary (Config.dim = 3)")
+        if self.slip_walls and (self.dim != 3 or any(p == 0 for p in self.slip_walls)):
+            raise ValueError("slip walls are 3D side walls y = p with p ≠ 0 (the plane y = 0 "
+                             f"is Config.symmetry), got {self.slip_walls} in {self.dim}D")
 
     @property
     def h(self):
@@ -141,10 +149,16 @@ class Config:
         return self.n_soil + self.n_wall
 
     @property
+    def mirrors(self) -> tuple[float, ...]:
+        """The free-slip planes y = p [m] whose mirror images of the particles join the
+        sums: the symmetry plane (0) first, then the slip walls."""
+        return ((0.0,) if self.symmetry else ()) + tuple(float(p) for p in self.slip_walls)
+
+    @property
     def n_table(self):
-        """Rows of the neighbour tables (`_table`): the particles, and with `symmetry` their
-        mirror images after them; a neighbour index equal to it means none."""
-        return self.n * (2 if self.symmetry else 1)
+        """Rows of the neighbour tables (`_table`): the particles, then their mirror images
+        across each plane of `mirrors`; a neighbour index equal to it means none."""
+        return self.n * (1 + len(self.mirrors))
 
     @property
     def grid(self):
@@ -260,14 +274,17 @@ def build_neighbours(x, cfg: Config):
     vertical axis fastest): particles sorted by cell; each particle scans the 3 (3D: 3×3)
     columns of cells around its own, each column's three cells along the vertical axis being
     one contiguous run of the sorted particles (up to `cell_capacity` of them). With
-    `cfg.symmetry` the candidates include the mirror images (x, −y, z) of all particles, as
-    indices N … 2N − 1 (the domain's y range covers them). Neighbours come in the order of
-    the sorted candidates.
+    `cfg.mirrors` the candidates include the mirror images (x, 2p − y, z) of all particles
+    across each plane y = p, as indices kN … (k + 1)N − 1 for the k-th plane; images outside
+    the domain's y range are left out (the range covers those within the cutoff of a plane).
+    Neighbours come in the order of the sorted candidates.
     """
     x = jax.lax.stop_gradient(x)
     nq = x.shape[0]                        # the particles whose neighbours are listed
-    if cfg.symmetry:
-        x = jnp.concatenate([x, x * jnp.array([1.0, -1.0, 1.0], x.dtype)])
+    if cfg.mirrors:
+        flip = jnp.array([1.0, -1.0, 1.0], x.dtype)
+        x = jnp.concatenate([x] + [x * flip + jnp.array([0.0, 2.0 * p, 0.0], x.dtype)
+                                   for p in cfg.mirrors])
     n = x.shape[0]
     dims = cfg.grid
     c = cfg.cutoff
@@ -281,6 +298,9 @@ def build_neighbours(x, cfg: Config):
         return out
 
     cell = flat(ci)
+    if cfg.mirrors:   # images beyond the domain: one cell past the grid's, never scanned
+        far = (jnp.arange(n) >= nq) & ((x[:, 1] < cfg.domain[2]) | (x[:, 1] > cfg.domain[3]))
+        cell = jnp.where(far, math.prod(dims), cell)
     order = jnp.argsort(cell)
     sorted_cell = cell[order]
     ids = jnp.arange(math.prod(dims))
@@ -729,18 +749,21 @@ _MIRROR_X = (1.0, -1.0, 1.0)
 _MIRROR_S = (1.0, 1.0, 1.0, -1.0, 1.0, -1.0)
 
 
-def _table(f, cfg: Config, sign=1.0, fill=0.0):
+def _table(f, cfg: Config, sign=1.0, fill=0.0, lateral=False):
     """The per-particle field `f` (N,) as a neighbour table, rows indexed by the neighbour
-    list: the particles, with `cfg.symmetry` their mirror images (`sign` · f) after them, and
-    one `fill` row for "no neighbour" (index `cfg.n_table`)."""
-    parts = [f, sign * f] if cfg.symmetry else [f]
+    list: the particles, their mirror images across each plane y = p of `cfg.mirrors`
+    (`sign` · f, and + 2p for the `lateral` coordinate y itself) after them, and one `fill`
+    row for "no neighbour" (index `cfg.n_table`)."""
+    parts = [f] + [sign * f + (2.0 * p if lateral else 0.0) for p in cfg.mirrors]
     return jnp.concatenate(parts + [jnp.full((1,), fill, f.dtype)])
 
 
 def _source(nbr, cfg: Config):
     """The particle a neighbour index stands for (a mirror image's original; `cfg.n` for
     "none", which is never a soil particle)."""
-    return jnp.where(nbr >= cfg.n, nbr - cfg.n, nbr) if cfg.symmetry else nbr
+    if not cfg.mirrors:
+        return nbr
+    return jnp.where(nbr >= cfg.n_table, cfg.n, nbr % cfg.n)
 
 
 def cone_of(soil: SPHSoil, flow_stress_ratio=None):
@@ -775,7 +798,7 @@ def _stress_forces_3d(state: State, soil: SPHSoil, cfg: Config):
     is_wall = jnp.arange(n) >= ns
     v = jnp.where(is_wall[:, None], 0.0, v)
     rho = jnp.where(is_wall, rho0, rho)
-    tab_x = [_table(x[:, a], cfg, _MIRROR_X[a], 1e9) for a in range(3)]
+    tab_x = [_table(x[:, a], cfg, _MIRROR_X[a], 1e9, lateral=a == 1) for a in range(3)]
     tab_rho = _table(rho, cfg, 1.0, 1.0)
     tab_s = [_table(sigma[:, k], cfg, _MIRROR_S[k]) for k in range(6)]
 
@@ -867,9 +890,9 @@ def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
     new_sigma = return_map_3d(sigma + dt * rate, cone.beta, cone.flow_stress_ratio,
                               cone.yield_stress)
     new_x = x + dt * new_v
-    if cfg.symmetry:  # a particle that crosses the plane comes back as its mirror image
-        crossed = new_x[:, 1] < 0.0
-        new_x = new_x.at[:, 1].set(jnp.where(crossed, -new_x[:, 1], new_x[:, 1]))
+    for p in cfg.mirrors:  # a particle that crosses a plane comes back as its mirror image
+        crossed = new_x[:, 1] < p if p == 0.0 else (new_x[:, 1] - p) * p > 0.0
+        new_x = new_x.at[:, 1].set(jnp.where(crossed, 2.0 * p - new_x[:, 1], new_x[:, 1]))
         new_v = new_v.at[:, 1].set(jnp.where(crossed, -new_v[:, 1], new_v[:, 1]))
     walls = slice(ns, cfg.n)
     return _flagged(state, cfg, jnp.concatenate([new_x, state.x[walls]]),
