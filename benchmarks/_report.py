@@ -1,9 +1,24 @@
-"""The one place where a benchmark's markdown report is printed and written."""
+"""The one place where a benchmark's markdown report is printed and written, and helpers the
+benchmarks share."""
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import subprocess
+
+_REFERENCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "diffterra",
+                          "_validation", "scipy_reference.py")
+
+
+def scipy_reference():
+    """This tree's independent SciPy model (`diffterra._validation.scipy_reference`), loaded
+    from its file: a benchmark that measures another checkout's diffterra (`--baseline`, whose
+    package may predate the module) checks both against the same reference."""
+    spec = importlib.util.spec_from_file_location("scipy_reference", _REFERENCE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def write_report(lines, path: str, *, echo: bool = True) -> None:

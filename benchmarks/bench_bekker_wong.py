@@ -4,7 +4,7 @@ Rows: diffterra at several quadrature rules (order 12 is `diffterra.FAST_QUADRAT
 32 the default), float64 and float32, batch sizes 1, 1e3, 1e5; the paper's method (sinkage
 swept 0.01–0.7 m in 0.002 m steps, the step whose Fz is closest to W taken, here vectorised
 in JAX with the default quadrature); a plain SciPy implementation (quad + brentq,
-`tests/scipy_reference.py`). Errors are relative, against the SciPy reference at
+`diffterra/_validation/scipy_reference.py`). Errors are relative, against the SciPy reference at
 epsrel = 1e-13 on a fixed random sample of each batch. The Jacobian column is the time of the
 full Jacobian of (sinkage, Fx, T) w.r.t. the nine parameters kc, kφ, n, c, φ, K, a0, a1, b0
 (forward mode, implicit differentiation) divided by the forward solve, at the same batch.
@@ -41,15 +41,15 @@ import numpy as np  # noqa: E402
 from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 
-import scipy_reference as ref  # noqa: E402
-from _report import commit_of, write_report  # noqa: E402
+from _report import commit_of, scipy_reference, write_report  # noqa: E402
 
 import diffterra as dt  # noqa: E402
 import diffterra.presets as P  # noqa: E402
 from diffterra._sinkage import _solve  # noqa: E402
 from diffterra._wheel_soil import _params, _vertical_force  # noqa: E402
+
+ref = scipy_reference()   # the independent SciPy model
 
 WHEEL = P.PAPER_WHEEL
 SOIL = P.CLAY_W20

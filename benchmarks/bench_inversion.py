@@ -18,7 +18,7 @@ the same start:
   gain of exact derivatives from that of compiling the loop;
 - the conventional workflow (noise-free data only, one run): `least_squares` "trf" with
   finite differences on a plain SciPy model of the same equations (quad + brentq,
-  `tests/scipy_reference.py`, epsrel 1e-10);
+  `diffterra/_validation/scipy_reference.py`, epsrel 1e-10);
 - optimistix's LevenbergMarquardt and Dogleg (when optimistix is installed), the whole loop
   compiled with the same residual.
 
@@ -34,7 +34,6 @@ import argparse
 import math
 import os
 import platform
-import sys
 import time
 
 import jax
@@ -43,7 +42,7 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
 import scipy.optimize as so  # noqa: E402
-from _report import write_report  # noqa: E402
+from _report import scipy_reference, write_report  # noqa: E402
 
 import diffterra as dt  # noqa: E402
 import diffterra.presets as P  # noqa: E402
@@ -52,11 +51,11 @@ from inverse._fit import _setup, residual_fn  # noqa: E402
 from inverse._params import DEFAULT_FREE, as_dict, as_pytrees  # noqa: E402
 from inverse.synthetic import START_FACTORS, synthetic_dataset  # noqa: E402
 
+ref = scipy_reference()   # the independent SciPy model
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 TOL = 1e-10
-sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 
-import scipy_reference as ref  # noqa: E402
 
 
 def problems(noise):

@@ -7,9 +7,9 @@ Rows, one run, this machine:
   backward-Euler wheel spin) in steps
   per second, forward only and with `jax.grad` of the distance w.r.t. the torque knots;
 - the same drive loop in plain Python with a SciPy wheel model (quad + brentq per wheel per
-  solve, `tests/scipy_reference.py`, epsrel 1e-8) and the same backward-Euler spin solve
-  (brentq), a few steps after the wheels start to turn; its distance is compared with
-  diffterra's over those steps.
+  solve, `diffterra/_validation/scipy_reference.py`, epsrel 1e-8) and the same
+  backward-Euler spin solve (brentq), a few steps after the wheels start to turn; its
+  distance is compared with diffterra's over those steps.
 
     python benchmarks/bench_vehicle.py [--steps 100] [--out benchmarks/results/vehicle.md]
 """
@@ -32,15 +32,15 @@ import numpy as np  # noqa: E402
 from scipy import optimize  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, os.path.join(HERE, "..", "tests"))
 sys.path.insert(0, os.path.join(HERE, "..", "examples"))
 
-import scipy_reference as ref  # noqa: E402
 import vehicle as ex  # noqa: E402
-from _report import write_report  # noqa: E402
+from _report import scipy_reference, write_report  # noqa: E402
 
 import diffterra as dt  # noqa: E402
 from diffterra import vehicle as V  # noqa: E402
+
+ref = scipy_reference()   # the independent SciPy model
 
 DT = 0.02
 

@@ -7,11 +7,11 @@ import jax.numpy as jnp
 import jax.test_util
 import numpy as np
 import pytest
-import scipy_reference as ref
 from cases import hard_cases
 
 import diffterra as dt
 from diffterra._sinkage import _solve
+from diffterra._validation import scipy_reference as ref
 
 NAMES = ["radius", "width", "kc", "kphi", "n", "c", "phi", "K", "a0", "a1", "b0", "b1",
          "load", "slip"]

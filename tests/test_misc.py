@@ -10,10 +10,10 @@ import jax
 import matplotlib
 import numpy as np
 import pytest
-import scipy_reference as ref
 
 import diffterra as dt
 import diffterra.presets as P
+from diffterra._validation import scipy_reference as ref
 
 matplotlib.use("Agg")
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -4,10 +4,10 @@ import warnings
 
 import numpy as np
 import pytest
-import scipy_reference as ref
 from cases import hard_cases, preset_cases
 
 import diffterra as dt
+from diffterra._validation import scipy_reference as ref
 
 CASES = preset_cases() + hard_cases()
 IDS = [c[0] for c in CASES]
