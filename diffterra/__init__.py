@@ -3,6 +3,7 @@
 The public API is this file. SI units everywhere (m, N, Pa, rad); see the README.
 """
 
+from ._errors import DiffterraError as DiffterraError
 from ._kinematics import slip_ratio as slip_ratio
 from ._quadrature import DEFAULT_QUADRATURE as DEFAULT_QUADRATURE
 from ._quadrature import FAST_QUADRATURE as FAST_QUADRATURE
@@ -28,6 +29,7 @@ from ._wheel_soil import forces as forces
 
 #: the public API (what `from ... import *` and the API reference take)
 __all__ = [
+    "DiffterraError",
     "slip_ratio",
     "DEFAULT_QUADRATURE",
     "FAST_QUADRATURE",

@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._checks import check_inputs
+from ._errors import DiffterraError
 from ._quadrature import DEFAULT_QUADRATURE, Quadrature
 from ._wheel_soil import (
     _MATERIALISE_FROM,
@@ -38,7 +39,7 @@ STATUS_MESSAGES = {
 }
 
 
-class SinkageError(ValueError):
+class SinkageError(DiffterraError, ValueError):
     """The load balance Fz(z) = W has no solution (or did not converge) for some inputs."""
 
 

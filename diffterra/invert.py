@@ -30,10 +30,12 @@ import sys
 import time
 from importlib import resources
 
+from ._errors import DiffterraError
+
 _EXIT_INPUT = 2
 
 
-class InputError(Exception):
+class InputError(DiffterraError):
     """Bad command-line input; printed as one line, exit status 2."""
 
 

@@ -13,6 +13,8 @@ import os
 
 import numpy as np
 
+from diffterra._errors import DiffterraError
+
 #: Observed quantities of a wheel row, in the order the residual vector stacks them.
 QUANTITIES = ("sinkage", "drawbar_pull", "torque", "theta_f", "theta_m", "theta_r")
 #: Units of each quantity (SI).
@@ -27,7 +29,7 @@ OBS_OPTIONAL = ("wheel_radius_m", "wheel_width_m", "group")
 PLATE_COLUMNS = ("plate_width_m", "sinkage_m", "pressure_Pa")
 
 
-class DataError(ValueError):
+class DataError(DiffterraError, ValueError):
     """Bad input data. `str(err)` is one line naming the file, line and column."""
 
     def __init__(self, message, *, file=None, line=None, column=None):

@@ -202,6 +202,27 @@ def test_a_tolerance_below_rounding_stops_at_the_root_and_says_so(paper):
         dt.solve(wheel, soil, angles, loads, slips, rtol=1e-15)
 
 
+def test_every_error_is_a_diffterra_error_and_the_builtin_a_reader_expects():
+    """One base class: `except dt.DiffterraError` catches each of diffterra's errors, and each
+    still is the built-in error its handlers were written for; real failures of the model
+    and of the image path are caught by the base class."""
+    import diffterra.sph
+    import diffterra.vision
+    import inverse
+    from diffterra.invert import InputError
+
+    kinds = {dt.SinkageError: ValueError, diffterra.sph.SPHError: RuntimeError,
+             diffterra.vision.ImageError: ValueError, inverse.DataError: ValueError,
+             InputError: Exception}
+    for cls, builtin in kinds.items():
+        assert issubclass(cls, dt.DiffterraError) and issubclass(cls, builtin), cls
+    wheel, soil, angles = P.PAPER_WHEEL, P.CLAY_W20, P.paper_angles("clay-w20", 5000.0)
+    with pytest.raises(dt.DiffterraError):
+        dt.solve(wheel, soil, angles, 1e7, 0.2)          # over capacity: SinkageError
+    with pytest.raises(dt.DiffterraError):
+        diffterra.vision.contact_angles_from_image(np.zeros((4, 4)))   # not an RGB image
+
+
 def test_quadrature_setting_validation():
     with pytest.raises(ValueError, match="order"):
         dt.Quadrature(order=1)

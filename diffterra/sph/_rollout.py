@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import DiffterraError
 from ._material import SPHSoil
 from ._scenes import Scene
 from ._solver import Config, State, advance, describe_flags
@@ -19,7 +20,7 @@ from ._solver import Config, State, advance, describe_flags
 __all__ = ["SPHError", "run", "run_batch"]
 
 
-class SPHError(RuntimeError):
+class SPHError(DiffterraError, RuntimeError):
     """A run stopped: blow-up, particles escaping, neighbour overflow (message names the step)."""
 
 

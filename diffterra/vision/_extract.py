@@ -26,10 +26,12 @@ import os
 import cv2
 import numpy as np
 
+from .._errors import DiffterraError
+
 __all__ = ["ExtractionSettings", "ImageAngles", "ImageError", "contact_angles_from_image"]
 
 
-class ImageError(ValueError):
+class ImageError(DiffterraError, ValueError):
     """The input is not an image this path can read (unreadable file, wrong shape or dtype)."""
 
 
