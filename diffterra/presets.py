@@ -11,13 +11,19 @@ Paper: Wang, Shen, Yang, Cao (2026), Machines 14(2):139.
 Other soils: Wong, *Theory of Ground Vehicles* (Table of Bekker parameters after Wong 1989).
 Their shear deformation modulus K is not in that table; the value used is an assumption stated
 in the soil's entry.
+
+One registry, `PRESETS`, names every soil once with the parameter sets diffterra has for it:
+Bekker–Wong (`Soil`, for `solve` and the inversion) and the SPH rig's elasto-plastic set
+(`sph.SPHSoil`, Drucker–Prager). `SOILS` and `sph.SPH_SOILS` are its two halves.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from ._wheel_soil import ContactAngles, Soil, Wheel
+from .sph._material import SPH_SOILS, SPHSoil
 
 #: Kenda Klever R/T KR601 LT285/70R17 as a rigid wheel: r = (17·0.0254 + 2·0.285·0.70)/2 m.
 PAPER_WHEEL = Wheel(radius=0.4154, width=0.285)
@@ -57,6 +63,48 @@ SOILS = {
 #: The paper's operating grid: slips, loads [N], moisture contents [%].
 PAPER_SLIPS = (0.1, 0.2, 0.3, 0.4)
 PAPER_LOADS = (5000.0, 7000.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class SoilPreset:
+    """A named soil and the parameter sets diffterra has for it (SI units): `bekker_wong`
+    (`Soil`) and `sph` (`sph.SPHSoil`), either None where there is none; `source`: where the
+    numbers come from. A name means one soil: where both sets exist they come from the same
+    tests (the paper's Tables 2 and 3)."""
+
+    name: str
+    bekker_wong: Soil | None
+    sph: SPHSoil | None
+    source: str
+
+
+_SOURCES = {
+    "clay-w15": "paper Tables 2–3, 15 % moisture; SPH: the paper's Abaqus cone (eqs. 21–23) as "
+                "plane-strain c, φ",
+    "clay-w20": "paper Tables 2–3, 20 % moisture; SPH: the paper's Abaqus cone (eqs. 21–23) as "
+                "plane-strain c, φ",
+    "clay-w15-lab": "paper Tables 2–3, 15 % moisture, Table 3's c, φ unconverted (SPH only)",
+    "clay-w20-lab": "paper Tables 2–3, 20 % moisture, Table 3's c, φ unconverted (SPH only)",
+    "clay-w15-cap": "clay-w15 with an assumed compaction cap (SPH only; not the paper's soil)",
+    "clay-w20-cap": "clay-w20 with an assumed compaction cap (SPH only; not the paper's soil)",
+    "lete-sand": "Wong, Theory of Ground Vehicles: LETE sand (K assumed)",
+    "dry-sand": "Wong, Theory of Ground Vehicles: dry sand, Land Locomotion Lab. (K assumed)",
+    "clayey-soil-thailand": "Wong, Theory of Ground Vehicles: clayey soil, Thailand (K assumed)",
+    "collapse-sand": "dry granular column of the SPH collapse validation (Bui et al. 2008; "
+                     "SPH only)",
+}
+
+#: Every named soil, once (see `SoilPreset`).
+PRESETS = {name: SoilPreset(name, SOILS.get(name), SPH_SOILS.get(name), _SOURCES[name])
+           for name in dict.fromkeys([*SOILS, *SPH_SOILS])}
+
+
+def preset(name: str) -> SoilPreset:
+    """The soil named `name` with its parameter sets (see `PRESETS`)."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown soil {name!r}; known: {', '.join(PRESETS)}") from None
 
 
 def soil(name: str) -> Soil:

@@ -306,7 +306,7 @@ def test_scenes_fill_their_bins_to_the_stated_surface():
         sc = sph.plate_test(CLAY, plate_width=0.1, spacing=dx)
         z = np.asarray(sc.state.x[: sc.cfg.n_soil, 1])
         assert abs(z.max() + 0.5 * dx - sc.meta["surface"]) <= 1e-12, dx
-    sc = sph.column_collapse(sph.SPH_SOILS["dry-sand"], spacing=0.003)
+    sc = sph.column_collapse(sph.SPH_SOILS["collapse-sand"], spacing=0.003)
     z = np.asarray(sc.state.x[: sc.cfg.n_soil, 1])
     assert abs(z.max() + 0.5 * 0.003 - sc.meta["height"]) <= 1e-12
 
@@ -473,7 +473,7 @@ def test_cli_wheel_json_and_outputs(tmp_path):
 def collapse_runs():
     from diffterra.sph._results import column_result
 
-    sand = sph.SPH_SOILS["dry-sand"]
+    sand = sph.SPH_SOILS["collapse-sand"]
     out = {}
     for dx in (0.01, 0.005, 0.0025):
         sc = sph.column_collapse(sand, spacing=dx)

@@ -171,3 +171,30 @@ def test_preset_lookup_rejects_unknown_names():
         P.soil("peat")
     with pytest.raises(ValueError, match="Table 4"):
         P.paper_angles("clay-w20", 6000.0)
+
+
+def test_one_registry_names_each_soil_once_with_both_parameter_sets():
+    """`presets.PRESETS` joins the Bekker–Wong and SPH presets by name: `SOILS` and
+    `sph.SPH_SOILS` are its halves, and a name in both means one soil: its SPH set is the
+    paper's Abaqus cone (eqs. 21–23) of the Bekker–Wong set's c, φ seen in plane-strain flow,
+    with that set's Kt (eq. 21) and Table 2's E, ν. The SPH rig's dry sand (Bui et al.'s
+    column, c 0, φ 22°) and Wong's `dry-sand` (c 1.04 kPa, φ 28°) once shared a name: that
+    would fail here."""
+    from diffterra import sph
+    from diffterra.soil import abaqus_drucker_prager, abaqus_plane_strain_mohr_coulomb
+
+    assert {n: p.bekker_wong for n, p in P.PRESETS.items() if p.bekker_wong} == P.SOILS
+    assert {n: p.sph for n, p in P.PRESETS.items() if p.sph} == sph.SPH_SOILS
+    both = [n for n, p in P.PRESETS.items() if p.bekker_wong and p.sph]
+    assert both == ["clay-w15", "clay-w20"]
+    table2 = {15: (4.3e6, 0.44, 0.859), 20: (3.3e6, 0.43, 0.82)}   # E, ν, Kt (Table 2)
+    for name in both:
+        bw, sp = P.preset(name).bekker_wong, P.preset(name).sph
+        c, phi = abaqus_plane_strain_mohr_coulomb(abaqus_drucker_prager(bw.c, bw.phi))
+        assert float(sp.c) == pytest.approx(float(c), abs=0.1)
+        assert float(sp.phi) == pytest.approx(float(phi), abs=1e-6)
+        e, nu, kt = table2[int(name[-2:])]
+        assert (float(sp.E), float(sp.poisson)) == (e, nu)
+        assert float(sp.flow_stress_ratio) == pytest.approx(kt, abs=0.005)
+    with pytest.raises(ValueError, match="unknown soil 'mud'.*clay-w20"):
+        P.preset("mud")

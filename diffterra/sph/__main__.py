@@ -28,6 +28,12 @@ def _soil_names():
     return sorted(SPH_SOILS)
 
 
+def _side_wall_names():
+    from ._scenes import SideWalls
+
+    return [w.value for w in SideWalls]
+
+
 def _parser():
     ap = argparse.ArgumentParser(prog="python -m diffterra.sph",
                                  description=__doc__.split("\n")[0])
@@ -58,6 +64,9 @@ def _parser():
                    help="soil bin depth [m] (default 0.4 in 2D, the paper's 0.3 in 3D)")
     w.add_argument("--breadth", type=float, default=None,
                    help="3D: soil bin breadth [m] (default the paper's 0.57)")
+    w.add_argument("--side-walls", choices=_side_wall_names(), default=None,
+                   help="3D: the bin's side walls, rough dummy particles (default) or free "
+                        "slip")
     w.add_argument("--cfl", type=float, default=0.2, help="time-step safety factor [-]")
     w.add_argument("--cache", metavar="DIR",
                    help="cache finished runs in DIR by their parameters (a re-run loads them)")
@@ -68,7 +77,7 @@ def _parser():
     p.add_argument("--max-sinkage", type=float, default=0.05, help="final sinkage [m]")
     c = sub.add_parser("column", help="granular column collapse (validation)")
     common(c, 0.005)
-    c.set_defaults(soil="dry-sand")
+    c.set_defaults(soil="collapse-sand")
     c.add_argument("--duration", type=float, default=0.6, help="simulated time [s]")
     return ap
 
@@ -115,7 +124,7 @@ def main(argv=None) -> int:
                                   width=args.width, frames=args.frames,
                                   float32=args.float32, cache_dir=args.cache,
                                   progress=not (args.quiet or args.json), dim=args.dim,
-                                  breadth=args.breadth)
+                                  breadth=args.breadth, side_walls=args.side_walls)
             out = dict(run.summary)
             out.update(wall_s=time.perf_counter() - t0, spacing_m=args.spacing,
                        soil=args.soil, load_N=args.load, slip=args.slip, dim=args.dim,

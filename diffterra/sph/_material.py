@@ -113,7 +113,8 @@ SPH_SOILS = {
                                                                     compression_index=0.05),
     "clay-w20-cap": _paper_simulated(_LAB["clay-w20-lab"]).replace(cap_pressure=10e3,
                                                                     compression_index=0.05),
-    # dry granular column of the collapse validation (Bui et al. 2008, Lube/Lajeunesse 2005)
-    "dry-sand": SPHSoil(E=5.84e6, poisson=0.3, density=2040.0, c=0.0, phi=math.radians(22.0),
+    # dry granular column of the collapse validation (Bui et al. 2008, Lube/Lajeunesse 2005);
+    # not Wong's "dry-sand" of the Bekker–Wong presets (`diffterra.presets.PRESETS`)
+    "collapse-sand": SPHSoil(E=5.84e6, poisson=0.3, density=2040.0, c=0.0, phi=math.radians(22.0),
                         flow_stress_ratio=_paper_kt(math.radians(22.0))),
 }
