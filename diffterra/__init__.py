@@ -13,6 +13,7 @@ from ._sinkage import Solution as Solution
 from ._sinkage import load_capacity as load_capacity
 from ._sinkage import solve as solve
 from ._sinkage import static_sinkage as static_sinkage
+from ._status import Status as Status
 from ._sweep import sweep as sweep
 from ._traction import SlipResult as SlipResult
 from ._traction import best_efficiency_slip as best_efficiency_slip
@@ -29,6 +30,7 @@ from ._wheel_soil import forces as forces
 
 #: the public API (what `from ... import *` and the API reference take)
 __all__ = [
+    "Status",
     "DiffterraError",
     "slip_ratio",
     "DEFAULT_QUADRATURE",

@@ -11,6 +11,7 @@ import numpy as np
 from ._checks import check_inputs
 from ._errors import DiffterraError
 from ._quadrature import DEFAULT_QUADRATURE, Quadrature
+from ._status import Status
 from ._wheel_soil import (
     _MATERIALISE_FROM,
     ContactAngles,
@@ -25,18 +26,11 @@ from ._wheel_soil import (
     _vertical_force,
 )
 
-# Status codes of `Solution.status` (failure as data; `solve(throw=True)` turns them into errors).
-CONVERGED = 0
-OVER_CAPACITY = 1  # no root below the wheel radius: load exceeds Fz(z = r)
-MAX_ITERATIONS = 2
-STALLED = 3  # rtol below the quadrature's rounding: stopped at the closest point reached
-STATUS_MESSAGES = {
-    CONVERGED: "converged",
-    OVER_CAPACITY: "load exceeds what the soil carries at sinkage = wheel radius",
-    MAX_ITERATIONS: "sinkage solve hit the iteration limit",
-    STALLED: "rtol below what the quadrature's rounding resolves: the solve stopped at the "
-             "closest sinkage it reached (see `residual`)",
-}
+# Status codes of `Solution.status` (`Status`; failure as data, `solve(throw=True)` raises).
+CONVERGED = int(Status.CONVERGED)
+OVER_CAPACITY = int(Status.OVER_CAPACITY)    # no root below the wheel radius: W > Fz(z = r)
+MAX_ITERATIONS = int(Status.MAX_ITERATIONS)
+STALLED = int(Status.STALLED)   # rtol below the quadrature's rounding: the closest point reached
 
 
 class SinkageError(DiffterraError, ValueError):
@@ -49,8 +43,8 @@ class Solution(Forces):
 
     - `residual`: Fz − W [N]; `iterations`: solver steps taken (power-law, secant,
       interpolation or bisection);
-    - `converged`: bool; `status`: 0 converged, 1 load over capacity, 2 iteration limit,
-      3 stalled (rtol below the quadrature's rounding; `STATUS_MESSAGES`).
+    - `converged`: bool; `status`: a `Status` code per entry (CONVERGED, OVER_CAPACITY,
+      MAX_ITERATIONS or STALLED: rtol below the quadrature's rounding).
     """
 
     residual: jax.Array

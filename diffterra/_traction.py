@@ -13,14 +13,15 @@ from ._checks import check_inputs
 from ._quadrature import DEFAULT_QUADRATURE, Quadrature
 from ._sinkage import Solution, _solve
 from ._sinkage import _tangent_solve as _diagonal_solve
+from ._status import Status
 from ._wheel_soil import _params, _pytree_dataclass
 
 _GOLDEN = 0.6180339887498949
 # the bracket shrinks to 0.618^44 ≈ 6e-10 of [0, 1]; the maximiser of a smooth objective is
 # only defined to about √eps relative (the objective is flat there), so more steps buy nothing
 _GOLDEN_STEPS = 44
-_NOT_ACHIEVABLE_HIGH = 1  # requested pull above the maximum drawbar pull
-_NOT_ACHIEVABLE_LOW = 2  # below the drawbar pull at the lowest slip searched
+_NOT_ACHIEVABLE_HIGH = int(Status.PULL_ABOVE_MAXIMUM)
+_NOT_ACHIEVABLE_LOW = int(Status.PULL_BELOW_MINIMUM)
 
 
 @_pytree_dataclass
@@ -28,8 +29,9 @@ class SlipResult:
     """A slip found by a traction helper and the wheel state there.
 
     - `slip` [-]; `solution`: `Solution` at that slip (sinkage, forces, angles);
-    - `converged`: bool; `status`: 0 ok, 1 requested pull above the maximum, 2 below the pull
-      at the lowest slip searched; `at_bound`: the optimum sits on the search interval's end
+    - `converged`: bool; `status`: a `Status` code (CONVERGED; PULL_ABOVE_MAXIMUM: the
+      requested pull above the maximum; PULL_BELOW_MINIMUM: below the pull at the lowest slip
+      searched); `at_bound`: the optimum sits on the search interval's end
       (its derivative w.r.t. parameters is then zero: the bound is active).
     """
 
@@ -198,7 +200,8 @@ def slip_for_drawbar_pull(wheel, soil, angles, load, drawbar_pull, *, min_slip=-
 
     Searches [min_slip, s_peak], where s_peak is the slip of maximum pull and Fx increases
     (skid, s < 0, gives negative pull: braking). Differentiable: ds/dp = −(∂Fx/∂p)/(∂Fx/∂s).
-    A pull above the maximum (status 1) or below the pull at `min_slip` (status 2) gives
+    A pull above the maximum (`Status.PULL_ABOVE_MAXIMUM`) or below the pull at `min_slip`
+    (`Status.PULL_BELOW_MINIMUM`) gives
     `converged=False` and the slip at the nearest end.
     """
     check_inputs(wheel, soil, angles, slip=min_slip, load=load)

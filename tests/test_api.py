@@ -170,7 +170,7 @@ def test_over_capacity_raises_eagerly_and_flags_under_jit(paper):
     msg = str(err.value)
     assert f"{load:.6g}" in msg and "slip=0.3" in msg and f"{cap:.6g}" in msg
     sol = jax.jit(lambda w: dt.solve(wheel, soil, angles, w, 0.3))(load)
-    assert not bool(sol.converged) and int(sol.status) == 1
+    assert not bool(sol.converged) and int(sol.status) == dt.Status.OVER_CAPACITY
     assert all(bool(jnp.isfinite(x)) for x in (sol.sinkage, sol.drawbar_pull, sol.torque))
     assert float(sol.sinkage) == pytest.approx(float(wheel.radius))
     # just below capacity still converges
@@ -195,7 +195,8 @@ def test_a_tolerance_below_rounding_stops_at_the_root_and_says_so(paper):
     assert bool(jnp.all(ref.converged))
     tight = dt.solve(wheel, soil, angles, loads, slips, rtol=1e-15, max_steps=8, throw=False)
     status = np.asarray(tight.status)
-    assert set(status.tolist()) <= {0, 3} and (status == 3).sum() > 10
+    assert set(status.tolist()) <= {dt.Status.CONVERGED, dt.Status.STALLED}
+    assert (status == dt.Status.STALLED).sum() > 10
     np.testing.assert_allclose(tight.sinkage, ref.sinkage, rtol=1e-9)
     assert np.all(np.abs(np.asarray(tight.residual)[status == 3]) > 1e-15 * loads[status == 3])
     with pytest.raises(dt.SinkageError, match="rounding.*larger rtol"):

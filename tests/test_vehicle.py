@@ -95,7 +95,7 @@ def test_unachievable_pull_is_flagged():
     peak = dt.max_drawbar_pull_slip(WHEEL, SOIL, ANGLES, 5000.0)
     res = dt.slip_for_drawbar_pull(WHEEL, SOIL, ANGLES, 5000.0,
                                    peak.solution.drawbar_pull + 10.0)
-    assert not bool(res.converged) and int(res.status) == 1
+    assert not bool(res.converged) and int(res.status) == dt.Status.PULL_ABOVE_MAXIMUM
     assert np.isfinite(float(res.slip))
 
 
