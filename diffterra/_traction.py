@@ -141,31 +141,46 @@ def best_efficiency_slip(wheel, soil, angles, load, *, slip_range=(0.0, 1.0),
     return _optimum("efficiency", wheel, soil, angles, load, lo, hi, quadrature)
 
 
-def _bracketed_root(fn, a, b, tol, max_steps, fa=None, fb=None):
+def _bracketed_root(fn, a, b, tol, max_steps, fa=None, fb=None, *, return_ends=False):
     """Root of an increasing fn on [a, b], elementwise: regula falsi, with a bisection every
     third step so that the bracket always shrinks. Returns the better end when [a, b] holds
-    no sign change. `fa`, `fb`: fn at the ends when the caller has them (saves a trace)."""
-    if fa is None or fb is None:
-        fa, fb = fn(jnp.stack([a, b]))
+    no sign change. `fa`, `fb`: fn at the ends when the caller has them; otherwise the loop's
+    first two steps evaluate them (one traced copy of fn, not two: a nested solve compiles
+    once). With `return_ends`, returns (root, (fn(a), fn(b))) (for `custom_root(...,
+    has_aux=True)`)."""
+    given = fa is not None and fb is not None
+    if not given:
+        fa = fb = jnp.full_like(a, jnp.nan)
+    first = 0 if given else 2                # the regula-falsi steps start here
 
     def cond(st):
-        a, b, _, _, k = st
-        return (k < max_steps) & jnp.any((b - a) > tol)
+        a, b, _, _, _, _, k = st
+        return (k < first) | ((k < max_steps + first) & jnp.any((b - a) > tol))
 
     def body(st):
-        a, b, fa, fb, k = st
+        a, b, fa, fb, fa0, fb0, k = st
         denom = fb - fa
         x = b - fb * (b - a) / jnp.where(denom != 0, denom, 1.0)
-        x = jnp.where((denom != 0) & (x > a) & (x < b) & (k % 3 != 2), x, 0.5 * (a + b))
+        x = jnp.where((denom != 0) & (x > a) & (x < b) & ((k - first) % 3 != 2), x,
+                      0.5 * (a + b))
+        if not given:                        # the ends first
+            x = jnp.where(k == 0, a, jnp.where(k == 1, b, x))
         fx = fn(x)
         left = fx > 0  # the root lies in [a, x]
-        active = (b - a) > tol
+        active = ((b - a) > tol) & (k >= first)
         a2 = jnp.where(active & ~left, x, a)
         b2 = jnp.where(active & left, x, b)
-        return a2, b2, jnp.where(active & ~left, fx, fa), jnp.where(active & left, fx, fb), k + 1
+        fa2 = jnp.where(active & ~left, fx, fa)
+        fb2 = jnp.where(active & left, fx, fb)
+        if not given:
+            fa2, fa0 = (jnp.where(k == 0, fx, v) for v in (fa2, fa0))
+            fb2, fb0 = (jnp.where(k == 1, fx, v) for v in (fb2, fb0))
+        return a2, b2, fa2, fb2, fa0, fb0, k + 1
 
-    a, b, fa, fb, _ = jax.lax.while_loop(cond, body, (a, b, fa, fb, jnp.asarray(0)))
-    return jnp.where(jnp.abs(fa) < jnp.abs(fb), a, b)
+    a, b, fa, fb, fa0, fb0, _ = jax.lax.while_loop(cond, body,
+                                                   (a, b, fa, fb, fa, fb, jnp.asarray(0)))
+    root = jnp.where(jnp.abs(fa) < jnp.abs(fb), a, b)
+    return (root, (fa0, fb0)) if return_ends else root
 
 
 @functools.partial(jax.jit, static_argnames=("lo", "quadrature", "tol", "max_steps"))

@@ -112,10 +112,13 @@ def _slip_for_slope(vehicle, soil, angles, slope, lo, hi, quadrature):
     def excess(s):
         return _total_pull(vehicle, soil, angles, slope, s, quadrature) - required
 
-    f_lo, f_hi = jax.lax.stop_gradient(excess(jnp.stack([lo, hi])))
-    s = jax.lax.custom_root(excess, 0.5 * (lo + hi),
-                            lambda f, s0: _bracketed_root(f, lo, hi, 1e-12, 100, f_lo, f_hi),
-                            _diagonal_solve)
+    # the search evaluates the ends itself (one traced copy of the axle solves) and returns
+    # them as aux (no derivative)
+    s, (f_lo, f_hi) = jax.lax.custom_root(
+        excess, 0.5 * (lo + hi),
+        lambda f, s0: _bracketed_root(f, lo, hi, 1e-12, 100, return_ends=True),
+        _diagonal_solve, has_aux=True)
+    f_lo, f_hi = jax.lax.stop_gradient((f_lo, f_hi))
     return s, f_lo + required, f_hi + required, required
 
 
@@ -304,12 +307,14 @@ def _drive_step(vehicle, soil, angles, slope, dt, relaxation, quadrature, state:
     omega_hi = state.omega + dt * (jnp.abs(torque) + 4e3 * vehicle.wheel.radius
                                    * vehicle.mass * GRAVITY / 4.0) / inertia
     lo = jnp.zeros_like(state.omega)
-    f_lo, f_hi = jax.lax.stop_gradient(spin_residual(jnp.stack([lo, omega_hi])))
-    omega = jax.lax.custom_root(
+    # the search evaluates the bracket's ends itself (one traced copy of the axle solves in
+    # the step's root, not two) and returns them as aux (no derivative)
+    omega, (f_lo, _) = jax.lax.custom_root(
         spin_residual, state.omega,
-        lambda f, w0: _bracketed_root(f, lo, omega_hi, 1e-12 * (1.0 + omega_hi), 80, f_lo,
-                                      f_hi),
-        _diagonal_solve)
+        lambda f, w0: _bracketed_root(f, lo, omega_hi, 1e-12 * (1.0 + omega_hi), 80,
+                                      return_ends=True),
+        _diagonal_solve, has_aux=True)
+    f_lo = jax.lax.stop_gradient(f_lo)
     # the soil resists the spin but does not reverse it: if even ω⁺ = 0 leaves a positive
     # residual the wheel stands still, and ω⁺ = 0 does not move with the parameters (a bound,
     # not a root, so the implicit derivative does not apply there)
