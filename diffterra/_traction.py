@@ -193,16 +193,16 @@ def _slip_for_pull(wheel, soil, angles, load, pull, lo, quadrature, tol, max_ste
         return _solve(wheel, soil, angles, w, s, quadrature, None, 60).drawbar_pull
 
     lo_arr = jnp.full_like(s_peak, lo)
-    f_lo, f_peak = jax.lax.stop_gradient(pull_at(jnp.stack([lo_arr, s_peak])))
 
-    def search(res_fn, s0):
-        return _bracketed_root(res_fn, lo_arr, s_peak, tol, max_steps, f_lo - f, f_peak - f)
+    def search(res_fn, s0):   # the ends' residuals come back as aux (no derivative)
+        return _bracketed_root(res_fn, lo_arr, s_peak, tol, max_steps, return_ends=True)
 
-    s = jax.lax.custom_root(lambda s: pull_at(s) - f, 0.5 * (lo + s_peak), search,
-                            _diagonal_solve)
+    s, ends = jax.lax.custom_root(lambda s: pull_at(s) - f, 0.5 * (lo + s_peak), search,
+                                  _diagonal_solve, has_aux=True)
+    r_lo, r_peak = jax.lax.stop_gradient(ends)          # Fx(lo) − f, Fx(s_peak) − f
     sol = _solve(wheel, soil, angles, w, s, quadrature, None, 60)
-    status = jnp.where(f > f_peak, _NOT_ACHIEVABLE_HIGH,
-                       jnp.where(f < f_lo, _NOT_ACHIEVABLE_LOW, 0)).astype(jnp.int32)
+    status = jnp.where(r_peak < 0, _NOT_ACHIEVABLE_HIGH,
+                       jnp.where(r_lo > 0, _NOT_ACHIEVABLE_LOW, 0)).astype(jnp.int32)
     converged = (status == 0) & sol.converged
     return SlipResult(slip=s, solution=sol, converged=converged, status=status,
                       at_bound=status != 0)
