@@ -200,7 +200,7 @@ def test_a_tolerance_below_rounding_stops_at_the_root_and_says_so(paper):
     np.testing.assert_allclose(tight.sinkage, ref.sinkage, rtol=1e-9)
     assert np.all(np.abs(np.asarray(tight.residual)[status == 3]) > 1e-15 * loads[status == 3])
     with pytest.raises(dt.SinkageError, match="rounding.*larger rtol"):
-        dt.solve(wheel, soil, angles, loads, slips, rtol=1e-15)
+        dt.solve(wheel, soil, angles, loads, slips, rtol=1e-15, max_steps=8)
 
 
 def test_every_error_is_a_diffterra_error_and_the_builtin_a_reader_expects():
