@@ -1,5 +1,6 @@
-"""The one place where a benchmark's markdown report is printed and written, and helpers the
-benchmarks share."""
+"""The benchmarks' shared harness: the one place where a report is printed and written, the
+folders, the independent SciPy model, and the timings more than one benchmark takes (SPH
+throughput, whether a wheel run is cached)."""
 
 from __future__ import annotations
 
@@ -7,8 +8,12 @@ import importlib.util
 import os
 import subprocess
 
-_REFERENCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "diffterra",
-                          "_validation", "scipy_reference.py")
+#: benchmarks/ (the lasting benchmarks; one-off studies in benchmarks/studies/), the reports'
+#: folder and the repository
+BENCHMARKS = os.path.dirname(os.path.abspath(__file__))
+RESULTS = os.path.join(BENCHMARKS, "results")
+REPO = os.path.dirname(BENCHMARKS)
+_REFERENCE = os.path.join(REPO, "diffterra", "_validation", "scipy_reference.py")
 
 
 def scipy_reference():
@@ -106,3 +111,36 @@ def bulldozing(run) -> dict:
     pull = np.asarray(run.series["drawbar_pull"])[-k:]
     return {"heap_m2": float(areas[-1]), "heap_growth_m": float(np.polyfit(xs, areas, 1)[0]),
             "pull_trend_N_per_m": float(np.polyfit(x, pull, 1)[0])}
+
+
+def sph_throughput(scene, steps=200, repeat=2):
+    """(particle-steps/s, s/step, failure flags) of `sph.advance` over `steps` steps of
+    `scene` after a warm-up run, best of `repeat`."""
+    import time
+
+    import jax
+    import numpy as np
+
+    from diffterra import sph
+
+    state = sph.advance(scene.state, scene.soil, scene.cfg, steps)
+    jax.block_until_ready(state.x)
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = sph.advance(state, scene.soil, scene.cfg, steps)
+        jax.block_until_ready(out.x)
+        best = min(best, time.perf_counter() - t0)
+    return scene.cfg.n * steps / best, best / steps, int(out.flags)
+
+
+def wheel_run_cached(soil, load, slip, cache, settings) -> bool:
+    """Whether `sph.wheel_run(soil, load=..., slip=..., **settings)` is in `cache` (the
+    run's defaults for depth, radius, width and float32 where `settings` has none)."""
+    from diffterra import sph
+    from diffterra.sph._runs import _cache_path, _soil_of, _wheel_params
+
+    name, sp = _soil_of(soil)
+    kw = {k: sph.wheel_run.__kwdefaults__[k] for k in ("depth", "radius", "width", "float32")}
+    kw.update(settings)
+    return os.path.exists(_cache_path(cache, "wheel", _wheel_params(name, sp, load, slip, **kw)))

@@ -31,7 +31,7 @@ jax.config.update("jax_enable_x64", True)
 
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from _report import write_report  # noqa: E402
+from _report import sph_throughput, write_report  # noqa: E402
 
 from diffterra import sph  # noqa: E402
 
@@ -39,16 +39,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 CLAY = sph.SPH_SOILS["clay-w20"]
 
 
-def throughput(scene, steps=200, repeat=2):
-    state = sph.advance(scene.state, scene.soil, scene.cfg, steps)
-    jax.block_until_ready(state.x)
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = sph.advance(state, scene.soil, scene.cfg, steps)
-        jax.block_until_ready(out.x)
-        best = min(best, time.perf_counter() - t0)
-    return scene.cfg.n * steps / best, best / steps, int(out.flags)
+throughput = sph_throughput   # the harness's (shared with the studies)
 
 
 def dense_throughput(scene, steps=20):

@@ -39,11 +39,16 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-from _report import bulldozing, plan_settings, smoothed_range, write_report  # noqa: E402
+from _report import (  # noqa: E402
+    bulldozing,
+    plan_settings,
+    smoothed_range,
+    wheel_run_cached,
+    write_report,
+)
 
 from diffterra import sph  # noqa: E402
 from diffterra.calibrate import Plan  # noqa: E402
-from diffterra.sph._runs import _cache_path, _soil_of, _wheel_params  # noqa: E402
 from diffterra.sph._scenes import WHEEL_RAMP_S, WHEEL_SETTLE_S  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -59,11 +64,7 @@ LONG = tuple((load, slip) for load in (5000.0, 7000.0) for slip in (0.1, 0.2, 0.
 
 
 def cached(soil, load, slip, cache, settings=DEFAULTS):
-    name, sp = _soil_of(soil)
-    kw = {k: sph.wheel_run.__kwdefaults__[k] for k in ("depth", "radius", "width", "float32")}
-    kw.update(settings)
-    params = _wheel_params(name, sp, load, slip, **kw)
-    return os.path.exists(_cache_path(cache, "wheel", params))
+    return wheel_run_cached(soil, load, slip, cache, settings)
 
 
 def row(soil, load, slip, settings, args):

@@ -377,7 +377,7 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
     (`run_batch`: one vmapped rollout, split over the devices when there are several) where
     their scenes share a configuration (slips ≤ 0.5: the paper's grid), the rest one at a time.
     `batch=None` (default) batches on an accelerator and runs one at a time on CPU, where the
-    batch measured slower (benchmarks/bench_sweep.py: 8 runs of the quick grid on 2 cores,
+    batch measured slower (benchmarks/studies/bench_sweep.py: 8 runs of the quick grid on 2 cores,
     batched 1.4× and sharded over two host devices 1.1× the one-at-a-time time).
     A batched run reports `wall_s` as the batch's wall time divided by its size and `batch`
     (the number of runs advanced together). Same physics as `wheel_run`, cached under the

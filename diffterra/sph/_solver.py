@@ -332,7 +332,7 @@ def build_neighbours(x, cfg: Config):
     # reaches k + 1. The count is a scan over the candidates and the position is found by
     # binary search, both in the (candidates, N) layout: `jnp.cumsum` along a row (XLA: a
     # window reduction, quadratic in the row length) and a scatter cost twice as much
-    # (benchmarks/bench_neighbours.py).
+    # (benchmarks/studies/bench_neighbours.py).
     count = _running_count(ok)                                         # (C, N)
     col = _first_reaching(count, cfg.capacity)                         # (K, N); C: none
     found = col < pos.shape[0]
@@ -547,7 +547,7 @@ def _contact(x, v, mass, body: Body, soil: SPHSoil, cfg: Config, active, acc_oth
     sticking particle sticks exactly (the default since solver version 2026-12-14a); without
     it, the slip at the start of the step, which lets a "sticking" particle creep at about
     |a_other|·dt and made the wheel's sinkage depend on the time step (4 % lower at CFL 0.2
-    than at 0.1: benchmarks/bench_stick.py)."""
+    than at 0.1: benchmarks/studies/bench_stick.py)."""
     d, normal = _body_sdf(x, body, cfg)
     pen = jnp.maximum(0.5 * cfg.spacing - d, 0.0)
     touching = (pen > 0) & active
