@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import diffterra.presets as P
 from diffterra import sph
 from diffterra.soil import plane_strain_drucker_prager
 from diffterra.sph import _solver
@@ -397,6 +398,10 @@ def test_wheel_run_cache_round_trip(tmp_path):
     np.testing.assert_array_equal(again.snapshots[-1]["stress"], first.snapshots[-1]["stress"])
     np.testing.assert_array_equal(again.series["sinkage"], first.series["sinkage"])
     assert len(list(tmp_path.glob("wheel-*.npz"))) == 1
+    # the paper's wheel as a diffterra.Wheel is the same run (the defaults are its size)
+    assert sph.wheel_run("clay-w20", wheel=P.PAPER_WHEEL, **kw).cached
+    with pytest.raises(ValueError, match="not both"):
+        sph.wheel_run("clay-w20", wheel=P.PAPER_WHEEL, radius=0.3, **kw)
     other = sph.wheel_run("clay-w20", **{**kw, "load": 4000.0})
     assert not other.cached and len(list(tmp_path.glob("wheel-*.npz"))) == 2
     img = first.image(0)

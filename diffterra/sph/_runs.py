@@ -227,6 +227,17 @@ def _soil_values(sp: SPHSoil, dim: int = 2) -> dict:
     return values
 
 
+def _wheel_size(wheel, radius, width) -> tuple[float, float]:
+    """(radius, width) [m] of a `diffterra.Wheel` where one is given (with `radius`/`width`
+    left at their defaults), else the two numbers."""
+    if wheel is None:
+        return radius, width
+    defaults = wheel_run.__kwdefaults__
+    if (radius, width) != (defaults["radius"], defaults["width"]):
+        raise ValueError("give either wheel= (a diffterra.Wheel) or radius=/width=, not both")
+    return float(wheel.radius), float(wheel.width)
+
+
 def _soil_of(soil) -> tuple[str, SPHSoil]:
     if isinstance(soil, str):
         if soil not in SPH_SOILS:
@@ -330,7 +341,7 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
               width: float = 0.285, frames: int = 40, snapshots: int = 8,
               float32: bool = False, ramp: float | None = None, cache_dir: str | None = None,
               progress: bool = False, dim: int = 2, breadth: float | None = None,
-              side_walls=None) -> WheelRun:
+              side_walls=None, wheel=None) -> WheelRun:
     """Run (or load from `cache_dir`) one single-wheel test; see `wheel_test` (2D) and
     `wheel_test_3d` (3D) for the scene.
 
@@ -344,7 +355,9 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     `dim`: 2 (plane strain) or 3 (half the bin, `breadth` [m] across in all, default the
     paper's 0.57, against a symmetry plane at the wheel's mid-plane; forces of the whole
     wheel); `side_walls`: the 3D bin's (`SideWalls`, default `SideWalls.DUMMY`).
+    `wheel`: a `diffterra.Wheel` (the Bekker–Wong model's) in place of `radius` and `width`.
     """
+    radius, width = _wheel_size(wheel, radius, width)
     name, sp = _soil_of(soil)
     if ramp is not None and not ramp > 0:
         raise ValueError(f"ramp must be positive [s], got {ramp}")
@@ -369,7 +382,7 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
                frames: int = 40, snapshots: int = 8, float32: bool = False,
                ramp: float | None = None, cache_dir: str | None = None,
                progress: bool = False, batch: bool | None = None, dim: int = 2,
-               breadth: float | None = None, side_walls=None) -> list:
+               breadth: float | None = None, side_walls=None, wheel=None) -> list:
     """Several single-wheel tests, `conditions` a sequence of (load [N], slip [-]); the other
     arguments as `wheel_run`. Returns the `WheelRun`s in the order of `conditions`.
 
@@ -385,6 +398,7 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
     """
     from . import _rollout
 
+    radius, width = _wheel_size(wheel, radius, width)
     name, sp = _soil_of(soil)
     conditions = [(float(w), float(s)) for w, s in conditions]
     runs, todo = [None] * len(conditions), []
