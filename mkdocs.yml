@@ -32,6 +32,13 @@ nav:
       - Contact angles from images: vision.md
       - Inside a vehicle model: vehicle.md
       - Numerics: numerics.md
+  - Validation:
+      - Overview: validation/index.md
+      - The Bekker–Wong model: validation/model.md
+      - Inversion: validation/inversion.md
+      - The SPH rig: validation/sph.md
+      - The image path: validation/vision.md
+      - Vehicle helpers: validation/vehicle.md
   - API reference:
       - diffterra: api/diffterra.md
       - inverse: api/inverse.md
