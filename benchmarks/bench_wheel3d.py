@@ -45,7 +45,8 @@ COLUMNS = ("soil", "load_N", "slip", "steady", "steady_sinkage", "pull_trend_W_p
            "heap_growth_ratio", "sinkage_m", "rut_depth_m", "berm_height_m", "drawbar_pull_N",
            "torque_Nm", "vertical_force_N", "theta_f_deg", "theta_m_deg", "theta_r_deg",
            "particles", "wall_particles", "steps", "wall_s", "spacing_m", "travel_m",
-           "float32", "speed_m_s", "breadth_m", "depth_m", "side_walls", "solver_version")
+           "float32", "speed_m_s", "breadth_m", "depth_m", "side_walls", "solver_version",
+           "pull_trend_se_W_per_m")
 
 
 def main(argv=None):
@@ -131,7 +132,8 @@ def main(argv=None):
              "0.15 s ω "
              "ramp, " + ("float32" if args.float32 else "float64") + ". Summaries in "
              f"`{os.path.basename(csv_path)}`.", "",
-             "| condition | steady (sinkage rule / pull trend [% W/m] / heap growth [%]) | "
+             "| condition | steady (sinkage rule / pull trend ± its standard error [% W/m] / "
+             "heap growth [%]) | "
              "sinkage [mm] | rut (mid-plane) [mm] | berm [mm] | pull [N] | torque [N·m] | "
              "Fz / W | θf / θm / θr [°] | particles (walls) | wall [s] |",
              "|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|"]
@@ -139,7 +141,8 @@ def main(argv=None):
         lines.append(
             f"| {r['soil']} {r['load_N']:g} N / {r['slip']:g} | "
             f"{'yes' if r['steady'] else 'no'} ({'yes' if r['steady_sinkage'] else 'no'} / "
-            f"{100 * r['pull_trend_W_per_m']:+.1f} / {100 * r['heap_growth_ratio']:+.1f}) | "
+            f"{100 * r['pull_trend_W_per_m']:+.1f} ± {100 * r['pull_trend_se_W_per_m']:.1f} / "
+            f"{100 * r['heap_growth_ratio']:+.1f}) | "
             f"{mm(r['sinkage_m'])} | {mm(r['rut_depth_m'])} | {mm(r['berm_height_m'])} | "
             f"{r['drawbar_pull_N']:.0f} | {r['torque_Nm']:.0f} | "
             f"{r['vertical_force_N'] / r['load_N']:.3f} | {r['theta_f_deg']:.1f} / "

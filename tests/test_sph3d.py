@@ -391,6 +391,25 @@ def test_steady_state_needs_the_pull_and_the_heap_to_settle_too():
     assert not sph.steady_state(False, x, flat_pull, x, flat_heap, load, swept)["steady"]
     few = sph.steady_state(True, x[:2], flat_pull[:2], x[:2], flat_heap[:2], load, swept)
     assert few["steady"] and np.isnan(few["heap_growth_ratio"])
+    assert np.isnan(few["pull_trend_se_W_per_m"])
+
+
+def test_pull_trend_standard_error_is_the_least_squares_one():
+    """The pull trend's standard error is that of the least-squares slope (NumPy's polyfit
+    covariance, scaled by the residuals, as an independent route), zero for an exact line."""
+    x = np.linspace(1.0, 1.25, 8)
+    load, swept = 7000.0, 0.04 * 0.285
+    pull = 50.0 + 300.0 * x + 80.0 * np.sin(37.0 * x)          # scatter of tens of N
+    heap = np.full_like(x, 2e-3)
+    res = sph.steady_state(True, x, pull, x, heap, load, swept)
+    coef, cov = np.polyfit(x, pull, 1, cov="unscaled")
+    resid = pull - np.polyval(coef, x)
+    se = np.sqrt(cov[0, 0] * (resid @ resid) / (len(x) - 2)) / load
+    assert res["pull_trend_W_per_m"] == pytest.approx(coef[0] / load, rel=1e-9)
+    assert res["pull_trend_se_W_per_m"] == pytest.approx(se, rel=1e-9)
+    assert se > 0.01
+    line = sph.steady_state(True, x, 50.0 + 300.0 * x, x, heap, load, swept)
+    assert line["pull_trend_se_W_per_m"] < 1e-9
 
 
 @pytest.mark.slow  # ~2 min on 2 cores: 3D, 5 rollouts of ~1300 steps (one in forward mode)
