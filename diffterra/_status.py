@@ -20,6 +20,10 @@ class Status(enum.IntEnum):
       is the closest the solve reached (see `residual`).
     - PULL_ABOVE_MAXIMUM: a slip search's requested drawbar pull exceeds the maximum.
     - PULL_BELOW_MINIMUM: it is below the pull at the lowest slip searched.
+    - The image path's reasons to exclude a frame (`vision.ImageAngles.status`; the paper
+      excludes a frame whose tire circle fails its RMSE gate): NO_SOIL_REGION,
+      NO_TIRE_DISK, TIRE_NOT_CIRCULAR, NO_CONTACT_AHEAD, NO_LOADED_RIM, NO_HIGH_STRESS,
+      POINTS_OUT_OF_ORDER (`ImageAngles.reason` has the figures).
     """
 
     CONVERGED = 0
@@ -28,6 +32,13 @@ class Status(enum.IntEnum):
     STALLED = 3
     PULL_ABOVE_MAXIMUM = 4
     PULL_BELOW_MINIMUM = 5
+    NO_SOIL_REGION = 10
+    NO_TIRE_DISK = 11
+    TIRE_NOT_CIRCULAR = 12
+    NO_CONTACT_AHEAD = 13
+    NO_LOADED_RIM = 14
+    NO_HIGH_STRESS = 15
+    POINTS_OUT_OF_ORDER = 16
 
     @property
     def message(self) -> str:
@@ -43,4 +54,11 @@ _MESSAGES = {
     Status.PULL_ABOVE_MAXIMUM: "requested drawbar pull above the maximum drawbar pull",
     Status.PULL_BELOW_MINIMUM: "requested drawbar pull below the pull at the lowest slip "
                                "searched",
+    Status.NO_SOIL_REGION: "image: no soil region",
+    Status.NO_TIRE_DISK: "image: no tire disk",
+    Status.TIRE_NOT_CIRCULAR: "image: the tire contour fails the circle's RMSE gate",
+    Status.NO_CONTACT_AHEAD: "image: the soil does not touch the rim ahead of the wheel centre",
+    Status.NO_LOADED_RIM: "image: no loaded soil on the rim",
+    Status.NO_HIGH_STRESS: "image: no high-stress region near the wheel",
+    Status.POINTS_OUT_OF_ORDER: "image: contact points out of order (θr < θm < θf fails)",
 }

@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+import diffterra as dt
 import diffterra.presets as P
 from diffterra import sph, vision
 
@@ -28,7 +29,7 @@ def test_synthetic_image_angles_within_pixel_tolerance(radius_px, angles):
     tf, tr, tm = angles
     image, truth = vision.draw_contact_image(radius_px, tf, tr, tm)
     res = vision.contact_angles_from_image(image)
-    assert res.valid, res.reason
+    assert res.valid and res.status is dt.Status.CONVERGED, res.reason
     assert abs(res.theta_f_deg - tf) <= _tolerance_deg(tf, radius_px)
     assert abs(res.theta_r_deg - tr) <= _tolerance_deg(tr, radius_px)
     # B: centroid direction of a blob of known centre: 1 px of the rim
@@ -133,6 +134,7 @@ def test_deformed_tire_fails_rmse_gate():
     image, _ = vision.draw_contact_image(200, 30.0, -10.0, 14.0, aspect=0.85)
     res = vision.contact_angles_from_image(image)
     assert not res.valid and "RMSE" in res.reason
+    assert res.status is dt.Status.TIRE_NOT_CIRCULAR
     assert math.isnan(res.theta_f_deg) and math.isnan(res.theta_m_deg)
     assert res.rmse_px >= 0.05 * res.radius_px
     with pytest.raises(vision.ImageError, match="RMSE"):
@@ -158,16 +160,16 @@ def test_bad_inputs(tmp_path):
     no_soil = image.copy()
     no_soil[np.all(no_soil[..., :3] == vision._synthetic.SOIL_BLUE, axis=2)] = 0
     res = vision.contact_angles_from_image(no_soil)
-    assert not res.valid and "no blue" in res.reason
+    assert not res.valid and "no blue" in res.reason and res.status is dt.Status.NO_SOIL_REGION
     no_tire = image.copy()
     no_tire[np.all(no_tire[..., :3] == 128, axis=2)] = 0
     res = vision.contact_angles_from_image(no_tire)
-    assert not res.valid and "no grey" in res.reason
+    assert not res.valid and "no grey" in res.reason and res.status is dt.Status.NO_TIRE_DISK
     no_red = image.copy()
     no_red[np.all(no_red[..., :3] == vision._synthetic.STRESS_RED, axis=2)] = (
         vision._synthetic.SOIL_BLUE + (255,))
     res = vision.contact_angles_from_image(no_red)
-    assert not res.valid and "no red" in res.reason
+    assert not res.valid and "no red" in res.reason and res.status is dt.Status.NO_HIGH_STRESS
     with pytest.raises(ValueError, match="direction"):
         vision.ExtractionSettings(direction="up")
 

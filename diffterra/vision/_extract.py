@@ -27,6 +27,7 @@ import cv2
 import numpy as np
 
 from .._errors import DiffterraError
+from .._status import Status
 
 __all__ = ["ExtractionSettings", "ImageAngles", "ImageError", "contact_angles_from_image"]
 
@@ -94,6 +95,8 @@ class ImageAngles:
     Angles in degrees (NaN when not found), pixel quantities in image pixels (x right, y down).
     `valid` is False with a `reason` when the frame must be excluded (paper: a frame whose circle
     fit fails the RMSE gate is flagged and excluded); angles are then NaN, never a guess.
+    `status`: the outcome as a `diffterra.Status` member (`CONVERGED` when valid, else the
+    kind of exclusion: `NO_SOIL_REGION`, `TIRE_NOT_CIRCULAR`, ...).
     """
 
     theta_f_deg: float
@@ -108,6 +111,7 @@ class ImageAngles:
     max_stress_px: tuple[float, float] | None = None   # B
     exit_px: tuple[float, float] | None = None         # C
     overlay: np.ndarray | None = dataclasses.field(default=None, repr=False)
+    status: Status = Status.CONVERGED
 
 
 _NAN = float("nan")
@@ -262,11 +266,11 @@ def contact_angles_from_image(image, settings: ExtractionSettings | None = None,
     sign_x = 1.0 if settings.direction == "right" else -1.0
     kernel = np.ones((3, 3), np.uint8)
 
-    def invalid(reason, centre=(_NAN, _NAN), radius=_NAN, rmse=_NAN):
+    def invalid(status, reason, centre=(_NAN, _NAN), radius=_NAN, rmse=_NAN):
         if strict:
             raise ImageError(reason)
         return ImageAngles(_NAN, _NAN, _NAN, centre, radius, rmse, False, reason,
-                           overlay=rgb.copy() if overlay else None)
+                           overlay=rgb.copy() if overlay else None, status=status)
 
     split = _otsu_saturation(s, opaque) if settings.otsu else None
 
@@ -281,8 +285,8 @@ def contact_angles_from_image(image, settings: ExtractionSettings | None = None,
     blue = cv2.morphologyEx(blue, cv2.MORPH_OPEN, kernel)
     soil, soil_contour = _largest_region(blue, settings.min_area_px)
     if soil is None:
-        return invalid("no blue (soil) region: nothing in the HSV interval "
-                       f"{settings.blue_lower}–{settings.blue_upper}")
+        return invalid(Status.NO_SOIL_REGION, "no blue (soil) region: nothing in the HSV "
+                       f"interval {settings.blue_lower}–{settings.blue_upper}")
 
     # 2. tire
     v_lo, v_hi = settings.grey_v_range
@@ -291,7 +295,7 @@ def contact_angles_from_image(image, settings: ExtractionSettings | None = None,
     grey = cv2.morphologyEx(grey, cv2.MORPH_OPEN, kernel)
     tire, _ = _largest_region(grey, settings.min_area_px)
     if tire is None:
-        return invalid("no grey (tire) disk: nothing with S ≤ "
+        return invalid(Status.NO_TIRE_DISK, "no grey (tire) disk: nothing with S ≤ "
                        f"{settings.grey_s_max} and V in {settings.grey_v_range}")
     # edge pixels of the filled tire region (its inner boundary: pixels of the region itself;
     # Canny marks either side of a binary step and would bias r by up to one pixel)
@@ -305,9 +309,9 @@ def contact_angles_from_image(image, settings: ExtractionSettings | None = None,
     rmse = float(np.sqrt(np.mean((d - r) ** 2)))
     centre = (float(cx), float(cy))
     if not rmse < settings.rmse_tolerance * r:
-        return invalid(f"tire is not circular: RMSE {rmse:.2f} px ≥ η·r = "
-                       f"{settings.rmse_tolerance * r:.2f} px (η = {settings.rmse_tolerance:g})",
-                       centre, float(r), rmse)
+        return invalid(Status.TIRE_NOT_CIRCULAR, f"tire is not circular: RMSE {rmse:.2f} px "
+                       f"≥ η·r = {settings.rmse_tolerance * r:.2f} px "
+                       f"(η = {settings.rmse_tolerance:g})", centre, float(r), rmse)
 
     # 3. contact points (computed in a box around the wheel: the image can be large)
     pad = int(math.ceil(1.5 * r + settings.rim_band_px + settings.refine_px + 2))
@@ -325,16 +329,17 @@ def contact_angles_from_image(image, settings: ExtractionSettings | None = None,
     by, bx = by[keep], bx[keep]
     ahead = (bx - cx) * sign_x > 0
     if not ahead.any():
-        return invalid("soil does not touch the rim ahead of the wheel centre", centre, float(r),
+        return invalid(Status.NO_CONTACT_AHEAD,
+                       "soil does not touch the rim ahead of the wheel centre", centre, float(r),
                        rmse)
     i_a = np.flatnonzero(ahead)[np.argmin(by[ahead])]
     if settings.exit_rule == "loaded":
         level = _colormap_level(rgb[by.astype(int), bx.astype(int)], settings.cmap) / 255.0
         loaded = np.flatnonzero(level > settings.loaded_level)
         if not loaded.size:
-            return invalid("no loaded soil on the rim (every rim pixel in the lowest "
-                           f"{settings.loaded_level:.3g} of the colour map)", centre, float(r),
-                           rmse)
+            return invalid(Status.NO_LOADED_RIM, "no loaded soil on the rim (every rim pixel "
+                           f"in the lowest {settings.loaded_level:.3g} of the colour map)",
+                           centre, float(r), rmse)
         i_c = loaded[np.argmin(bx[loaded] * sign_x)]
     else:
         i_c = np.argmin(bx * sign_x)
@@ -353,7 +358,8 @@ def contact_angles_from_image(image, settings: ExtractionSettings | None = None,
     gap = np.hypot(rx - cx, ry - cy) - r
     outside = gap > 0
     if not outside.any():
-        return invalid("no red (high-stress) region in the soil near the wheel", centre,
+        return invalid(Status.NO_HIGH_STRESS,
+                       "no red (high-stress) region in the soil near the wheel", centre,
                        float(r), rmse)
     ry, rx, gap = ry[outside], rx[outside], gap[outside]
     if settings.max_stress_rule == "nearest":
@@ -381,10 +387,11 @@ def contact_angles_from_image(image, settings: ExtractionSettings | None = None,
     if not theta_r < theta_m < theta_f:
         # e.g. the soil behind the wheel is not blue, or not connected to the largest blue
         # region, so that "the smallest x" falls ahead of the stress peak
-        return invalid(f"contact points out of order (θr {theta_r:.1f}°, θm {theta_m:.1f}°, θf "
-                       f"{theta_f:.1f}°, expected θr < θm < θf): the soil next to the rim behind "
-                       "or ahead of the wheel was not found in the soil mask (try "
-                       "soil_colour='any')", centre, r, rmse)
+        return invalid(Status.POINTS_OUT_OF_ORDER, "contact points out of order (θr "
+                       f"{theta_r:.1f}°, θm {theta_m:.1f}°, θf {theta_f:.1f}°, expected "
+                       "θr < θm < θf): the soil next to the rim behind or ahead of the wheel "
+                       "was not found in the soil mask (try soil_colour='any')", centre, r,
+                       rmse)
     picture = _draw_overlay(rgb, centre, r, entry, peak, exit_) if overlay else None
     return ImageAngles(theta_f, theta_m, theta_r, centre, float(r), rmse, True, "", entry, peak,
                        exit_, picture)
