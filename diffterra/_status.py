@@ -24,6 +24,8 @@ class Status(enum.IntEnum):
       excludes a frame whose tire circle fails its RMSE gate): NO_SOIL_REGION,
       NO_TIRE_DISK, TIRE_NOT_CIRCULAR, NO_CONTACT_AHEAD, NO_LOADED_RIM, NO_HIGH_STRESS,
       POINTS_OUT_OF_ORDER (`ImageAngles.reason` has the figures).
+    - An SPH run's failure flags (`sph.SPHError.statuses`, `sph.FLAGS`): NEIGHBOUR_OVERFLOW,
+      NON_FINITE, LEFT_DOMAIN, RUNAWAY_VELOCITY, SKIN_EXCEEDED.
     """
 
     CONVERGED = 0
@@ -39,6 +41,11 @@ class Status(enum.IntEnum):
     NO_LOADED_RIM = 14
     NO_HIGH_STRESS = 15
     POINTS_OUT_OF_ORDER = 16
+    NEIGHBOUR_OVERFLOW = 20
+    NON_FINITE = 21
+    LEFT_DOMAIN = 22
+    RUNAWAY_VELOCITY = 23
+    SKIN_EXCEEDED = 24
 
     @property
     def message(self) -> str:
@@ -61,4 +68,9 @@ _MESSAGES = {
     Status.NO_LOADED_RIM: "image: no loaded soil on the rim",
     Status.NO_HIGH_STRESS: "image: no high-stress region near the wheel",
     Status.POINTS_OUT_OF_ORDER: "image: contact points out of order (θr < θm < θf fails)",
+    Status.NEIGHBOUR_OVERFLOW: "SPH: neighbour list overflow",
+    Status.NON_FINITE: "SPH: non-finite values (blow-up)",
+    Status.LEFT_DOMAIN: "SPH: particles left the domain",
+    Status.RUNAWAY_VELOCITY: "SPH: runaway velocity",
+    Status.SKIN_EXCEEDED: "SPH: particles moved more than half the skin between rebuilds",
 }

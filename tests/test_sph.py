@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import diffterra as dt
 import diffterra.presets as P
 from diffterra import sph
 from diffterra.soil import plane_strain_drucker_prager
@@ -140,8 +141,11 @@ def test_blow_up_is_reported_with_step_and_cause():
     sc = sph.geostatic_bin(CLAY, width=0.1, depth=0.08, spacing=0.01)
     bad = dataclasses.replace(sc, cfg=dataclasses.replace(sc.cfg, dt=40 * sc.cfg.dt))
     with pytest.raises(sph.SPHError, match=r"between steps \d+ and \d+.*(non-finite|runaway|"
-                                           r"left the domain|half the skin)"):
+                                           r"left the domain|half the skin)") as err:
         sph.run(bad, 400 * bad.cfg.dt, frames=40)
+    assert err.value.flags and set(err.value.statuses) <= {
+        dt.Status.NON_FINITE, dt.Status.RUNAWAY_VELOCITY, dt.Status.LEFT_DOMAIN,
+        dt.Status.SKIN_EXCEEDED} and len(err.value.statuses) == bin(err.value.flags).count("1")
 
 
 def _plate_force(soil, steps=200):

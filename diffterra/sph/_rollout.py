@@ -15,13 +15,20 @@ import numpy as np
 from .._errors import DiffterraError
 from ._material import SPHSoil
 from ._scenes import Scene
-from ._solver import Config, State, advance, describe_flags
+from ._solver import Config, State, advance, describe_flags, flag_statuses
 
 __all__ = ["SPHError", "run", "run_batch"]
 
 
 class SPHError(DiffterraError, RuntimeError):
-    """A run stopped: blow-up, particles escaping, neighbour overflow (message names the step)."""
+    """A run stopped: blow-up, particles escaping, neighbour overflow (message names the step).
+    `statuses`: the failure flags as `diffterra.Status` members; `flags`: their bits
+    (`sph.FLAGS`)."""
+
+    def __init__(self, message, flags: int = 0):
+        super().__init__(message)
+        self.flags = int(flags)
+        self.statuses = flag_statuses(self.flags)
 
 
 def _progress(done, total, t0, label):
@@ -62,7 +69,7 @@ def _check_flags(state, frame, steps_frame, where):
         i = int(np.flatnonzero(flags)[0])
         first = frame * steps_frame
         raise SPHError(f"SPH run stopped between steps {first} and {first + steps_frame} "
-                       f"{where(i)}: {describe_flags(int(flags[i]))}")
+                       f"{where(i)}: {describe_flags(int(flags[i]))}", int(flags[i]))
 
 
 def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = False,

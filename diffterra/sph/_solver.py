@@ -38,6 +38,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._status import Status
 from ..soil import plane_strain_drucker_prager
 from ._material import SPHSoil
 
@@ -58,8 +59,18 @@ FLAGS = {
 }
 
 
+#: the `diffterra.Status` member of each failure flag
+FLAG_STATUS = {1: Status.NEIGHBOUR_OVERFLOW, 2: Status.NON_FINITE, 4: Status.LEFT_DOMAIN,
+               8: Status.RUNAWAY_VELOCITY, 16: Status.SKIN_EXCEEDED}
+
+
 def describe_flags(flags: int) -> str:
     return "; ".join(msg for bit, msg in FLAGS.items() if flags & bit)
+
+
+def flag_statuses(flags: int) -> tuple:
+    """The `diffterra.Status` members of the failure flags set in `flags`."""
+    return tuple(status for bit, status in FLAG_STATUS.items() if flags & bit)
 
 
 @dataclasses.dataclass(frozen=True)
