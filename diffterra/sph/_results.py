@@ -195,6 +195,21 @@ class WheelResult:
     series: dict
     profile: RimProfile | None = None
 
+    @property
+    def theta_f(self) -> float:
+        """Entry angle θf [rad] (`theta_f_deg` in radians, as `diffterra.Solution`'s)."""
+        return math.radians(self.theta_f_deg)
+
+    @property
+    def theta_m(self) -> float:
+        """Angle of maximum stress θm [rad]."""
+        return math.radians(self.theta_m_deg)
+
+    @property
+    def theta_r(self) -> float:
+        """Exit angle θr [rad]."""
+        return math.radians(self.theta_r_deg)
+
     def summary(self) -> dict:
         return {k: getattr(self, k) for k in (
             "sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",

@@ -113,6 +113,21 @@ class ImageAngles:
     overlay: np.ndarray | None = dataclasses.field(default=None, repr=False)
     status: Status = Status.CONVERGED
 
+    @property
+    def theta_f(self) -> float:
+        """Entry angle θf [rad] (`theta_f_deg` in radians, as `diffterra.Solution`'s)."""
+        return math.radians(self.theta_f_deg)
+
+    @property
+    def theta_m(self) -> float:
+        """Angle of maximum stress θm [rad]."""
+        return math.radians(self.theta_m_deg)
+
+    @property
+    def theta_r(self) -> float:
+        """Exit angle θr [rad]."""
+        return math.radians(self.theta_r_deg)
+
 
 _NAN = float("nan")
 
