@@ -35,8 +35,11 @@ def test_warm_start_agrees_and_takes_fewer_iterations():
     loads = jnp.array([4000.0, 5000.0, 6500.0, 8000.0])
     slips = jnp.array([0.05, 0.2, 0.35, 0.6])
     cold = dt.solve(WHEEL, SOIL, ANGLES, loads, slips)
-    # the previous step's sinkage at a nearby operating point
-    prev = dt.solve(WHEEL, SOIL, ANGLES, loads * 1.01, slips + 0.01)
+    # the previous step's sinkage at a nearby operating point, 0.1 % away: a drive step's
+    # change (examples/vehicle.py's ramp at dt 0.03 s: median 1.3e-4, largest 7.7e-4,
+    # measured). Since the solve interpolates from its third step a cold start converges in
+    # three steps, and a guess 1 % off needs three as well (measured): no step saved there
+    prev = dt.solve(WHEEL, SOIL, ANGLES, loads * 1.001, slips + 0.001)
     warm = dt.solve(WHEEL, SOIL, ANGLES, loads, slips, sinkage_guess=prev.sinkage)
     assert bool(jnp.all(warm.converged))
     np.testing.assert_allclose(warm.sinkage, cold.sinkage, rtol=1e-9)
