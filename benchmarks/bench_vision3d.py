@@ -50,7 +50,8 @@ def runs_3d(cache):
 
 def describe(p):
     return (f"{p['soil']} {p['load']:g} N / {p['slip']:g}, dx {1e3 * p['spacing']:g} mm, "
-            f"{p['speed']:g} m/s, bin {1e3 * p['breadth']:.0f} mm, "
+            f"{p['speed']:g} m/s, {p['travel']:g} m of travel, "
+            f"bin {1e3 * p['breadth']:.0f} mm, "
             f"{p.get('side_walls', 'dummy')} walls")
 
 
