@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from .._angles import RadianAngles
 from ._rim import RimProfile, contact_angles_from_rim
 from ._solver import _contact, _stress_forces, _stress_forces_3d
 
@@ -180,7 +181,7 @@ def mean_profile(profiles) -> RimProfile:
 
 
 @dataclasses.dataclass(frozen=True)
-class WheelResult:
+class WheelResult(RadianAngles):
     """Steady-state single-wheel result (SI; angles in degrees; forces for the wheel width)."""
 
     sinkage_m: float
@@ -194,21 +195,6 @@ class WheelResult:
     steady_from_s: float
     series: dict
     profile: RimProfile | None = None
-
-    @property
-    def theta_f(self) -> float:
-        """Entry angle θf [rad] (`theta_f_deg` in radians, as `diffterra.Solution`'s)."""
-        return math.radians(self.theta_f_deg)
-
-    @property
-    def theta_m(self) -> float:
-        """Angle of maximum stress θm [rad]."""
-        return math.radians(self.theta_m_deg)
-
-    @property
-    def theta_r(self) -> float:
-        """Exit angle θr [rad]."""
-        return math.radians(self.theta_r_deg)
 
     def summary(self) -> dict:
         return {k: getattr(self, k) for k in (

@@ -26,6 +26,7 @@ import os
 import cv2
 import numpy as np
 
+from .._angles import RadianAngles
 from .._errors import DiffterraError
 from .._status import Status
 
@@ -89,7 +90,7 @@ class ExtractionSettings:
 
 
 @dataclasses.dataclass(frozen=True)
-class ImageAngles:
+class ImageAngles(RadianAngles):
     """Result of :func:`contact_angles_from_image`.
 
     Angles in degrees (NaN when not found), pixel quantities in image pixels (x right, y down).
@@ -112,21 +113,6 @@ class ImageAngles:
     exit_px: tuple[float, float] | None = None         # C
     overlay: np.ndarray | None = dataclasses.field(default=None, repr=False)
     status: Status = Status.CONVERGED
-
-    @property
-    def theta_f(self) -> float:
-        """Entry angle θf [rad] (`theta_f_deg` in radians, as `diffterra.Solution`'s)."""
-        return math.radians(self.theta_f_deg)
-
-    @property
-    def theta_m(self) -> float:
-        """Angle of maximum stress θm [rad]."""
-        return math.radians(self.theta_m_deg)
-
-    @property
-    def theta_r(self) -> float:
-        """Exit angle θr [rad]."""
-        return math.radians(self.theta_r_deg)
 
 
 _NAN = float("nan")
