@@ -46,13 +46,19 @@ COLUMNS = ("soil", "load_N", "slip", "steady", "steady_sinkage", "pull_trend_W_p
            "torque_Nm", "vertical_force_N", "theta_f_deg", "theta_m_deg", "theta_r_deg",
            "particles", "wall_particles", "steps", "wall_s", "spacing_m", "travel_m",
            "float32", "speed_m_s", "breadth_m", "depth_m", "side_walls", "solver_version",
-           "pull_trend_se_W_per_m")
+           "pull_trend_se_W_per_m", "steady_from_s")
+
+#: `--conditions paper`: the paper's 16 conditions (section 3: slips 0.1–0.4 × 5000 / 7000 N ×
+#: the 15 % and 20 % clays), the 20 % clay at 7000 N first (the paper's rut and angle figures)
+PAPER_GRID = ",".join(f"{soil}:{load}:{slip}" for soil in ("clay-w20", "clay-w15")
+                      for load in (7000, 5000) for slip in (0.4, 0.3, 0.2, 0.1))
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--conditions", default="clay-w20:7000:0.4",
-                    help="soil:load:slip triples, comma separated (load [N])")
+                    help="soil:load:slip triples, comma separated (load [N]), or 'paper' for "
+                         "the paper's 16 conditions")
     ap.add_argument("--travel", type=float, default=0.6, help="travel at speed [m]")
     ap.add_argument("--spacing", type=float, default=0.02, help="particle spacing dx [m]")
     ap.add_argument("--float32", action="store_true", help="run in float32")
@@ -70,8 +76,9 @@ def main(argv=None):
     ap.add_argument("--cache", default=sph.default_cache_dir(), help="run cache directory")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "wheel3d.md"))
     args = ap.parse_args(argv)
+    conditions = parse_conditions(PAPER_GRID if args.conditions == "paper" else args.conditions)
     rows = []
-    for soil, load, slip in parse_conditions(args.conditions):
+    for i, (soil, load, slip) in enumerate(conditions):
         material = sph.SPH_SOILS[soil]
         if args.flow_stress_ratio is not None:   # a custom soil (its own cache key)
             material = material.replace(flow_stress_ratio=args.flow_stress_ratio)
@@ -91,8 +98,14 @@ def main(argv=None):
                    solver_version=sph.SOLVER_VERSION)
         row.update({k: s.get(k, math.nan) for k in COLUMNS if k not in row})
         rows.append(row)
-        print({k: row[k] for k in ("soil", "load_N", "slip", "steady", "sinkage_m",
-                                   "rut_depth_m", "drawbar_pull_N", "wall_s")}, flush=True)
+        print(f"[{i + 1}/{len(conditions)}]", {k: row[k] for k in (
+            "soil", "load_N", "slip", "steady", "sinkage_m", "rut_depth_m", "drawbar_pull_N",
+            "wall_s")}, flush=True)
+        _write(args, rows)   # after every run: a long grid stopped part way keeps what it has
+
+
+def _write(args, rows):
+    """The CSV of `rows` and the markdown report, at `args.out`."""
     csv_path = os.path.splitext(args.out)[0] + ".csv"
     os.makedirs(os.path.dirname(os.path.abspath(csv_path)), exist_ok=True)
     with open(csv_path, "w", newline="") as f:
@@ -131,7 +144,13 @@ def main(argv=None):
              f"{args.travel} m of travel at {args.speed:g} m/s after 0.15 s of settling and a "
              "0.15 s ω "
              "ramp, " + ("float32" if args.float32 else "float64") + ". Summaries in "
-             f"`{os.path.basename(csv_path)}`.", "",
+             f"`{os.path.basename(csv_path)}`. Steady: the paper's sinkage rule (`sph."
+             "steady_window`), the frame-mean drawbar pull's trend over the averaging window "
+             f"(from the steady window's start) within {100 * sph.PULL_TREND_LIMIT:g} % of W "
+             "per metre, and the heap ahead over the last snapshots gathering at most "
+             f"{100 * sph.HEAP_GROWTH_LIMIT:g} % of the swept section per metre. Forces are "
+             "means over the steady window of each frame's mean (solver "
+             "2026-12-18a on; earlier reports sampled each frame's last step).", "",
              "| condition | steady (sinkage rule / pull trend ± its standard error [% W/m] / "
              "heap growth [%]) | "
              "sinkage [mm] | rut (mid-plane) [mm] | berm [mm] | pull [N] | torque [N·m] | "

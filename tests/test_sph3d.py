@@ -259,12 +259,11 @@ def test_half_width_scene_steps_as_its_full_width_twin(side_walls):
 @pytest.mark.slow  # ~3–5 min on 2 cores: 3D, ~6k + 3k particles, 2800 steps each
 def test_half_width_wheel_run_agrees_with_full_width_within_2_percent():
     """A small driven wheel (r 0.2 m, b 0.1 m, 300 N, slip 0.2) in 3D, full width and its
-    half-width twin: sinkage and drawbar pull averaged over the last third of the drive agree
-    within 2 % (of W for the pull, which crosses zero). The two runs differ by rounding, which
-    the contact's stick–slip amplifies frame by frame, so the means are over 12 frames of
-    instantaneous values. Torque is not asserted yet: its instantaneous frame values scatter
-    by ±50 % (9–34 N·m), so 12 of them leave a standard error of ~10 % (measured: the two
-    means 4.9 % apart); the issue's 2 % needs frame-averaged forces in the series."""
+    half-width twin: sinkage, drawbar pull and torque averaged over the last third of the
+    drive agree within 2 % (of W for the pull, which crosses zero). The two runs differ by
+    rounding, which the contact's stick–slip amplifies frame by frame, so the means are over
+    12 frames of frame-mean forces (`mean_force`, `mean_moment`: the frames' last steps
+    scattered the torque by ±50 %, 9–34 N·m, and left the two means 4.9 % apart)."""
     load = 300.0
     kw = dict(radius=0.2, width=0.1, load=load, slip=0.2, speed=0.5, spacing=0.02,
               travel=0.05, depth=0.12, breadth=0.18, settle=0.05, ramp=0.05)
@@ -274,12 +273,13 @@ def test_half_width_wheel_run_agrees_with_full_width_within_2_percent():
         _, series = sph.run(sc, sc.meta["duration"], frames=36)
         last = slice(-12, None)
         res.append((sc.meta["surface"] + kw["radius"] - np.asarray(series["centre"])[last, 2],
-                    np.asarray(series["force"])[last, 0],
-                    np.asarray(series["moment"])[last]))
+                    np.asarray(series["mean_force"])[last, 0],
+                    np.asarray(series["mean_moment"])[last]))
     (z_f, dp_f, t_f), (z_h, dp_h, t_h) = res
     assert z_f.mean() > 0.0 and t_f.mean() > 0.0
     assert abs(z_h.mean() / z_f.mean() - 1.0) < 0.02
     assert abs(dp_h.mean() - dp_f.mean()) < 0.02 * load
+    assert abs(t_h.mean() / t_f.mean() - 1.0) < 0.02, (t_h.mean(), t_f.mean())
 
 
 def test_free_slip_side_wall_keeps_a_bin_spanning_wheel_in_plane_strain():
@@ -438,3 +438,39 @@ def test_3d_wheel_sinkage_jvp_matches_finite_differences():
         fd = (float(sinkage(x0 + h, name)) - float(sinkage(x0 - h, name))) / (2 * h)
         assert np.isfinite(float(tangent)) and fd != 0.0
         assert abs(float(tangent) - fd) <= 0.02 * abs(fd), (name, float(tangent), fd)
+
+
+def test_frame_mean_force_is_the_mean_of_the_steps_forces():
+    """The series' `mean_force` / `mean_moment` (the body's impulses over a frame) against the
+    mean of the force and moment of every step, stepped one at a time here (neighbours
+    rebuilt every `rebuild_every` steps as `advance` does): a tiny driven 3D wheel, two
+    frames of 40 steps each. An impulse not zeroed between frames, a missing dt, or a mean
+    over the wrong duration fails it; the frame's last-step force is not the mean (the
+    contact scatters step to step)."""
+    _, half, _ = _twins(radius=0.1, width=0.06, load=60.0, spacing=0.02, travel=0.0,
+                        depth=0.06, breadth=0.14, settle=0.0, ramp=0.005)
+    body = dataclasses.replace(half.state.body,
+                               centre=half.state.body.centre - jnp.array([0.0, 0.0, 0.0102]))
+    scene = dataclasses.replace(half, state=dataclasses.replace(half.state, body=body))
+    cfg = scene.cfg
+    steps = 2 * cfg.rebuild_every
+    _, series = sph.run(scene, 2 * steps * cfg.dt, frames=2)
+    one = jax.jit(lambda s: _solver.step(s, scene.soil, cfg))
+    state, forces, moments = scene.state, [], []
+    for k in range(2 * steps):
+        if k % cfg.rebuild_every == 0:
+            state = _solver._rebuild(state, cfg)
+        state = one(state)
+        forces.append(np.asarray(state.body.force))
+        moments.append(float(state.body.moment))
+    forces, moments = np.array(forces), np.array(moments)
+    for f in range(2):
+        frame = slice(f * steps, (f + 1) * steps)
+        want = forces[frame].mean(axis=0)
+        np.testing.assert_allclose(np.asarray(series["mean_force"])[f], want,
+                                   rtol=1e-9, atol=1e-9 * abs(want[2]))
+        assert float(series["mean_moment"][f]) == pytest.approx(moments[frame].mean(),
+                                                                rel=1e-9)
+        np.testing.assert_allclose(np.asarray(series["force"])[f], forces[frame][-1],
+                                   rtol=1e-9, atol=1e-9 * abs(want[2]))
+    assert abs(forces[steps:, 2].std()) > 1e-3 * abs(forces[steps:, 2].mean())

@@ -11,6 +11,8 @@ CLI: `python -m diffterra.sph wheel|plate|column`.
 
 from ._material import SPH_SOILS as SPH_SOILS
 from ._material import SPHSoil as SPHSoil
+from ._results import HEAP_GROWTH_LIMIT as HEAP_GROWTH_LIMIT
+from ._results import PULL_TREND_LIMIT as PULL_TREND_LIMIT
 from ._results import WheelResult as WheelResult
 from ._results import contact_forces as contact_forces
 from ._results import mean_profile as mean_profile
@@ -73,6 +75,8 @@ __all__ = [
     "savgol",
     "soil_surface",
     "steady_state",
+    "PULL_TREND_LIMIT",
+    "HEAP_GROWTH_LIMIT",
     "steady_window",
     "wheel_result",
     "wheel_series",

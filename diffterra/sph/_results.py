@@ -203,21 +203,26 @@ class WheelResult(RadianAngles):
 
 
 def wheel_series(series, meta):
-    """Per-frame wheel quantities for the wheel width: t [s], x [m], sinkage [m] (below the
-    undisturbed surface), drawbar_pull [N], vertical_force [N], torque [N·m], omega [rad/s]
-    (2D: the forces per unit width times the width; 3D: the whole wheel's)."""
+    """Per-frame wheel quantities for the wheel width: t [s], x [m] and sinkage [m] (below the
+    undisturbed surface) at the frame's end, drawbar_pull [N], vertical_force [N] and torque
+    [N·m] averaged over the frame's steps (`mean_force`, `mean_moment`; the end-of-frame
+    values where a series has no means), omega [rad/s] (2D: the forces per unit width times
+    the width; 3D: the whole wheel's). The contact force of one step scatters: on the 3D rig
+    at dx 30 mm the drawbar pull sampled at the frames' last steps scattered by 50–160 N
+    (benchmarks/results/wheel3d_dx30_t12.md)."""
     r, surface = meta["radius"], meta["surface"]
     dim = meta.get("dim", 2)
     b = meta["width"] if dim == 2 else 1.0
     centre = np.asarray(series["centre"], dtype=float)
-    force = np.asarray(series["force"], dtype=float)
+    force = np.asarray(series.get("mean_force", series["force"]), dtype=float)
+    moment = np.asarray(series.get("mean_moment", series["moment"]), dtype=float)
     return {
         "t": np.asarray(series["t"], dtype=float),
         "x": centre[:, 0],
         "sinkage": surface - (centre[:, dim - 1] - r),
         "drawbar_pull": b * force[:, 0],
         "vertical_force": b * force[:, dim - 1],
-        "torque": b * np.asarray(series["moment"], dtype=float),
+        "torque": b * moment,
         "omega": np.asarray(series["omega"], dtype=float),
     }
 
@@ -234,9 +239,9 @@ def frame_mean_angles(profiles, *, threshold: float = 0.02):
 
 STEADY_KEYS = ("sinkage", "drawbar_pull", "torque", "vertical_force")
 
-#: the steady state's limits besides the sinkage rule (`steady_window`): over the kept
-#: snapshots, the drawbar pull's trend at most 2 % of the load W per metre of travel (the
-#: 3D issue's figure), and the heap ahead gathering at most 5 % of the section the wheel
+#: the steady state's limits besides the sinkage rule (`steady_window`): over the averaging
+#: window, the frame-mean drawbar pull's trend at most 2 % of the load W per metre of travel
+#: (the 3D issue's figure), and over the kept snapshots the heap ahead gathering at most 5 % of the section the wheel
 #: sweeps (sinkage × width) per metre (the plane-strain wheel bulldozing the 20 % clay at
 #: 7000 N gathers 25–45 %: benchmarks/results/steady.md)
 PULL_TREND_LIMIT = 0.02
@@ -246,7 +251,8 @@ HEAP_GROWTH_LIMIT = 0.05
 def steady_state(sinkage_steady: bool, travel, pull, heap_x, heap_volume, load: float,
                  swept_area: float) -> dict:
     """The steady verdict of a wheel run and its parts. `sinkage_steady`: the paper's rule
-    (`steady_window`); `travel` [m] and `pull` [N] the series over the kept snapshots' frames;
+    (`steady_window`); `travel` [m] and `pull` [N] the series over the averaging window
+    (`WheelRun.steadiness`: the frames the steady means average);
     `heap_x` [m] the wheel centre and `heap_volume` [m³] the heap ahead (soil above the
     undisturbed level within 3 radii ahead, for the whole wheel) per snapshot; `load` W [N];
     `swept_area` [m²] sinkage × wheel width. Returns `pull_trend_W_per_m` (least-squares

@@ -4,6 +4,7 @@ checks the failure flags after each frame, records the time series and shows a p
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import sys
 import time
@@ -43,13 +44,24 @@ def _progress(done, total, t0, label):
     sys.stderr.flush()
 
 
-_SERIES_KEYS = ("t", "centre", "velocity", "omega", "force", "moment")
+_SERIES_KEYS = ("t", "centre", "velocity", "omega", "force", "moment", "mean_force",
+                "mean_moment")
 
 
-def _frame_row(state: State):
-    """The series values of one frame, in `_SERIES_KEYS` order (batched states: per run)."""
+def _frame_start(state: State) -> State:
+    """`state` with the body's impulses zeroed: the frame's integrals start here."""
     b = state.body
-    return state.t, b.centre, b.velocity, b.omega, b.force, b.moment
+    return dataclasses.replace(state, body=dataclasses.replace(
+        b, impulse=jnp.zeros_like(b.impulse), angular_impulse=jnp.zeros_like(b.angular_impulse)))
+
+
+def _frame_row(state: State, duration: float):
+    """The series values of one frame of `duration` [s], in `_SERIES_KEYS` order (batched
+    states: per run): the end-of-frame values and the frame's mean force and moment (the
+    impulses since `_frame_start` over the duration)."""
+    b = state.body
+    return (state.t, b.centre, b.velocity, b.omega, b.force, b.moment, b.impulse / duration,
+            b.angular_impulse / duration)
 
 
 def _frame_steps(cfg: Config, duration: float, frames: int):
@@ -77,8 +89,9 @@ def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = Fal
     """Advance `scene` by `duration` [s] in `frames` frames; returns (final state, series).
 
     `series`: dict of per-frame arrays: t [s], centre (frames, 2) [m], velocity [m/s], omega
-    [rad/s], force (frames, 2) [N/m] and moment [N·m/m] on the body (per unit width), plus
-    `states` if `keep_states`. Raises `SPHError` naming the frame's step range and the cause
+    [rad/s], force (frames, 2) [N/m] and moment [N·m/m] on the body (per unit width) at the
+    frame's last step, mean_force and mean_moment their means over the frame's steps, plus
+    `states` if `keep_states` (3D: (frames, 3) vectors, the whole body's N and N·m). Raises `SPHError` naming the frame's step range and the cause
     when a failure flag is raised. `soil` overrides the scene's (for derivatives)."""
     cfg = scene.cfg
     soil = scene.soil if soil is None else soil
@@ -87,11 +100,12 @@ def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = Fal
     rows = {k: [] for k in _SERIES_KEYS}
     states = []
     t0 = time.perf_counter()
+    frame_s = steps_frame * cfg.dt
     for k in range(n_frames):
-        state = advance(state, soil, cfg, steps_frame, checkpoint)
+        state = advance(_frame_start(state), soil, cfg, steps_frame, checkpoint)
         _check_flags(state, k, steps_frame,
                      lambda i: f"(t ≤ {float(jax.lax.stop_gradient(state.t)):.4f} s)")
-        for key, val in zip(_SERIES_KEYS, _frame_row(state)):
+        for key, val in zip(_SERIES_KEYS, _frame_row(state, frame_s)):
             rows[key].append(val)
         if keep_states:
             states.append(state)
@@ -153,11 +167,12 @@ def run_batch(scenes, duration: float, *, frames: int = 50, progress: bool = Fal
     rows = {k: [] for k in _SERIES_KEYS}
     kept = []
     t0 = time.perf_counter()
+    frame_s = steps_frame * cfg.dt
     for k in range(n_frames):
-        states = _advance_batch(states, soils, cfg, steps_frame, checkpoint)
+        states = _advance_batch(_frame_start(states), soils, cfg, steps_frame, checkpoint)
         _check_flags(states, k, steps_frame,
                      lambda i: f"(run {labels[i]} of a batch of {len(scenes)})")
-        for key, val in zip(_SERIES_KEYS, _frame_row(states)):
+        for key, val in zip(_SERIES_KEYS, _frame_row(states, frame_s)):
             rows[key].append(val)
         if keep_last > 0 and k >= n_frames - keep_last:
             kept.append(states)

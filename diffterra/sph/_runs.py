@@ -27,8 +27,9 @@ __all__ = ["SOLVER_VERSION", "WheelRun", "default_cache_dir", "plate_run", "whee
 # bump when the solver's physics or the scene set-up changes: cached runs then miss
 # b: no vertical damping after settling; c: longer bin; d: non-dilatant plane-strain cone
 # match and the paper-simulated clay presets; 2026-12-14a: friction stick cap on the predicted
-# slip (`Config.stick_predictor`)
-SOLVER_VERSION = "2026-12-14a"
+# slip (`Config.stick_predictor`); 2026-12-18a: the series' forces are frame means (the body's
+# impulses over each frame), not the frames' last steps
+SOLVER_VERSION = "2026-12-18a"
 
 _SERIES = ("t", "x", "sinkage", "drawbar_pull", "vertical_force", "torque", "omega")
 
@@ -45,8 +46,9 @@ class WheelRun:
     cached before batching existed).
     `rut_depth_m` (behind the wheel, on the mid-plane in 3D) and `berm_height_m` (the side
     berm, 3D; NaN in plane strain) of the last snapshot (`rut`); `steady_sinkage` (the
-    paper's sinkage rule), `pull_trend_W_per_m`, `heap_growth_ratio` and `steady` (all three
-    within their limits, `steady_state`) over the kept snapshots.
+    paper's sinkage rule), `pull_trend_W_per_m` (over the averaging window),
+    `heap_growth_ratio` (over the kept snapshots) and `steady` (all three within their limits,
+    `steady_state`).
     `series`: per-frame arrays (`wheel_series`).
     `snapshots`: the last frames, each a dict with `positions` (N, 2) [m], `stress` (N, 4)
     [Pa] (σxx, σzz, σxz, σyy), `contact_force` (N, 2) [N/m] on the soil, `wheel_centre` (2,)
@@ -153,14 +155,18 @@ class WheelRun:
 
     def steadiness(self, sinkage_steady: bool) -> dict:
         """The steady verdict (`steady_state`) from the sinkage rule's `sinkage_steady`, the
-        pull over the kept snapshots' frames and the heap ahead in each snapshot."""
+        frame-mean pull over the averaging window (the frames from `steady_from_s` on, which
+        the steady means average; at least the kept snapshots' frames) and the heap ahead in
+        each snapshot."""
         from ._results import steady_state
 
         k = len(self.snapshots)
         xs = [float(s["wheel_centre"][0]) for s in self.snapshots]
         heap = [self.rut(i)["bow_wave_volume_m3"] for i in range(k)]
-        x = np.asarray(self.series["x"])[-k:]
-        pull = np.asarray(self.series["drawbar_pull"])[-k:]
+        t = np.asarray(self.series["t"])
+        i0 = min(int(np.searchsorted(t, self.summary["steady_from_s"] - 1e-9)), len(t) - k)
+        x = np.asarray(self.series["x"])[i0:]
+        pull = np.asarray(self.series["drawbar_pull"])[i0:]
         return steady_state(sinkage_steady, x, pull, xs, heap, self.params["load"],
                             self.summary["sinkage_m"] * self.params["width"])
 

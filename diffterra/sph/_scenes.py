@@ -132,7 +132,8 @@ def _no_body(dtype, dim=2):
     z = jnp.zeros((), dtype)
     return Body(centre=jnp.zeros(dim, dtype), velocity=jnp.zeros(dim, dtype), omega=z, load=z,
                 mass=z + 1.0, damping=z, slip=z, omega_target=z, rate=z, t_start=z, t_ramp=z,
-                force=jnp.zeros(dim, dtype), moment=z)
+                force=jnp.zeros(dim, dtype), moment=z, impulse=jnp.zeros(dim, dtype),
+                angular_impulse=z)
 
 
 def _state(soil_x, wall_x, soil: SPHSoil, cfg: Config, body: Body, dtype, surface):
@@ -307,7 +308,7 @@ def plate_test(soil: SPHSoil, *, plate_width=0.1, rate=0.05, max_sinkage=0.05, s
     body = Body(centre=jnp.array([0.5 * bw, dd + half_h], dtype), velocity=jnp.zeros(2, dtype),
                 omega=z, load=z, mass=z + 1.0, damping=z, slip=z, omega_target=z,
                 rate=z + rate, t_start=z + settle, t_ramp=z, force=jnp.zeros(2, dtype),
-                moment=z)
+                moment=z, impulse=jnp.zeros(2, dtype), angular_impulse=z)
     state = _state(soil_x, wall_x, soil, cfg, body, dtype, dd)
     duration = settle + max_sinkage / rate
     return Scene(cfg, state, _cast_soil(soil, dtype),
@@ -354,7 +355,8 @@ def wheel_test(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0
                 velocity=jnp.zeros(2, dtype), omega=z, load=z + load_w,
                 mass=z + load_w / 9.81, damping=z + 40.0, slip=z + slip,
                 omega_target=z + omega_target, rate=z, t_start=z + settle, t_ramp=z + ramp,
-                force=jnp.zeros(2, dtype), moment=z)
+                force=jnp.zeros(2, dtype), moment=z, impulse=jnp.zeros(2, dtype),
+                angular_impulse=z)
     state = _state(soil_x, wall_x, soil, cfg, body, dtype, depth)
     duration = settle + ramp + travel / speed
     return Scene(cfg, state, _cast_soil(soil, dtype),
@@ -388,7 +390,8 @@ def wheel_test_3d(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, sli
     body = Body(centre=jnp.array([x_start, 0.0, depth + radius + 0.5 * spacing], dtype),
                 velocity=jnp.zeros(3, dtype), omega=z, load=z + load, mass=z + load / 9.81,
                 damping=z + 40.0, slip=z + slip, omega_target=z + omega_target, rate=z,
-                t_start=z + settle, t_ramp=z + ramp, force=jnp.zeros(3, dtype), moment=z)
+                t_start=z + settle, t_ramp=z + ramp, force=jnp.zeros(3, dtype), moment=z,
+                impulse=jnp.zeros(3, dtype), angular_impulse=z)
     # neighbour lists rebuilt every 20 steps: the half skin (0.15 dx) then holds for
     # particles up to 0.15 dx / (20 dt) ≈ 0.03 c_p (about 2 m/s in the paper's clays, twice
     # the rim speed at slip 0.5); faster ones raise flag 16

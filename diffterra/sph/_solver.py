@@ -190,7 +190,10 @@ class Body:
     omega_target [rad/s] (wheel, eq. 2: v = r ω (1 − s)), rate [m/s] (plate: downward speed),
     t_start [s] (drive starts), t_ramp [s] (ω ramp), force (2,) [N/m] and moment [N·m/m] on
     the body from the soil (moment positive counter-clockwise: the torque a motor supplies to
-    keep a forward ω).
+    keep a forward ω); impulse (2,) [N·s/m] and angular_impulse [N·m·s/m]: their time
+    integrals since the rollout's frame began (`run` zeroes them at each frame and records
+    impulse / frame duration: the frame's mean force, free of the step-to-step scatter of
+    the contact). In 3D the vectors are (3,) and the values the whole body's (N, N·m, N·s).
     """
 
     centre: jax.Array
@@ -206,6 +209,8 @@ class Body:
     t_ramp: jax.Array
     force: jax.Array
     moment: jax.Array
+    impulse: jax.Array
+    angular_impulse: jax.Array
 
 
 @jax.tree_util.register_dataclass
@@ -742,7 +747,9 @@ def step(state: State, soil: SPHSoil, cfg: Config) -> State:
         vz_b = jnp.where(t >= body.t_start, -body.rate, 0.0)
         vel = jnp.stack([jnp.zeros_like(vz_b), vz_b])
         new_body = dataclasses.replace(body, velocity=vel, centre=body.centre + dt * vel,
-                                       force=force, moment=moment)
+                                       force=force, moment=moment,
+                                       impulse=body.impulse + dt * force,
+                                       angular_impulse=body.angular_impulse + dt * moment)
     else:
         new_body = body
 
@@ -927,7 +934,9 @@ def _wheel_update(body: Body, cfg: Config, t, force, moment) -> Body:
     vel = (jnp.stack([vx_b, vz_b]) if cfg.dim == 2
            else jnp.stack([vx_b, jnp.zeros_like(vx_b), vz_b]))
     return dataclasses.replace(body, velocity=vel, omega=omega,
-                               centre=body.centre + cfg.dt * vel, force=force, moment=moment)
+                               centre=body.centre + cfg.dt * vel, force=force, moment=moment,
+                               impulse=body.impulse + cfg.dt * force,
+                               angular_impulse=body.angular_impulse + cfg.dt * moment)
 
 
 def _flagged(state, cfg, new_x, new_v, new_sigma, new_rho, new_body, p_cap):
