@@ -15,6 +15,7 @@ from ._sinkage import solve as solve
 from ._sinkage import static_sinkage as static_sinkage
 from ._status import Status as Status
 from ._sweep import sweep as sweep
+from ._traction import SlipError as SlipError
 from ._traction import SlipResult as SlipResult
 from ._traction import best_efficiency_slip as best_efficiency_slip
 from ._traction import max_drawbar_pull_slip as max_drawbar_pull_slip
@@ -37,6 +38,7 @@ __all__ = [
     "FAST_QUADRATURE",
     "Quadrature",
     "SinkageError",
+    "SlipError",
     "Solution",
     "load_capacity",
     "solve",

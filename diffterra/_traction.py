@@ -8,8 +8,10 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._checks import check_inputs
+from ._errors import DiffterraError
 from ._quadrature import DEFAULT_QUADRATURE, Quadrature
 from ._sinkage import Solution, _solve
 from ._sinkage import _tangent_solve as _diagonal_solve
@@ -22,6 +24,12 @@ _GOLDEN = 0.6180339887498949
 _GOLDEN_STEPS = 44
 _NOT_ACHIEVABLE_HIGH = int(Status.PULL_ABOVE_MAXIMUM)
 _NOT_ACHIEVABLE_LOW = int(Status.PULL_BELOW_MINIMUM)
+
+
+class SlipError(DiffterraError, ValueError):
+    """A slip search has no answer for some inputs: the requested drawbar pull lies outside
+    what the wheel delivers on [min_slip, s_peak] (`Status.PULL_ABOVE_MAXIMUM`,
+    `Status.PULL_BELOW_MINIMUM`), or the sinkage solve at the slip found failed."""
 
 
 @_pytree_dataclass
@@ -210,15 +218,39 @@ def _slip_for_pull(wheel, soil, angles, load, pull, lo, quadrature, tol, max_ste
 
 def slip_for_drawbar_pull(wheel, soil, angles, load, drawbar_pull, *, min_slip=-0.9,
                           quadrature: Quadrature = DEFAULT_QUADRATURE,
-                          tol: float = 1e-12, max_steps: int = 100) -> SlipResult:
+                          tol: float = 1e-12, max_steps: int = 100,
+                          throw: bool = True) -> SlipResult:
     """The slip at which the wheel delivers `drawbar_pull` Fx [N] at load W [N] (eq. 10).
 
     Searches [min_slip, s_peak], where s_peak is the slip of maximum pull and Fx increases
     (skid, s < 0, gives negative pull: braking). Differentiable: ds/dp = −(∂Fx/∂p)/(∂Fx/∂s).
     A pull above the maximum (`Status.PULL_ABOVE_MAXIMUM`) or below the pull at `min_slip`
-    (`Status.PULL_BELOW_MINIMUM`) gives
-    `converged=False` and the slip at the nearest end.
+    (`Status.PULL_BELOW_MINIMUM`) gives `converged=False` and the slip at the nearest end.
+    `throw` (as in `solve`): on concrete (non-traced) results, raise `SlipError` naming the
+    first failed entry, its status and the pull the wheel delivers at that end; under `jit`
+    nothing can raise: inspect `converged` / `status`.
     """
     check_inputs(wheel, soil, angles, slip=min_slip, load=load)
-    return _slip_for_pull(wheel, soil, angles, load, drawbar_pull, float(min_slip), quadrature,
-                          float(tol), int(max_steps))
+    res = _slip_for_pull(wheel, soil, angles, load, drawbar_pull, float(min_slip), quadrature,
+                         float(tol), int(max_steps))
+    if throw and not isinstance(res.converged, jax.core.Tracer):
+        _raise_if_failed(res, drawbar_pull, load)
+    return res
+
+
+def _raise_if_failed(res: SlipResult, drawbar_pull, load):
+    conv = np.asarray(res.converged)
+    if conv.all():
+        return
+    idx = tuple(int(i) for i in np.argwhere(~conv)[0])
+    pick = lambda x: float(np.broadcast_to(np.asarray(x), conv.shape)[idx])  # noqa: E731
+    status = Status(int(pick(res.status)))
+    if status == Status.CONVERGED:   # the slip search is fine, the sinkage solve is not
+        status = Status(int(pick(res.solution.status)))
+    where = f" at index {idx}" if conv.shape else ""
+    more = f" ({int((~conv).sum())} of {conv.size} entries failed)" if conv.size > 1 else ""
+    raise SlipError(
+        f"slip_for_drawbar_pull{where}{more}: {status.message} (requested pull "
+        f"{pick(drawbar_pull):.6g} N at load {pick(load):.6g} N; the wheel delivers "
+        f"{pick(res.solution.drawbar_pull):.6g} N at slip {pick(res.slip):.4g}, the end of the "
+        "searched range). Pass throw=False to get the result with its status.")

@@ -212,7 +212,8 @@ def test_every_error_is_a_diffterra_error_and_the_builtin_a_reader_expects():
     import inverse
     from diffterra.invert import InputError
 
-    kinds = {dt.SinkageError: ValueError, diffterra.sph.SPHError: RuntimeError,
+    kinds = {dt.SinkageError: ValueError, dt.SlipError: ValueError,
+             diffterra.sph.SPHError: RuntimeError,
              diffterra.vision.ImageError: ValueError, inverse.DataError: ValueError,
              InputError: Exception}
     for cls, builtin in kinds.items():

@@ -146,6 +146,11 @@ def test_blow_up_is_reported_with_step_and_cause():
     assert err.value.flags and set(err.value.statuses) <= {
         dt.Status.NON_FINITE, dt.Status.RUNAWAY_VELOCITY, dt.Status.LEFT_DOMAIN,
         dt.Status.SKIN_EXCEEDED} and len(err.value.statuses) == bin(err.value.flags).count("1")
+    # throw=False: the run stops after the failing frame and returns the frames so far
+    state, series = sph.run(bad, 400 * bad.cfg.dt, frames=40, throw=False)
+    step = int(err.value.args[0].split("between steps ")[1].split()[2])  # the failing frame's end
+    assert int(state.flags) == err.value.flags and int(state.steps) == step
+    assert len(series["t"]) == step // (400 // 40) < 40
 
 
 def _plate_force(soil, steps=200):

@@ -91,13 +91,20 @@ def test_slip_for_drawbar_pull_hits_its_target_and_the_inverse_slope():
     assert pull(s) == pytest.approx(600.0, rel=1e-9)
     slope = central_fd(pull, s, 1e-5)
     assert float(jax.grad(slip_of)(target)) == pytest.approx(1.0 / slope, rel=1e-6)
+    # a pull of twice the load cannot be had on this soil: `throw` (default) raises, naming
+    # the status; throw=False returns the status and the slip at the searched range's end
+    with pytest.raises(dt.SlipError, match="above the maximum drawbar pull"):
+        dt.slip_for_drawbar_pull(WHEEL, SOIL, ANGLES, 5000.0, jnp.array(1e4))
+    res = dt.slip_for_drawbar_pull(WHEEL, SOIL, ANGLES, 5000.0, jnp.array(1e4), throw=False)
+    assert not bool(res.converged) and res.status == dt.Status.PULL_ABOVE_MAXIMUM
+    assert float(res.solution.drawbar_pull) < 1e4
 
 
 @pytest.mark.slow
 def test_unachievable_pull_is_flagged():
     peak = dt.max_drawbar_pull_slip(WHEEL, SOIL, ANGLES, 5000.0)
     res = dt.slip_for_drawbar_pull(WHEEL, SOIL, ANGLES, 5000.0,
-                                   peak.solution.drawbar_pull + 10.0)
+                                   peak.solution.drawbar_pull + 10.0, throw=False)
     assert not bool(res.converged) and int(res.status) == dt.Status.PULL_ABOVE_MAXIMUM
     assert np.isfinite(float(res.slip))
 

@@ -137,7 +137,10 @@ def test_deformed_tire_fails_rmse_gate():
     assert res.status is dt.Status.TIRE_NOT_CIRCULAR
     assert math.isnan(res.theta_f_deg) and math.isnan(res.theta_m_deg)
     assert res.rmse_px >= 0.05 * res.radius_px
-    with pytest.raises(vision.ImageError, match="RMSE"):
+    with pytest.raises(vision.ImageError, match="RMSE") as err:
+        vision.contact_angles_from_image(image, throw=True)
+    assert err.value.status is dt.Status.TIRE_NOT_CIRCULAR
+    with pytest.warns(DeprecationWarning), pytest.raises(vision.ImageError, match="RMSE"):
         vision.contact_angles_from_image(image, strict=True)
     # the gate is the paper's η: a tire squashed by 1.5 % still passes
     assert vision.contact_angles_from_image(

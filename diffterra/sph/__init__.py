@@ -1,7 +1,9 @@
-"""Virtual test rig: elasto-plastic SPH for clay (Bui et al. 2008), 2D plane strain.
+"""Virtual test rig: elasto-plastic SPH for clay (Bui et al. 2008), 2D plane strain or 3D.
 
-Scenes: `geostatic_bin`, `column_collapse`, `plate_test`, `wheel_test`; `run` advances a
-scene frame by frame (`lax.scan` inside each frame) and raises `SPHError` on blow-up.
+Scenes: `geostatic_bin`, `column_collapse`, `plate_test`, `wheel_test` (2D);
+`geostatic_bin_3d`, `wheel_test_3d` (3D, half the bin against a symmetry plane); `run`
+advances a scene frame by frame (`lax.scan` inside each frame) and raises `SPHError` on
+blow-up.
 Post-processing: `wheel_result` (steady state, rim contact stresses, contact angles),
 `rim_stress_profile` / `contact_angles_from_rim` (from particle stresses). Runs as data,
 cached on disk by their parameters: `wheel_run` (→ `WheelRun`: summary, series, snapshots,

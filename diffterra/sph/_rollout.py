@@ -85,14 +85,18 @@ def _check_flags(state, frame, steps_frame, where):
 
 
 def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = False,
-        soil: SPHSoil | None = None, keep_states: bool = False, checkpoint: bool = True):
+        soil: SPHSoil | None = None, keep_states: bool = False, checkpoint: bool = True,
+        throw: bool = True):
     """Advance `scene` by `duration` [s] in `frames` frames; returns (final state, series).
 
     `series`: dict of per-frame arrays: t [s], centre (frames, 2) [m], velocity [m/s], omega
     [rad/s], force (frames, 2) [N/m] and moment [N·m/m] on the body (per unit width) at the
     frame's last step, mean_force and mean_moment their means over the frame's steps, plus
     `states` if `keep_states` (3D: (frames, 3) vectors, the whole body's N and N·m). Raises `SPHError` naming the frame's step range and the cause
-    when a failure flag is raised. `soil` overrides the scene's (for derivatives)."""
+    when a failure flag is raised; with `throw=False` the run stops after that frame instead
+    and returns it with the frames so far (the state's `flags` hold the cause,
+    `SPHError(..., flags).statuses` reads them). `soil` overrides the scene's (for
+    derivatives)."""
     cfg = scene.cfg
     soil = scene.soil if soil is None else soil
     steps_frame, n_frames = _frame_steps(cfg, duration, frames)
@@ -103,14 +107,25 @@ def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = Fal
     frame_s = steps_frame * cfg.dt
     for k in range(n_frames):
         state = advance(_frame_start(state), soil, cfg, steps_frame, checkpoint)
-        _check_flags(state, k, steps_frame,
-                     lambda i: f"(t ≤ {float(jax.lax.stop_gradient(state.t)):.4f} s)")
+        try:
+            _check_flags(state, k, steps_frame,
+                         lambda i: f"(t ≤ {float(jax.lax.stop_gradient(state.t)):.4f} s)")
+        except SPHError:
+            if throw:
+                raise
+            failed = True
+        else:
+            failed = False
         for key, val in zip(_SERIES_KEYS, _frame_row(state, frame_s)):
             rows[key].append(val)
         if keep_states:
             states.append(state)
         if progress:
             _progress(k + 1, n_frames, t0, scene.meta["kind"])
+        if failed:
+            if progress:
+                sys.stderr.write("\n")
+            break
     series = {k: jnp.stack(v) for k, v in rows.items()}
     if keep_states:
         series["states"] = states

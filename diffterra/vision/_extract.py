@@ -22,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import warnings
 
 import cv2
 import numpy as np
@@ -34,7 +35,13 @@ __all__ = ["ExtractionSettings", "ImageAngles", "ImageError", "contact_angles_fr
 
 
 class ImageError(DiffterraError, ValueError):
-    """The input is not an image this path can read (unreadable file, wrong shape or dtype)."""
+    """The input is not an image this path can read (unreadable file, wrong shape or dtype),
+    or, with `throw=True`, no valid contact in it: `status` the `Status` (None for an
+    unreadable input)."""
+
+    def __init__(self, message, status: Status | None = None):
+        super().__init__(message)
+        self.status = status
 
 
 @dataclasses.dataclass(frozen=True)
@@ -216,7 +223,8 @@ def _angle_deg(point, centre, sign_x) -> float:
 
 
 def contact_angles_from_image(image, settings: ExtractionSettings | None = None, *,
-                              overlay: bool = False, strict: bool = False) -> ImageAngles:
+                              overlay: bool = False, throw: bool = False,
+                              strict: bool | None = None) -> ImageAngles:
     """Entry, maximum-stress and exit angles θf, θm, θr [deg] from a stress-contour image.
 
     **Arguments:**
@@ -225,7 +233,10 @@ def contact_angles_from_image(image, settings: ExtractionSettings | None = None,
       background transparent (or anything neither blue nor grey).
     - `settings`: thresholds, :class:`ExtractionSettings` (the paper's values by default).
     - `overlay`: also return an RGB image with the circle, O, A, B, C drawn (`result.overlay`).
-    - `strict`: raise `ImageError` instead of returning an invalid result.
+    - `throw`: raise `ImageError` (its message the reason, `.status` the `Status`) instead
+      of returning an invalid result (`valid=False`, `status`, `reason`), as `throw` does in
+      `diffterra.solve`. Off by default: in a run's frames an invalid one is data (the paper
+      excludes it from the means). `strict` is its former name (deprecated).
 
     **How the paper's point definitions are read (image y grows downward):**
     - Entry point A: "among the intersection points to the right of the wheel, the point with the
@@ -256,6 +267,10 @@ def contact_angles_from_image(image, settings: ExtractionSettings | None = None,
     Returns an :class:`ImageAngles`; invalid (with the reason) when there is no blue region, no
     grey disk, the circle fails the RMSE gate, the soil does not touch the rim, or no red region.
     """
+    if strict is not None:
+        warnings.warn("contact_angles_from_image(strict=) is now throw=", DeprecationWarning,
+                      stacklevel=2)
+        throw = bool(strict)
     settings = settings or ExtractionSettings()
     rgba = load_image(image)
     # OpenCV calls rather than NumPy expressions throughout: several times faster per image
@@ -268,8 +283,8 @@ def contact_angles_from_image(image, settings: ExtractionSettings | None = None,
     kernel = np.ones((3, 3), np.uint8)
 
     def invalid(status, reason, centre=(_NAN, _NAN), radius=_NAN, rmse=_NAN):
-        if strict:
-            raise ImageError(reason)
+        if throw:
+            raise ImageError(reason, status)
         return ImageAngles(_NAN, _NAN, _NAN, centre, radius, rmse, False, reason,
                            overlay=rgb.copy() if overlay else None, status=status)
 
