@@ -241,9 +241,9 @@ STEADY_KEYS = ("sinkage", "drawbar_pull", "torque", "vertical_force")
 
 #: the steady state's limits besides the sinkage rule (`steady_window`): over the averaging
 #: window, the frame-mean drawbar pull's trend at most 2 % of the load W per metre of travel
-#: (the 3D issue's figure), and over the kept snapshots the heap ahead gathering at most 5 % of the section the wheel
-#: sweeps (sinkage × width) per metre (the plane-strain wheel bulldozing the 20 % clay at
-#: 7000 N gathers 25–45 %: benchmarks/results/steady.md)
+#: (the 3D issue's figure), and over the kept snapshots the heap ahead gathering at most 5 %
+#: of the section the wheel sweeps (sinkage × width) per metre (the plane-strain wheel
+#: bulldozing the 20 % clay at 7000 N gathers 25–45 %: benchmarks/results/steady.md)
 PULL_TREND_LIMIT = 0.02
 HEAP_GROWTH_LIMIT = 0.05
 

@@ -92,11 +92,11 @@ def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = Fal
     `series`: dict of per-frame arrays: t [s], centre (frames, 2) [m], velocity [m/s], omega
     [rad/s], force (frames, 2) [N/m] and moment [N·m/m] on the body (per unit width) at the
     frame's last step, mean_force and mean_moment their means over the frame's steps, plus
-    `states` if `keep_states` (3D: (frames, 3) vectors, the whole body's N and N·m). Raises `SPHError` naming the frame's step range and the cause
-    when a failure flag is raised; with `throw=False` the run stops after that frame instead
-    and returns it with the frames so far (the state's `flags` hold the cause,
-    `SPHError(..., flags).statuses` reads them). `soil` overrides the scene's (for
-    derivatives)."""
+    `states` if `keep_states` (3D: (frames, 3) vectors, the whole body's N and N·m). Raises
+    `SPHError` naming the frame's step range and the cause when a failure flag is raised;
+    with `throw=False` the run stops after that frame instead and returns it with the frames
+    so far (the state's `flags` hold the cause, `SPHError(..., flags).statuses` reads them).
+    `soil` overrides the scene's (for derivatives)."""
     cfg = scene.cfg
     soil = scene.soil if soil is None else soil
     steps_frame, n_frames = _frame_steps(cfg, duration, frames)
