@@ -4,7 +4,7 @@
 (the tests check that it is reproducible): the dataset of the calibration notebook and of the
 tests that recover a known truth. `python -m diffterra.invert` runs by default on the SPH
 virtual-test dataset instead (`diffterra/data/default_*`, written by
-`python -m diffterra.calibrate --export-default`).
+`python scripts/export_default_dataset.py`).
 """
 
 from __future__ import annotations

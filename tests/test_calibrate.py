@@ -99,14 +99,15 @@ def test_quick_outputs_and_cache(quick):
 
 
 def test_quick_exports_the_invert_default_dataset(quick, tmp_path):
-    """`write_default_dataset` (the `--export-default` of the CLI): the wheel grid, plates and
+    """`write_default_dataset` (`scripts/export_default_dataset.py`): the wheel grid, plates and
     held-out rows as the invert CLI reads them, and a start holding every model parameter."""
     import inverse
-    from diffterra import calibrate, sph
+    from diffterra import sph
+    from diffterra.calibrate._export import write_default_dataset
     from inverse._params import PARAMETERS
 
     result, _, _, _ = quick
-    calibrate.write_default_dataset(result, str(tmp_path))
+    write_default_dataset(result, str(tmp_path))
     obs = inverse.read_observations(tmp_path / "default_observations.csv")
     np.testing.assert_allclose(obs.drawbar_pull, [r["drawbar_pull_N"] for r in result["wheel"]],
                                rtol=1e-9)
@@ -116,6 +117,7 @@ def test_quick_exports_the_invert_default_dataset(quick, tmp_path):
     meta = json.loads((tmp_path / "default_dataset.json").read_text())
     assert set(meta["start"]) == set(PARAMETERS) and "truth" not in meta
     assert meta["solver_version"] == sph.SOLVER_VERSION and "--quick" in meta["command"]
+    assert meta["command"].startswith("python scripts/export_default_dataset.py --soil ")
 
 
 def test_quick_free_set_reaches_the_fit_report_and_export(quick, tmp_path):
@@ -125,6 +127,7 @@ def test_quick_free_set_reaches_the_fit_report_and_export(quick, tmp_path):
     import dataclasses
 
     from diffterra import calibrate, presets
+    from diffterra.calibrate._export import write_default_dataset
 
     _, _, plan, cache = quick
     with pytest.raises(ValueError, match="unknown parameter 'kq'"):
@@ -141,7 +144,7 @@ def test_quick_free_set_reaches_the_fit_report_and_export(quick, tmp_path):
     report = (tmp_path / "out" / "report.md").read_text()
     assert "--free a0,a1,b0,kc,kphi,n,K`" in report
     assert "| a0 | a1 | b0 | kc | kphi | n | K | notes |" in report
-    calibrate.write_default_dataset(result, str(tmp_path / "data"))
+    write_default_dataset(result, str(tmp_path / "data"))
     meta = json.loads((tmp_path / "data" / "default_dataset.json").read_text())
     assert meta["free"] == ["a0", "a1", "b0", "kc", "kphi", "n", "K"]
 
@@ -153,15 +156,16 @@ def test_wheel_spacing_flag_reaches_the_plan_and_the_report_command(capsys):
     import dataclasses
 
     from diffterra import calibrate
+    from diffterra.calibrate._plan import _command
 
     with pytest.raises(SystemExit):
         calibrate.main(["--wheel-spacing", "0.5", "--quiet"])
     assert "--wheel-spacing: 0.5 m is outside" in capsys.readouterr().err
     plan = calibrate.plan_for("clay-w15")
-    assert "--wheel-spacing" not in calibrate._command(dataclasses.asdict(plan))
+    assert "--wheel-spacing" not in _command(dataclasses.asdict(plan))
     fine = dataclasses.asdict(dataclasses.replace(plan, wheel_spacing=0.014))
-    assert calibrate._command(fine) == "python -m diffterra.calibrate --soil clay-w15 " \
-                                       "--wheel-spacing 0.014"
+    assert _command(fine) == "python -m diffterra.calibrate --soil clay-w15 " \
+                             "--wheel-spacing 0.014"
 
 
 def test_calibrate_leaves_jax_configuration_to_the_caller():

@@ -1,0 +1,58 @@
+"""The invert CLI's embedded default dataset from a calibration (maintainers:
+`python scripts/export_default_dataset.py`)."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+
+from ._pipeline import _observations, _start
+from ._plan import _command
+
+__all__ = ["write_default_dataset"]
+
+
+def write_default_dataset(result, out_dir):
+    """The embedded default dataset of `python -m diffterra.invert` from a calibration:
+    `default_observations.csv` (the wheel grid, direct angles), `default_plates.csv` (the SPH
+    plate points the bevameter regression used), `default_heldout.csv` and
+    `default_dataset.json` (provenance, the joint fit's start and fixed values, the free
+    parameters; no truth: these are virtual measurements)."""
+    import inverse
+    from inverse._params import as_dict
+
+    from ..sph import SOLVER_VERSION
+
+    plan = result["plan"]
+    os.makedirs(out_dir, exist_ok=True)
+    inverse.write_observations(os.path.join(out_dir, "default_observations.csv"),
+                               result["_obs"]["direct"])
+    inverse.write_plates(os.path.join(out_dir, "default_plates.csv"), result["_plates"])
+    inverse.write_observations(os.path.join(out_dir, "default_heldout.csv"),
+                               _observations(result["heldout"], "direct"))
+    start = as_dict(*_start(plan["soil"], None))
+    wheel = f"{len(result['wheel'])} runs: loads {', '.join(f'{w:g}' for w in plan['loads'])} N"
+    command = ("python scripts/export_default_dataset.py"
+               + _command(plan).removeprefix("python -m diffterra.calibrate"))
+    meta = {
+        "provenance": (
+            f"SPH virtual tests (diffterra.sph, solver version {SOLVER_VERSION}, "
+            f"{time.strftime('%Y-%m-%d')}): soil {plan['soil']} (the paper's simulated 20 % "
+            "clay, see diffterra/sph/_material.py), 2D plane strain, rigid paper wheel "
+            f"r = 0.4154 m, b = 0.285 m, {wheel} × slips "
+            f"{', '.join(f'{s:g}' for s in plan['slips'])}, dx = {plan['wheel_spacing']:g} m, "
+            f"{plan['wheel_travel']:g} m of travel in {plan['wheel_frames']} frames; steady "
+            "means of sinkage, drawbar pull, torque, and the rim-contact-force angles (2 % "
+            f"threshold) averaged over the last {plan['wheel_snapshots']} frames; strip plates at "
+            f"{', '.join(f'{b:g}' for b in plan['plate_widths'])} m, dx = "
+            f"{plan['plate_spacing']:g} m. Virtual, not measured; no known truth. "
+            f"Regenerate with `{command}`."),
+        "command": command,
+        "solver_version": SOLVER_VERSION,
+        "start": start,
+        "free": plan["free"].split(","),
+    }
+    with open(os.path.join(out_dir, "default_dataset.json"), "w") as f:
+        json.dump(meta, f, indent=1)
+        f.write("\n")

@@ -1,0 +1,63 @@
+"""What a calibration runs: the `Plan` (static settings), the default and quick plans,
+and the command line that runs a plan."""
+
+from __future__ import annotations
+
+import dataclasses
+
+__all__ = ["Plan", "plan_for"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """What a calibration runs (static). Spacings [m], loads [N], slips [-], widths [m]."""
+
+    soil: str = "clay-w20"
+    wheel_spacing: float = 0.02
+    wheel_speed: float = 0.5
+    wheel_travel: float = 0.8
+    cfl: float = 0.2               # time-step safety factor of every SPH run
+    wheel_frames: int = 80         # 11.8 mm of travel per frame at the defaults
+    wheel_snapshots: int = 32      # the last 32 frames' particle states, for the angles (θm
+    #                                scatters 2–8° per frame: benchmarks/results/frames.md)
+    loads: tuple = (5000.0, 7000.0)
+    slips: tuple = (0.1, 0.2, 0.3, 0.4)
+    heldout: tuple = ((6000.0, 0.08), (5000.0, 0.25), (7000.0, 0.15), (6000.0, 0.35))
+    plate_widths: tuple = (0.1, 0.2)
+    plate_spacing: float = 0.01
+    plate_rate: float = 0.1
+    plate_max_sinkage: float = 0.05
+    image: bool = True
+    quick: bool = False
+    batch: bool | None = None      # the wheel sweep as one batched rollout (`sph.wheel_runs`;
+    #                                None: on an accelerator only)
+    free: str = "a0,a1,b0,kc,kphi,n"   # the joint fit's free parameters (`inverse.fit`)
+
+    def wheel_settings(self, **change) -> dict:
+        """The keyword arguments of `sph.wheel_run` / `sph.wheel_runs` for this plan's wheel
+        runs (spacing, speed, travel, cfl, frames, snapshots), with `change` applied: the one
+        place the benchmarks and tests take them from, so that they share the run cache."""
+        kw = dict(spacing=self.wheel_spacing, speed=self.wheel_speed, travel=self.wheel_travel,
+                  cfl=self.cfl, frames=self.wheel_frames, snapshots=self.wheel_snapshots)
+        kw.update(change)
+        return kw
+
+
+def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True) -> Plan:
+    """The default plan, or the coarse `quick` one (dx 40 mm wheels, 20 mm plates, 0.3 m of
+    travel, CFL 0.3, two held-out runs): about 2.5 minutes on 2 cores, for CI."""
+    if not quick:
+        return Plan(soil=soil, image=image)
+    return Plan(soil=soil, wheel_spacing=0.04, wheel_speed=0.5, wheel_travel=0.3, cfl=0.3,
+                wheel_frames=20, wheel_snapshots=5, heldout=((6000.0, 0.08), (6000.0, 0.25)),
+                plate_spacing=0.02, plate_max_sinkage=0.04, image=image, quick=True)
+
+
+def _command(plan: dict) -> str:
+    """The command line that runs `plan` (a `Plan` as a dict)."""
+    return (f"python -m diffterra.calibrate --soil {plan['soil']}"
+            + (" --quick" if plan["quick"] else "")
+            + (f" --wheel-spacing {plan['wheel_spacing']:g}"
+               if plan["wheel_spacing"] != plan_for(plan["soil"], quick=plan["quick"]).wheel_spacing
+               else "")
+            + (f" --free {plan['free']}" if plan["free"] != Plan.free else ""))
