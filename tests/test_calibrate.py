@@ -31,7 +31,7 @@ def test_quick_observations_are_physically_consistent(quick):
     with slip; the drawbar pull grows from the lowest to the highest slip; the vertical force
     balances the load within 10 % (coarse dx = 40 mm, short travel)."""
     result, _, plan, _ = quick
-    rows = result["wheel"]
+    rows = result.wheel
     for slip in plan.slips:
         z = {r["load_N"]: r["sinkage_m"] for r in rows if r["slip"] == slip}
         assert z[7000.0] > z[5000.0], (slip, z)
@@ -53,7 +53,7 @@ def test_quick_fits_inside_wong_reece_ranges_and_joint_not_worse(quick):
     (b0 < 0). The joint fit's held-out drawbar-pull error is no larger than the linear
     fit's."""
     result, _, _, _ = quick
-    for angles, by in result["fits"].items():
+    for angles, by in result.fits.items():
         p = by["joint"]["params"]
         gaps = {"a0": p["a0"], "a1": p["a1"], "a0 + a1": 1 - p["a0"] - p["a1"],
                 "b0": 1 - abs(p["b0"]), "n": p["n"]}
@@ -63,17 +63,17 @@ def test_quick_fits_inside_wong_reece_ranges_and_joint_not_worse(quick):
                 assert f"{name} sits on the edge" in warned, (angles, name, p, warned)
         lin = by["linear"]["params"]
         assert 0 < lin["a0"] < 1 and -1 < lin["b0"] < 0, (angles, lin)
-    s = result["summary"]
-    for angles in result["fits"]:
+    s = result.summary
+    for angles in result.fits:
         joint, linear = s[f"joint/{angles}"], s[f"linear/{angles}"]
         assert math.isfinite(joint["drawbar_pull_N"])
         # a linear-fit set without a solution at a held-out point counts as worse
         if math.isfinite(linear["drawbar_pull_N"]):
             assert joint["drawbar_pull_N"] <= linear["drawbar_pull_N"], s
         # in-sample: the joint fit minimises the pull residuals, the linear fit never sees them
-        fit = result["fit_summary"]
-        assert len(result["fit_errors"][f"joint/{angles}"]["drawbar_pull_N"]) == len(
-            result["wheel"])
+        fit = result.fit_summary
+        assert len(result.fit_errors[f"joint/{angles}"]["drawbar_pull_N"]) == len(
+            result.wheel)
         assert fit[f"joint/{angles}"]["drawbar_pull_N"] <= fit[f"linear/{angles}"][
             "drawbar_pull_N"], fit
 
@@ -89,13 +89,13 @@ def test_quick_outputs_and_cache(quick):
                  "heldout.csv", "traction_slip.png", "angles.png", "errors.png"):
         assert (out / name).exists(), name
     obs = inverse.read_observations(out / "observations_direct.csv")
-    np.testing.assert_allclose(obs.sinkage, [r["sinkage_m"] for r in result["wheel"]],
+    np.testing.assert_allclose(obs.sinkage, [r["sinkage_m"] for r in result.wheel],
                                rtol=1e-9)
     res = json.loads((out / "results.json").read_text())
-    assert set(res["summary"]) == set(result["summary"])
+    assert set(res["summary"]) == set(result.summary)
     again = calibrate.calibrate(plan, cache_dir=str(cache), progress=False)
-    assert all(r["cached"] for r in again["wheel"] + again["heldout"])
-    assert [r["sinkage_m"] for r in again["wheel"]] == [r["sinkage_m"] for r in result["wheel"]]
+    assert all(r["cached"] for r in again.wheel + again.heldout)
+    assert [r["sinkage_m"] for r in again.wheel] == [r["sinkage_m"] for r in result.wheel]
 
 
 def test_quick_exports_the_invert_default_dataset(quick, tmp_path):
@@ -109,11 +109,11 @@ def test_quick_exports_the_invert_default_dataset(quick, tmp_path):
     result, _, _, _ = quick
     write_default_dataset(result, str(tmp_path))
     obs = inverse.read_observations(tmp_path / "default_observations.csv")
-    np.testing.assert_allclose(obs.drawbar_pull, [r["drawbar_pull_N"] for r in result["wheel"]],
+    np.testing.assert_allclose(obs.drawbar_pull, [r["drawbar_pull_N"] for r in result.wheel],
                                rtol=1e-9)
     held = inverse.read_observations(tmp_path / "default_heldout.csv")
-    assert len(held) == len(result["heldout"])
-    assert len(inverse.read_plates(tmp_path / "default_plates.csv")) == len(result["_plates"])
+    assert len(held) == len(result.heldout)
+    assert len(inverse.read_plates(tmp_path / "default_plates.csv")) == len(result.plates)
     meta = json.loads((tmp_path / "default_dataset.json").read_text())
     assert set(meta["start"]) == set(PARAMETERS) and "truth" not in meta
     assert meta["solver_version"] == sph.SOLVER_VERSION and "--quick" in meta["command"]
@@ -135,9 +135,9 @@ def test_quick_free_set_reaches_the_fit_report_and_export(quick, tmp_path):
                             progress=False)
     result = calibrate.calibrate(dataclasses.replace(plan, free="K,a0,a1,b0,kc,kphi,n"),
                                  cache_dir=str(cache), progress=False)
-    assert all(r["cached"] for r in result["wheel"] + result["heldout"])
+    assert all(r["cached"] for r in result.wheel + result.heldout)
     k_paper = presets.soil("clay-w20").K
-    for angles, by in result["fits"].items():
+    for angles, by in result.fits.items():
         k = by["joint"]["params"]["K"]
         assert math.isfinite(k) and abs(k / k_paper - 1) > 1e-3, (angles, k, k_paper)
     calibrate.write_outputs(result, str(tmp_path / "out"))

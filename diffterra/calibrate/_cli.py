@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     write_outputs(result, args.out)
     print(f"wrote {os.path.join(args.out, 'report.md')} ({time.perf_counter() - t0:.0f} s)")
     for where, key in (("held-out", "summary"), ("in-sample", "fit_summary")):
-        for k, v in result[key].items():
+        for k, v in getattr(result, key).items():
             print(f"  {where} mean relative error, {k:16s}: drawbar pull "
                   f"{100 * v['drawbar_pull_N']:.1f} %, torque {100 * v['torque_Nm']:.1f} %, "
                   f"sinkage {100 * v['sinkage_m']:.1f} % (|ΔDP|/W "

@@ -24,15 +24,15 @@ def write_default_dataset(result, out_dir):
 
     from ..sph import SOLVER_VERSION
 
-    plan = result["plan"]
+    plan = result.plan
     os.makedirs(out_dir, exist_ok=True)
     inverse.write_observations(os.path.join(out_dir, "default_observations.csv"),
-                               result["_obs"]["direct"])
-    inverse.write_plates(os.path.join(out_dir, "default_plates.csv"), result["_plates"])
+                               result.observations["direct"])
+    inverse.write_plates(os.path.join(out_dir, "default_plates.csv"), result.plates)
     inverse.write_observations(os.path.join(out_dir, "default_heldout.csv"),
-                               _observations(result["heldout"], "direct"))
+                               _observations(result.heldout, "direct"))
     start = as_dict(*_start(plan["soil"], None))
-    wheel = f"{len(result['wheel'])} runs: loads {', '.join(f'{w:g}' for w in plan['loads'])} N"
+    wheel = f"{len(result.wheel)} runs: loads {', '.join(f'{w:g}' for w in plan['loads'])} N"
     command = ("python scripts/export_default_dataset.py"
                + _command(plan).removeprefix("python -m diffterra.calibrate"))
     meta = {

@@ -12,7 +12,65 @@ import numpy as np
 
 from ._plan import Plan
 
-__all__ = ["calibrate"]
+__all__ = ["Calibration", "calibrate"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Calibration:
+    """A finished calibration (SI units; angles in degrees in the rows, as in the CSV files).
+
+    - `plan`: the `Plan` as a dict; `lab`: the soil's lab and Drucker–Prager parameters;
+      `bevameter`: the plate runs and Bekker's regression (kc, kφ, n);
+    - `wheel`, `heldout`: one row per single-wheel run (steady means, angles direct and from
+      the images, run provenance), the fitted grid and the held-out conditions;
+    - `fits`: {angles ("direct", "image"): {method ("linear", "joint"): parameters, standard
+      errors, ...}}; `models`: the same fits' `inverse` models; `predictions`, `errors`: the
+      models at the held-out runs and their relative errors, keyed "method/angles";
+      `summary`: the mean errors; `fit_errors`, `fit_summary`: the same at the fitted grid;
+    - `image_vs_direct`: the image path's mean |image − direct| angles [deg] and frames
+      rejected (None without the image path); `timing_s`: wall time per stage [s];
+    - `observations` ({"direct", "image"} → `inverse.Observations`), `plates`
+      (`inverse.PlateCurves`): the fits' inputs.
+
+    `to_dict()` is the JSON record (`results.json`)."""
+
+    plan: dict
+    lab: dict
+    bevameter: dict
+    wheel: list
+    heldout: list
+    fits: dict
+    predictions: dict
+    errors: dict
+    summary: dict
+    fit_errors: dict
+    fit_summary: dict
+    image_vs_direct: dict | None
+    timing_s: dict
+    observations: dict
+    plates: object
+    models: dict
+
+    def to_dict(self) -> dict:
+        """The JSON-ready record: every field but `observations`, `plates` and `models`
+        (written as CSV beside it), non-finite numbers as None."""
+        skip = ("observations", "plates", "models")
+        return _jsonable({f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                          if f.name not in skip})
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        return None if not math.isfinite(float(x)) else float(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
 
 
 def _table_name(soil_name):
@@ -248,9 +306,10 @@ def _progress(total):
     return bar
 
 
-def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True) -> dict:
-    """Run the pipeline; returns a JSON-ready dict (stages, fits, held-out errors, timings)
-    plus the `Observations` / `PlateCurves` under the keys "_obs" and "_plates".
+def calibrate(plan: Plan, *, cache_dir: str | None = None,
+              progress: bool = True) -> Calibration:
+    """Run the pipeline; returns a `Calibration` (stages, fits, held-out errors, timings, the
+    observations, plate curves and fitted models).
 
     Computes in float64 and, like the rest of the library, leaves JAX's configuration to
     the caller: enable `jax_enable_x64` first (the CLI does); raises RuntimeError otherwise."""
@@ -319,12 +378,10 @@ def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True
     def clean(f):
         return {k: v for k, v in f.items() if k != "model"}
 
-    return {"plan": dataclasses.asdict(plan), "lab": lab, "bevameter": bev, "wheel": rows,
-            "heldout": heldout,
-            "fits": {a: {m: clean(f) for m, f in by.items()} for a, by in fits.items()},
-            "predictions": predictions, "errors": errors,
-            "summary": _means(errors), "fit_errors": fit_errors,
-            "fit_summary": _means(fit_errors),
-            "image_vs_direct": angle_error, "timing_s": timing, "_obs": obs,
-            "_plates": plates, "_models": {a: {m: f["model"] for m, f in by.items()}
-                                           for a, by in fits.items()}}
+    return Calibration(
+        plan=dataclasses.asdict(plan), lab=lab, bevameter=bev, wheel=rows, heldout=heldout,
+        fits={a: {m: clean(f) for m, f in by.items()} for a, by in fits.items()},
+        predictions=predictions, errors=errors, summary=_means(errors), fit_errors=fit_errors,
+        fit_summary=_means(fit_errors), image_vs_direct=angle_error, timing_s=timing,
+        observations=obs, plates=plates,
+        models={a: {m: f["model"] for m, f in by.items()} for a, by in fits.items()})

@@ -17,20 +17,6 @@ from ._plan import _command
 __all__ = ["write_outputs"]
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items() if not str(k).startswith("_")}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        return None if not math.isfinite(float(x)) else float(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
-
-
 def _fmt(x, digits=3):
     return "n/a" if x is None or not math.isfinite(float(x)) else f"{float(x):.{digits}g}"
 
@@ -52,8 +38,8 @@ def _plots(result, out_dir):
 
     from ..presets import PAPER_WHEEL
 
-    rows, held = result["wheel"], result["heldout"]
-    models = result["_models"]
+    rows, held = result.wheel, result.heldout
+    models = result.models
     slips = np.linspace(0.05, 0.45, 41)
     files = []
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
@@ -92,7 +78,7 @@ def _plots(result, out_dir):
     for ax, a in zip(axes, "fmr"):
         ax.plot([r["slip"] for r in rows], [r[f"theta_{a}_deg"] for r in rows], "o",
                 label="direct")
-        if result["plan"]["image"]:
+        if result.plan["image"]:
             ax.plot([r["slip"] for r in rows], [r[f"image_theta_{a}_deg"] for r in rows], "x",
                     label="image path")
         ax.set_xlabel("slip [-]")
@@ -106,11 +92,11 @@ def _plots(result, out_dir):
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    keys = list(result["errors"])
+    keys = list(result.errors)
     x = np.arange(len(keys))
     for i, (q, label) in enumerate((("drawbar_pull_N", "drawbar pull"), ("torque_Nm", "torque"),
                                     ("sinkage_m", "sinkage"))):
-        vals = [100 * np.nanmean(result["errors"][k][q]) for k in keys]
+        vals = [100 * np.nanmean(result.errors[k][q]) for k in keys]
         ax.bar(x + (i - 1) * 0.25, vals, 0.25, label=label)
     ax.set_xticks(x, keys, rotation=15)
     ax.set_ylabel("mean relative error at held-out conditions [%]")
@@ -124,7 +110,7 @@ def _plots(result, out_dir):
 
 
 def _report(result, plots):
-    plan, bev = result["plan"], result["bevameter"]
+    plan, bev = result.plan, result.bevameter
     cols = ["a0", "a1", "b0", "kc", "kphi", "n"]
     cols += [k for k in plan["free"].split(",") if k not in cols]
     lines = [f"# Virtual calibration: {plan['soil']}{' (quick)' if plan['quick'] else ''}", "",
@@ -134,15 +120,15 @@ def _report(result, plots):
              "Lab (paper Table 3): c = {lab_c_Pa:.4g} Pa, φ = {lab_phi_deg:.3g}°. The SPH soil's "
              "c, φ below are the plane-strain (Lode angle 0) strength of the paper's simulated "
              "Abaqus cone (Table 2, eqs. 21–23), or the lab values for a `-lab` soil "
-             "(`diffterra/sph/_material.py`).".format(**result["lab"])
+             "(`diffterra/sph/_material.py`).".format(**result.lab)
              + (" Compaction cap (assumed, not the paper's soil): p_c0 = {cap_pressure_Pa:.4g} "
-                "Pa, λ* = {compression_index:.3g}.".format(**result["lab"])
-                if result["lab"].get("cap_pressure_Pa", 0) > 0 else ""), "",
+                "Pa, λ* = {compression_index:.3g}.".format(**result.lab)
+                if result.lab.get("cap_pressure_Pa", 0) > 0 else ""), "",
              "| E [Pa] | ν | ρ [kg/m³] | c [Pa] | φ [deg] |", "|---:|---:|---:|---:|---:|",
              "| {E_Pa:.4g} | {poisson:.3g} | {density_kg_m3:.4g} | {c_Pa:.4g} | {phi_deg:.3g} |"
-             .format(**result["lab"]), "",
-             f"Plane-strain DP (solver, ψ = 0): {result['lab']['plane_strain_dp']}; Abaqus form "
-             f"(paper Table 2): {result['lab']['abaqus_dp']}.", "",
+             .format(**result.lab), "",
+             f"Plane-strain DP (solver, ψ = 0): {result.lab['plane_strain_dp']}; Abaqus form "
+             f"(paper Table 2): {result.lab['abaqus_dp']}.", "",
              "## 2. Virtual bevameter (SPH strip plates)", "",
              "| plate width [m] | particles | k [Pa/mⁿ] | n | R² (log–log) | wall [s] |",
              "|---:|---:|---:|---:|---:|---:|"]
@@ -156,25 +142,25 @@ def _report(result, plots):
               "| load [N] | slip | sinkage [mm] | drawbar pull [N] | torque [N·m] | Fz [N] | "
               "θf / θm / θr direct | θf / θm / θr image | steady | end wall moved [mm] |",
               "|---:|---:|---:|---:|---:|---:|---|---|---|---:|"]
-    for r in result["wheel"] + result["heldout"]:
+    for r in result.wheel + result.heldout:
         img = " / ".join(_fmt(r.get(f"image_theta_{a}_deg"), 3) for a in "fmr") \
             if "image_theta_f_deg" in r else "—"
-        held = " (held out)" if r in result["heldout"] else ""
+        held = " (held out)" if r in result.heldout else ""
         lines.append(f"| {r['load_N']:.0f}{held} | {r['slip']:g} | {1e3 * r['sinkage_m']:.1f} "
                      f"| {r['drawbar_pull_N']:.0f} | {r['torque_Nm']:.0f} | "
                      f"{r['vertical_force_N']:.0f} | "
                      + " / ".join(_fmt(r[f"theta_{a}_deg"], 3) for a in "fmr")
                      + f" | {img} | {'yes' if r['steady'] else 'no'} | "
                      f"{1e3 * r['end_wall_displacement_m']:.1f} |")
-    if result["image_vs_direct"]:
-        e = result["image_vs_direct"]
+    if result.image_vs_direct:
+        e = result.image_vs_direct
         lines += ["", f"Image path against direct extraction (mean |Δ| over the runs): θf "
                   f"{e['theta_f_deg']:.2f}°, θm {e['theta_m_deg']:.2f}°, θr "
                   f"{e['theta_r_deg']:.2f}°; frames rejected {e['frames_rejected']}/"
                   f"{e['frames']}. θm against its direct counterpart in the field the image "
                   f"shows (centroid of the top 1/12 of the soil's radial stress at the rim): "
                   f"{e['theta_m_deg_vs_field']:.2f}°. A run mean over "
-                  f"{result['plan']['wheel_snapshots']} frames; θm and θr scatter 2–8° from "
+                  f"{result.plan['wheel_snapshots']} frames; θm and θr scatter 2–8° from "
                   "frame to frame in both paths (benchmarks/results/frames.md: the gaps against "
                   "the number of frames averaged)."]
     lines += ["", "End wall moved: the largest displacement of the soil within r/2 of the bin's "
@@ -187,7 +173,7 @@ def _report(result, plots):
                   if p not in plan["free"].split(",")) + ".", "",
               "| angles | method | " + " | ".join(cols) + " | notes |",
               "|---|---|" + "---:|" * len(cols) + "---|"]
-    for angles, by in result["fits"].items():
+    for angles, by in result.fits.items():
         for method, f in by.items():
             p = f["params"]
             se = f.get("stderr", {})
@@ -197,7 +183,7 @@ def _report(result, plots):
                          + f" | {note} |")
     lines += ["", "## 5. Held-out prediction (Bekker–Wong with each parameter set vs fresh SPH "
               "runs)", "", "Mean relative error |model − SPH| / |SPH| over "
-              + ", ".join(f"{r['load_N']:.0f} N / s = {r['slip']:g}" for r in result["heldout"])
+              + ", ".join(f"{r['load_N']:.0f} N / s = {r['slip']:g}" for r in result.heldout)
               + "; in-sample: the same parameter set at the fitted grid (the runs of section 3 "
               "without the held-out ones), the floor the held-out error cannot beat unless "
               "the model form fits the SPH wheel. |ΔDP| / W: the drawbar-pull error over the "
@@ -208,12 +194,12 @@ def _report(result, plots):
               "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     pct = lambda v: "n/a" if not math.isfinite(v) else f"{100 * v:.1f} %"  # noqa: E731
     quantities = ("drawbar_pull_N", "torque_Nm", "sinkage_m", "drawbar_pull_per_load")
-    for k, s in result["summary"].items():
-        fit = result.get("fit_summary", {}).get(k, {})
+    for k, s in result.summary.items():
+        fit = result.fit_summary.get(k, {})
         lines.append(f"| {k} | " + " | ".join(pct(s[q]) for q in quantities) + " | "
                      + " | ".join(pct(fit.get(q, math.nan)) for q in quantities) + " |")
     lines += ["", "## Timing [s]", "", "| stage | wall |", "|---|---:|"]
-    lines += [f"| {k} | {v:.1f} |" for k, v in result["timing_s"].items()]
+    lines += [f"| {k} | {v:.1f} |" for k, v in result.timing_s.items()]
     lines += ["", "(The stage rows are this call's wall time, where cached SPH runs only load; "
               "sph_compute_* are the SPH runs' own wall times, summed; per run in "
               "results.json.)", ""]
@@ -226,13 +212,13 @@ def write_outputs(result, out_dir):
     import inverse
 
     os.makedirs(out_dir, exist_ok=True)
-    for angles, obs in result["_obs"].items():
+    for angles, obs in result.observations.items():
         inverse.write_observations(os.path.join(out_dir, f"observations_{angles}.csv"), obs)
-    inverse.write_plates(os.path.join(out_dir, "plates.csv"), result["_plates"])
-    held = _observations(result["heldout"], "direct")
+    inverse.write_plates(os.path.join(out_dir, "plates.csv"), result.plates)
+    held = _observations(result.heldout, "direct")
     inverse.write_observations(os.path.join(out_dir, "heldout.csv"), held)
     plots = _plots(result, out_dir)
     with open(os.path.join(out_dir, "results.json"), "w") as f:
-        json.dump(_jsonable(result), f, indent=1)
+        json.dump(result.to_dict(), f, indent=1)
     with open(os.path.join(out_dir, "report.md"), "w") as f:
         f.write(_report(result, plots))
