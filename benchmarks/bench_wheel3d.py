@@ -3,8 +3,8 @@ the symmetry plane at the wheel's mid-plane) against the paper and the 2D rig: s
 and its parts, sinkage, rut depth on the mid-plane, side-berm height, drawbar pull, torque,
 vertical force, contact angles, wall time. Runs load from the cache when they are there.
 
-    python benchmarks/bench_wheel3d.py [--conditions clay-w20:7000:0.4,...] [--travel 0.6]
-        [--float32] [--cache DIR] [--out benchmarks/results/wheel3d.md]
+    python benchmarks/bench_wheel3d.py [--conditions clay-w20:7000:0.4,...|paper] [--travel 0.6]
+        [--float32] [--cache DIR] [--out benchmarks/results/wheel3d.md] [--resume]
 
 Writes the markdown report and, beside it, a CSV of the summaries with their provenance
 (`wheel3d.csv`: solver version, settings, wall time), small enough to commit.
@@ -75,13 +75,23 @@ def main(argv=None):
                     help="the 3D cone's Kt instead of the preset's (1: circular cone)")
     ap.add_argument("--cache", default=sph.default_cache_dir(), help="run cache directory")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "wheel3d.md"))
+    ap.add_argument("--resume", action="store_true",
+                    help="keep the rows of the CSV beside --out that have these settings and "
+                         "this solver version, and run only the other conditions (a grid "
+                         "goes on from its committed summaries on a fresh machine)")
     args = ap.parse_args(argv)
     conditions = parse_conditions(PAPER_GRID if args.conditions == "paper" else args.conditions)
+    done = _resumable(args) if args.resume else {}
     rows = []
     for i, (soil, load, slip) in enumerate(conditions):
         material = sph.SPH_SOILS[soil]
         if args.flow_stress_ratio is not None:   # a custom soil (its own cache key)
             material = material.replace(flow_stress_ratio=args.flow_stress_ratio)
+        key = (f"{soil} (Kt {float(material.flow_stress_ratio):g})", load, slip)
+        if key in done:
+            rows.append(done[key])
+            print(f"[{i + 1}/{len(conditions)}] {key}: kept from the CSV", flush=True)
+            continue
         run = sph.wheel_run(soil if args.flow_stress_ratio is None else material, load=load,
                             slip=slip, spacing=args.spacing, speed=args.speed,
                             breadth=args.breadth, depth=args.depth,
@@ -89,19 +99,47 @@ def main(argv=None):
                             travel=args.travel, float32=args.float32, dim=3,
                             cache_dir=args.cache, progress=True)
         s = run.summary
-        row = dict(soil=f"{soil} (Kt {float(material.flow_stress_ratio):g})", load_N=load,
-                   slip=slip, spacing_m=args.spacing, speed_m_s=args.speed,
-                   breadth_m=0.57 if args.breadth is None else args.breadth,
-                   depth_m=0.3 if args.depth is None else args.depth,
-                   side_walls=args.side_walls,
-                   travel_m=args.travel, float32=args.float32,
-                   solver_version=sph.SOLVER_VERSION)
+        row = dict(soil=key[0], load_N=load, slip=slip, **_settings(args))
         row.update({k: s.get(k, math.nan) for k in COLUMNS if k not in row})
         rows.append(row)
         print(f"[{i + 1}/{len(conditions)}]", {k: row[k] for k in (
             "soil", "load_N", "slip", "steady", "sinkage_m", "rut_depth_m", "drawbar_pull_N",
             "wall_s")}, flush=True)
         _write(args, rows)   # after every run: a long grid stopped part way keeps what it has
+
+
+def _settings(args) -> dict:
+    """The CSV columns that say how a row was run (a resumed row must match them)."""
+    return dict(spacing_m=args.spacing, speed_m_s=args.speed,
+                breadth_m=0.57 if args.breadth is None else args.breadth,
+                depth_m=0.3 if args.depth is None else args.depth, side_walls=args.side_walls,
+                travel_m=args.travel, float32=args.float32, solver_version=sph.SOLVER_VERSION)
+
+
+def _parse(value: str):
+    if value in ("True", "False"):
+        return value == "True"
+    try:
+        number = float(value)
+    except ValueError:
+        return value
+    return int(number) if number.is_integer() and "." not in value and "e" not in value \
+        else number
+
+
+def _resumable(args) -> dict:
+    """{(soil label, load, slip): row} of the CSV beside `args.out` run with these settings."""
+    path = os.path.splitext(args.out)[0] + ".csv"
+    if not os.path.exists(path):
+        return {}
+    want = _settings(args)
+    out = {}
+    with open(path, newline="") as f:
+        for raw in csv.DictReader(f):
+            row = {k: _parse(v) for k, v in raw.items() if k in COLUMNS}
+            if all(row.get(k) == v for k, v in want.items()):
+                out[(row["soil"], float(row["load_N"]), float(row["slip"]))] = row
+    return out
 
 
 def _write(args, rows):
