@@ -46,7 +46,7 @@ COLUMNS = ("soil", "load_N", "slip", "steady", "steady_sinkage", "pull_trend_W_p
            "torque_Nm", "vertical_force_N", "theta_f_deg", "theta_m_deg", "theta_r_deg",
            "particles", "wall_particles", "steps", "wall_s", "spacing_m", "travel_m",
            "float32", "speed_m_s", "breadth_m", "depth_m", "side_walls", "solver_version",
-           "pull_trend_se_W_per_m", "steady_from_s")
+           "pull_trend_se_W_per_m", "steady_from_s", "snapshots")
 
 #: `--conditions paper`: the paper's 16 conditions (section 3: slips 0.1–0.4 × 5000 / 7000 N ×
 #: the 15 % and 20 % clays), the 20 % clay at 7000 N first (the paper's rut and angle figures)
@@ -73,6 +73,8 @@ def main(argv=None):
                     help="the bin's side walls: rough dummy particles or free slip")
     ap.add_argument("--flow-stress-ratio", type=float, default=None,
                     help="the 3D cone's Kt instead of the preset's (1: circular cone)")
+    ap.add_argument("--snapshots", type=int, default=8,
+                    help="particle states kept of the last frames (angles, rut, heap growth)")
     ap.add_argument("--cache", default=sph.default_cache_dir(), help="run cache directory")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "wheel3d.md"))
     ap.add_argument("--resume", action="store_true",
@@ -97,7 +99,7 @@ def main(argv=None):
                             breadth=args.breadth, depth=args.depth,
                             side_walls=sph.SideWalls(args.side_walls),
                             travel=args.travel, float32=args.float32, dim=3,
-                            cache_dir=args.cache, progress=True)
+                            snapshots=args.snapshots, cache_dir=args.cache, progress=True)
         s = run.summary
         row = dict(soil=key[0], load_N=load, slip=slip, **_settings(args))
         row.update({k: s.get(k, math.nan) for k in COLUMNS if k not in row})
@@ -113,7 +115,8 @@ def _settings(args) -> dict:
     return dict(spacing_m=args.spacing, speed_m_s=args.speed,
                 breadth_m=0.57 if args.breadth is None else args.breadth,
                 depth_m=0.3 if args.depth is None else args.depth, side_walls=args.side_walls,
-                travel_m=args.travel, float32=args.float32, solver_version=sph.SOLVER_VERSION)
+                travel_m=args.travel, float32=args.float32, solver_version=sph.SOLVER_VERSION,
+                snapshots=args.snapshots)
 
 
 def _parse(value: str):
@@ -137,6 +140,7 @@ def _resumable(args) -> dict:
     with open(path, newline="") as f:
         for raw in csv.DictReader(f):
             row = {k: _parse(v) for k, v in raw.items() if k in COLUMNS}
+            row.setdefault("snapshots", 8)   # rows written before the column existed
             if all(row.get(k) == v for k, v in want.items()):
                 out[(row["soil"], float(row["load_N"]), float(row["slip"]))] = row
     return out
@@ -162,6 +166,7 @@ def _write(args, rows):
            + (f" --breadth {args.breadth:g}" if args.breadth is not None else "")
            + (f" --depth {args.depth:g}" if args.depth is not None else "")
            + (f" --side-walls {args.side_walls}" if args.side_walls != "dummy" else "")
+           + (f" --snapshots {args.snapshots}" if args.snapshots != 8 else "")
            + f" --out {args.out}")
     breadth_mm = 570 if args.breadth is None else round(1e3 * args.breadth)
     depth_mm = 300 if args.depth is None else round(1e3 * args.depth)
