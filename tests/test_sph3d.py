@@ -412,6 +412,39 @@ def test_pull_trend_standard_error_is_the_least_squares_one():
     assert line["pull_trend_se_W_per_m"] < 1e-9
 
 
+def test_wheel_run_fits_the_pull_trend_over_the_averaging_window():
+    """`WheelRun.steadiness`: the pull trend is fitted over the frames the steady means
+    average (from `steady_from_s` on), not over the whole run nor only the kept snapshots: a
+    pull that falls through the spin-up and then holds at 400 N ± a ripple has no trend over
+    the window, though the whole run's is steep and the last 3 snapshots' is the ripple's.
+    Synthetic 2D run: flat soil, no heap."""
+    load, radius, width, dx = 7000.0, 0.4154, 0.285, 0.02
+    t = np.linspace(0.0, 2.0, 41)
+    x = 0.5 + 0.5 * np.maximum(t - 0.3, 0.0)
+    settle = t < 0.8
+    pull = np.where(settle, 2000.0 - 2000.0 * t, 400.0 + 30.0 * np.sin(40.0 * t))
+    grid = np.stack(np.meshgrid(np.arange(0.0, 3.0, dx), np.arange(0.0, 0.3, dx)),
+                    -1).reshape(-1, 2) + 0.5 * dx
+    snaps = [{"positions": grid, "stress": np.zeros((len(grid), 4)),
+              "contact_force": np.zeros((len(grid), 2)),
+              "wheel_centre": np.array([xc, 0.3 + radius - 0.05]), "t": tc}
+             for tc, xc in zip(t[-3:], x[-3:])]
+    series = {"t": t, "x": x, "sinkage": np.full_like(t, 0.05), "drawbar_pull": pull,
+              "vertical_force": np.full_like(t, load), "torque": np.full_like(t, 900.0),
+              "omega": np.ones_like(t)}
+    params = {"load": load, "width": width, "depth": 0.3, "dim": 2, "ramp": 0.15}
+    summary = {"sinkage_m": 0.05, "steady_from_s": float(t[16])}
+    run = sph.WheelRun(summary, series, snaps, params, radius, dx)
+    res = run.steadiness(True)
+    window = slice(16, None)
+    want = np.polyfit(x[window], pull[window], 1)[0] / load
+    assert res["pull_trend_W_per_m"] == pytest.approx(want, rel=1e-9)
+    assert abs(res["pull_trend_W_per_m"]) < 0.02 and res["steady"]
+    assert abs(np.polyfit(x, pull, 1)[0] / load) > 0.1                       # the whole run
+    assert abs(np.polyfit(x[-3:], pull[-3:], 1)[0] / load) > 0.02            # the snapshots
+    assert res["heap_growth_ratio"] == pytest.approx(0.0, abs=1e-12)
+
+
 @pytest.mark.slow  # ~2 min on 2 cores: 3D, 5 rollouts of ~1300 steps (one in forward mode)
 @pytest.mark.xfail(strict=True, raises=AssertionError,
                    reason="measured 2026-12-17: d sinkage / dc by jvp +1.2e-3 m/Pa against "
