@@ -183,3 +183,27 @@ def test_calibrate_leaves_jax_configuration_to_the_caller():
     assert out.returncode == 0, out.stderr
     assert "refused: calibrate() computes in float64" in out.stdout
     assert "x64 False" in out.stdout
+
+
+def test_3d_plan_reaches_the_wheel_runs_and_the_command(capsys):
+    """`plan_for(dim=3)` / `--dim 3`: its wheel settings are keywords `sph.wheel_runs` takes
+    (a misspelt one would fail after the plates), they ask for 3D in float32, the command
+    line says `--dim 3`, and the quick plan refuses 3D before any run."""
+    import dataclasses
+    import inspect
+
+    from diffterra import calibrate, sph
+    from diffterra.calibrate._plan import _command
+
+    plan = calibrate.plan_for("clay-w20", dim=3)
+    kw = plan.wheel_settings()
+    assert set(kw) <= set(inspect.signature(sph.wheel_runs).parameters)
+    assert kw["dim"] == 3 and kw["float32"] is True
+    assert "dim" not in calibrate.plan_for("clay-w20").wheel_settings()
+    assert _command(dataclasses.asdict(plan)) == "python -m diffterra.calibrate --soil " \
+                                                 "clay-w20 --dim 3"
+    with pytest.raises(ValueError, match="quick plan is 2D"):
+        calibrate.plan_for("clay-w20", quick=True, dim=3)
+    with pytest.raises(SystemExit):
+        calibrate.main(["--quick", "--dim", "3", "--quiet"])
+    assert "leave out --dim 3" in capsys.readouterr().err

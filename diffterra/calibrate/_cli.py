@@ -37,6 +37,10 @@ def main(argv=None) -> int:
                          "converged within 1 %% in sinkage on the 15 %% clay, where 0.02 reads "
                          "it 7-8 %% low, at 2.6-3x the run time: benchmarks/results/"
                          "resolution*.md)")
+    ap.add_argument("--dim", type=int, choices=(2, 3), default=2,
+                    help="the wheel runs in 2D plane strain or in 3D (half the paper's bin "
+                         "against a symmetry plane, dx 30 mm, float32, 0.222 m/s: about 15 "
+                         "minutes a run on 2 cores)")
     ap.add_argument("--out", default="calibration", help="output directory (report.md, ...)")
     ap.add_argument("--cache", help="SPH run cache (default: diffterra.sph.default_cache_dir())")
     ap.add_argument("--no-image", action="store_true", help="skip the image path")
@@ -58,7 +62,10 @@ def main(argv=None) -> int:
         ap.error(f"--free: {err}")
     if args.wheel_spacing is not None and not 0.002 <= args.wheel_spacing <= 0.1:
         ap.error(f"--wheel-spacing: {args.wheel_spacing} m is outside 0.002–0.1 m")
-    plan = dataclasses.replace(plan_for(args.soil, quick=args.quick, image=not args.no_image),
+    if args.quick and args.dim == 3:
+        ap.error("--quick runs the 2D quick plan: leave out --dim 3")
+    plan = dataclasses.replace(plan_for(args.soil, quick=args.quick, image=not args.no_image,
+                                        dim=args.dim),
                                batch={"auto": None, "always": True, "never": False}[args.batch],
                                free=free)
     if args.wheel_spacing is not None:

@@ -39,10 +39,13 @@ def write_default_dataset(result, out_dir):
         "provenance": (
             f"SPH virtual tests (diffterra.sph, solver version {SOLVER_VERSION}, "
             f"{time.strftime('%Y-%m-%d')}): soil {plan['soil']} (the paper's simulated 20 % "
-            "clay, see diffterra/sph/_material.py), 2D plane strain, rigid paper wheel "
-            f"r = 0.4154 m, b = 0.285 m, {wheel} × slips "
+            "clay, see diffterra/sph/_material.py), "
+            + ("3D (half the paper's 570 × 300 mm bin against a symmetry plane, float32)"
+               if plan.get("dim", 2) == 3 else "2D plane strain")
+            + f", rigid paper wheel r = 0.4154 m, b = 0.285 m, {wheel} × slips "
             f"{', '.join(f'{s:g}' for s in plan['slips'])}, dx = {plan['wheel_spacing']:g} m, "
-            f"{plan['wheel_travel']:g} m of travel in {plan['wheel_frames']} frames; steady "
+            f"{plan['wheel_travel']:g} m of travel at {plan['wheel_speed']:g} m/s in "
+            f"{plan['wheel_frames']} frames; steady "
             "means of sinkage, drawbar pull, torque, and the rim-contact-force angles (2 % "
             f"threshold) averaged over the last {plan['wheel_snapshots']} frames; strip plates at "
             f"{', '.join(f'{b:g}' for b in plan['plate_widths'])} m, dx = "

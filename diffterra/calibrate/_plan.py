@@ -32,22 +32,43 @@ class Plan:
     batch: bool | None = None      # the wheel sweep as one batched rollout (`sph.wheel_runs`;
     #                                None: on an accelerator only)
     free: str = "a0,a1,b0,kc,kphi,n"   # the joint fit's free parameters (`inverse.fit`)
+    dim: int = 2                   # the wheel runs' dimension: 2 (plane strain) or 3
+    float32: bool = False          # the wheel runs' precision (the 3D plan runs float32)
 
     def wheel_settings(self, **change) -> dict:
         """The keyword arguments of `sph.wheel_run` / `sph.wheel_runs` for this plan's wheel
-        runs (spacing, speed, travel, cfl, frames, snapshots), with `change` applied: the one
-        place the benchmarks and tests take them from, so that they share the run cache."""
+        runs (spacing, speed, travel, cfl, frames, snapshots; dim and float32 for a 3D plan),
+        with `change` applied: the one place the benchmarks and tests take them from, so that
+        they share the run cache."""
         kw = dict(spacing=self.wheel_spacing, speed=self.wheel_speed, travel=self.wheel_travel,
                   cfl=self.cfl, frames=self.wheel_frames, snapshots=self.wheel_snapshots)
+        if self.dim != 2 or self.float32:
+            kw.update(dim=self.dim, float32=self.float32)
         kw.update(change)
         return kw
 
 
-def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True) -> Plan:
+#: the 3D plan's wheel runs (`plan_for(dim=3)`): half the paper's 570 × 300 mm bin against
+#: the symmetry plane, dx 30 mm in float32, the paper's test speed 0.8 km/h (0.222 m/s: at
+#: 0.5 m/s the 3D wheel overshoots its sinkage after the ω ramp and is not steady after 0.6
+#: m, benchmarks/results/wheel3d_grid_dx30.md), 0.6 m of travel in 40 frames, angles and heap
+#: over the last 16 (0.27 m); the settings of benchmarks/results/wheel3d_grid_dx30_v0222.md,
+#: so the calibration and that grid share their cached runs
+PLAN_3D = dict(dim=3, float32=True, wheel_spacing=0.03, wheel_speed=0.222, wheel_travel=0.6,
+               wheel_frames=40, wheel_snapshots=16)
+
+
+def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True,
+             dim: int = 2) -> Plan:
     """The default plan, or the coarse `quick` one (dx 40 mm wheels, 20 mm plates, 0.3 m of
-    travel, CFL 0.3, two held-out runs): about 2.5 minutes on 2 cores, for CI."""
+    travel, CFL 0.3, two held-out runs): about 2.5 minutes on 2 cores, for CI. `dim=3`: the
+    wheel runs in 3D (`PLAN_3D`; the quick form stays 2D)."""
+    if dim not in (2, 3):
+        raise ValueError(f"dim={dim!r}: the wheel runs are 2D (plane strain) or 3D")
     if not quick:
-        return Plan(soil=soil, image=image)
+        return Plan(soil=soil, image=image, **(PLAN_3D if dim == 3 else {}))
+    if dim == 3:
+        raise ValueError("the quick plan is 2D (a 3D wheel run takes minutes, not seconds)")
     return Plan(soil=soil, wheel_spacing=0.04, wheel_speed=0.5, wheel_travel=0.3, cfl=0.3,
                 wheel_frames=20, wheel_snapshots=5, heldout=((6000.0, 0.08), (6000.0, 0.25)),
                 plate_spacing=0.02, plate_max_sinkage=0.04, image=image, quick=True)
@@ -55,9 +76,11 @@ def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True)
 
 def _command(plan: dict) -> str:
     """The command line that runs `plan` (a `Plan` as a dict)."""
+    dim = plan.get("dim", 2)
+    default = plan_for(plan["soil"], quick=plan["quick"], dim=dim)
     return (f"python -m diffterra.calibrate --soil {plan['soil']}"
             + (" --quick" if plan["quick"] else "")
+            + (" --dim 3" if dim == 3 else "")
             + (f" --wheel-spacing {plan['wheel_spacing']:g}"
-               if plan["wheel_spacing"] != plan_for(plan["soil"], quick=plan["quick"]).wheel_spacing
-               else "")
+               if plan["wheel_spacing"] != default.wheel_spacing else "")
             + (f" --free {plan['free']}" if plan["free"] != Plan.free else ""))

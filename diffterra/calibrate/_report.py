@@ -139,6 +139,14 @@ def _report(result, plots):
               f"kφ = {_fmt(bev['kphi'])} N/m^(n+2), n = {_fmt(bev['n'])}, "
               f"smallest R² {_fmt(bev['r2_min'])}.", "",
               "## 3. Virtual single-wheel tests", "",
+              ("3D: half the paper's 570 × 300 mm bin against a free-slip symmetry plane at the "
+               "wheel's mid-plane, rough side walls, " if plan.get("dim", 2) == 3
+               else "2D plane strain, ")
+              + f"dx = {1e3 * plan['wheel_spacing']:g} mm"
+              + (", float32" if plan.get("float32") else ", float64")
+              + f", {plan['wheel_travel']:g} m of travel at {plan['wheel_speed']:g} m/s, "
+              f"{plan['wheel_frames']} frames, angles over the last {plan['wheel_snapshots']}.",
+              "",
               "| load [N] | slip | sinkage [mm] | drawbar pull [N] | torque [N·m] | Fz [N] | "
               "θf / θm / θr direct | θf / θm / θr image | steady | end wall moved [mm] |",
               "|---:|---:|---:|---:|---:|---:|---|---|---|---:|"]
