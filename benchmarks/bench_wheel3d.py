@@ -13,7 +13,6 @@ Writes the markdown report and, beside it, a CSV of the summaries with their pro
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import os
 import platform
@@ -30,6 +29,7 @@ jax.config.update("jax_enable_x64", True)
 from _report import commit_of, parse_conditions, write_report  # noqa: E402
 
 from diffterra import sph  # noqa: E402
+from diffterra.calibrate import _summaries  # noqa: E402
 
 #: the paper's 3D FEM–SPH figures for the 20 % clay: the rut at 7000 N / 40 % (section 4, Fig. 9:
 #: "approximately 40 mm", soil accumulated nearly symmetrically on both sides) and the angle
@@ -41,12 +41,7 @@ PAPER = {"rut_mm": "~40 (7000 N, slip 0.4)", "theta_f": "26–33", "theta_m": "1
 PLANE_STRAIN = {("clay-w20", 7000.0, 0.4): {"sinkage_mm": 105.5, "pull_N": -756.0,
                                              "theta_f": 60.3, "theta_m": 27.3}}
 
-COLUMNS = ("soil", "load_N", "slip", "steady", "steady_sinkage", "pull_trend_W_per_m",
-           "heap_growth_ratio", "sinkage_m", "rut_depth_m", "berm_height_m", "drawbar_pull_N",
-           "torque_Nm", "vertical_force_N", "theta_f_deg", "theta_m_deg", "theta_r_deg",
-           "particles", "wall_particles", "steps", "wall_s", "spacing_m", "travel_m",
-           "float32", "speed_m_s", "breadth_m", "depth_m", "side_walls", "solver_version",
-           "pull_trend_se_W_per_m", "steady_from_s", "snapshots")
+COLUMNS = _summaries.COLUMNS
 
 #: `--conditions paper`: the paper's 16 conditions (section 3: slips 0.1–0.4 × 5000 / 7000 N ×
 #: the 15 % and 20 % clays), the 20 % clay at 7000 N first (the paper's rut and angle figures)
@@ -100,9 +95,9 @@ def main(argv=None):
                             side_walls=sph.SideWalls(args.side_walls),
                             travel=args.travel, float32=args.float32, dim=3,
                             snapshots=args.snapshots, cache_dir=args.cache, progress=True)
-        s = run.summary
-        row = dict(soil=key[0], load_N=load, slip=slip, **_settings(args))
-        row.update({k: s.get(k, math.nan) for k in COLUMNS if k not in row})
+        row = _summaries.summary_row(run, soil)
+        row.update(soil=key[0], breadth_m=_settings(args)["breadth_m"],
+                   depth_m=_settings(args)["depth_m"])   # as asked (the run's depth is snapped)
         rows.append(row)
         print(f"[{i + 1}/{len(conditions)}]", {k: row[k] for k in (
             "soil", "load_N", "slip", "steady", "sinkage_m", "rut_depth_m", "drawbar_pull_N",
@@ -119,41 +114,22 @@ def _settings(args) -> dict:
                 snapshots=args.snapshots)
 
 
-def _parse(value: str):
-    if value in ("True", "False"):
-        return value == "True"
-    try:
-        number = float(value)
-    except ValueError:
-        return value
-    return int(number) if number.is_integer() and "." not in value and "e" not in value \
-        else number
-
-
 def _resumable(args) -> dict:
     """{(soil label, load, slip): row} of the CSV beside `args.out` run with these settings."""
     path = os.path.splitext(args.out)[0] + ".csv"
     if not os.path.exists(path):
         return {}
     want = _settings(args)
-    out = {}
-    with open(path, newline="") as f:
-        for raw in csv.DictReader(f):
-            row = {k: _parse(v) for k, v in raw.items() if k in COLUMNS}
-            row.setdefault("snapshots", 8)   # rows written before the column existed
-            if all(row.get(k) == v for k, v in want.items()):
-                out[(row["soil"], float(row["load_N"]), float(row["slip"]))] = row
-    return out
+    return {(row["soil"], float(row["load_N"]), float(row["slip"])): row
+            for row in _summaries.read_summaries(path)
+            if all(row.get(k) == v for k, v in want.items())}
 
 
 def _write(args, rows):
     """The CSV of `rows` and the markdown report, at `args.out`."""
     csv_path = os.path.splitext(args.out)[0] + ".csv"
     os.makedirs(os.path.dirname(os.path.abspath(csv_path)), exist_ok=True)
-    with open(csv_path, "w", newline="") as f:
-        wr = csv.DictWriter(f, COLUMNS)
-        wr.writeheader()
-        wr.writerows(rows)
+    _summaries.write_summaries(csv_path, rows)
 
     def mm(v):
         return "—" if not math.isfinite(v) else f"{1e3 * v:.1f}"

@@ -207,3 +207,42 @@ def test_3d_plan_reaches_the_wheel_runs_and_the_command(capsys):
     with pytest.raises(SystemExit):
         calibrate.main(["--quick", "--dim", "3", "--quiet"])
     assert "leave out --dim 3" in capsys.readouterr().err
+
+
+def test_quick_calibration_reruns_from_summaries_without_sph(quick, tmp_path, monkeypatch):
+    """`calibrate(plan, summaries=CSV)`: the wheel runs written as a summaries CSV
+    (`summary_row`, the format of the committed 3D grid) stand in for the runs — no SPH wheel
+    run is made, the rows and the fits come out as from the runs themselves; rows of another
+    solver version do not count (the wheel runs are asked for again)."""
+    from diffterra import calibrate, sph
+    from diffterra.calibrate import _summaries
+
+    result, _, plan, cache = quick
+    conditions = [(w, s) for w in plan.loads for s in plan.slips] + list(plan.heldout)
+    runs = sph.wheel_runs(plan.soil, conditions, **plan.wheel_settings(), cache_dir=str(cache))
+    assert all(r.cached for r in runs)
+    path = tmp_path / "summaries.csv"
+    _summaries.write_summaries(path, [_summaries.summary_row(r, plan.soil) for r in runs])
+    asked = []
+
+    def no_sph(soil, todo, **kw):
+        asked.append(list(todo))
+        raise AssertionError("an SPH wheel run was asked for")
+
+    monkeypatch.setattr(sph, "wheel_runs", no_sph)
+    again = calibrate.calibrate(plan, cache_dir=str(cache), progress=False, summaries=path)
+    assert not asked and all(r["from_summaries"] for r in again.wheel + again.heldout)
+    for a, b in zip(again.wheel, result.wheel):
+        for k in ("sinkage_m", "drawbar_pull_N", "torque_Nm", "theta_f_deg",
+                  "image_theta_m_deg", "image_frames"):
+            assert a[k] == pytest.approx(b[k], rel=1e-12), k
+    for angles, by in result.fits.items():
+        for key, value in by["joint"]["params"].items():
+            assert again.fits[angles]["joint"]["params"][key] == pytest.approx(value, rel=1e-6)
+    stale = _summaries.read_summaries(path)
+    for row in stale:
+        row["solver_version"] = "2000-01-01a"
+    _summaries.write_summaries(path, stale)
+    with pytest.raises(AssertionError, match="SPH wheel run was asked"):
+        calibrate.calibrate(plan, cache_dir=str(cache), progress=False, summaries=path)
+    assert len(asked) == 1 and len(asked[0]) == len(plan.loads) * len(plan.slips)

@@ -41,6 +41,9 @@ def main(argv=None) -> int:
                     help="the wheel runs in 2D plane strain or in 3D (half the paper's bin "
                          "against a symmetry plane, dx 30 mm, float32, 0.222 m/s: about 15 "
                          "minutes a run on 2 cores)")
+    ap.add_argument("--summaries", nargs="+", metavar="CSV",
+                    help="wheel-run summaries (benchmarks/results/wheel3d_grid_*.csv): the "
+                         "conditions they hold with this plan's settings are not re-run")
     ap.add_argument("--out", default="calibration", help="output directory (report.md, ...)")
     ap.add_argument("--cache", help="SPH run cache (default: diffterra.sph.default_cache_dir())")
     ap.add_argument("--no-image", action="store_true", help="skip the image path")
@@ -74,7 +77,8 @@ def main(argv=None) -> int:
 
     jax.config.update("jax_enable_x64", True)   # the CLI computes in float64
     t0 = time.perf_counter()
-    result = calibrate(plan, cache_dir=args.cache, progress=not args.quiet)
+    result = calibrate(plan, cache_dir=args.cache, progress=not args.quiet,
+                       summaries=args.summaries)
     write_outputs(result, args.out)
     print(f"wrote {os.path.join(args.out, 'report.md')} ({time.perf_counter() - t0:.0f} s)")
     for where, key in (("held-out", "summary"), ("in-sample", "fit_summary")):

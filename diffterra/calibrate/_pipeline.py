@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import sys
 import time
 
@@ -128,7 +129,7 @@ def _bevameter(plan, cache, bar):
                              for r in runs]}
 
 
-def _image_angles(run):
+def image_angles(run):
     """Mean image-path angles [deg] over the accepted snapshots and the count accepted. Soil
     by any colour: on contour renders of the SPH field the loaded soil at the rim is not
     blue, and the paper's blue rule rejects nearly every frame. Exit point by the stress
@@ -156,23 +157,53 @@ def _field_theta_m(run):
     return float(np.nanmean(got)) if got else math.nan
 
 
-def _wheel_rows(plan, conditions, cache, bar, image, progress=False):
+#: the row keys a calibration takes from a run (or a summaries CSV)
+_ROW_KEYS = ("sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
+             "theta_m_deg", "theta_r_deg", "steady", "particles", "steps", "wall_s",
+             "end_wall_displacement_m")
+_IMAGE_KEYS = ("image_theta_f_deg", "image_theta_m_deg", "image_theta_r_deg", "image_frames",
+               "field_theta_m_deg")
+
+
+def _wheel_rows(plan, conditions, cache, bar, image, progress=False, summaries=None):
+    """One row per (load, slip) of `conditions`: from `summaries` ({(load, slip): summaries
+    CSV row} of the plan's settings) where it has the condition (and the image angles when
+    `image`), else from an SPH run (cached in `cache`)."""
     from .. import sph
 
+    summaries = summaries or {}
+
+    def usable(key):
+        row = summaries.get(key)
+        return row is not None and (not image or all(
+            isinstance(row.get(k), (int, float)) and math.isfinite(row[k])
+            for k in _IMAGE_KEYS[:3]))
+
     rows = []
+    todo = [c for c in conditions if not usable((float(c[0]), float(c[1])))]
     # one batched (vmapped, device-sharded) rollout for the uncached runs of the sweep
-    runs = sph.wheel_runs(plan.soil, conditions, **plan.wheel_settings(), cache_dir=cache,
-                          batch=plan.batch, progress=progress)
-    for (load, slip), run in zip(conditions, runs):
+    runs = dict(zip(todo, sph.wheel_runs(plan.soil, todo, **plan.wheel_settings(),
+                                         cache_dir=cache, batch=plan.batch,
+                                         progress=progress))) if todo else {}
+    for load, slip in conditions:
+        if (load, slip) not in runs:
+            known = summaries[(float(load), float(slip))]
+            row = {"load_N": load, "slip": slip, **{k: known.get(k, math.nan)
+                                                    for k in _ROW_KEYS},
+                   "cached": True, "from_summaries": True}
+            if image:
+                row.update({k: known[k] for k in _IMAGE_KEYS}, image_of=plan.wheel_snapshots,
+                           image_s=0.0)
+            rows.append(row)
+            bar()
+            continue
+        run = runs[(load, slip)]
         s = run.summary
-        row = {"load_N": load, "slip": slip, **{k: s.get(k, math.nan) for k in (
-            "sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
-            "theta_m_deg", "theta_r_deg", "steady", "particles", "steps", "wall_s",
-            "end_wall_displacement_m")},
-            "cached": run.cached}
+        row = {"load_N": load, "slip": slip, **{k: s.get(k, math.nan) for k in _ROW_KEYS},
+               "cached": run.cached, "from_summaries": False}
         if image:
             t0 = time.perf_counter()
-            (tf, tm, tr), ok = _image_angles(run)
+            (tf, tm, tr), ok = image_angles(run)
             row.update(image_theta_f_deg=tf, image_theta_m_deg=tm, image_theta_r_deg=tr,
                        image_frames=ok, image_of=len(run.snapshots),
                        image_s=time.perf_counter() - t0,
@@ -306,10 +337,16 @@ def _progress(total):
     return bar
 
 
-def calibrate(plan: Plan, *, cache_dir: str | None = None,
-              progress: bool = True) -> Calibration:
+def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True,
+              summaries=None) -> Calibration:
     """Run the pipeline; returns a `Calibration` (stages, fits, held-out errors, timings, the
     observations, plate curves and fitted models).
+
+    `summaries`: a wheel-run summaries CSV (or several; `benchmarks/results/wheel3d_grid_*.csv`,
+    the format of `diffterra.calibrate._summaries`): the wheel conditions it holds with the
+    plan's settings and this solver version are taken from it (their rows say
+    `from_summaries`), the others run. A calibration on committed summaries needs no SPH
+    wheel run.
 
     Computes in float64 and, like the rest of the library, leaves JAX's configuration to
     the caller: enable `jax_enable_x64` first (the CLI does); raises RuntimeError otherwise."""
@@ -336,12 +373,18 @@ def calibrate(plan: Plan, *, cache_dir: str | None = None,
     plates, bev = _bevameter(plan, cache, bar)
     timing["bevameter"] = time.perf_counter() - t
     t = time.perf_counter()
+    known = {}
+    if summaries is not None:
+        from ._summaries import matching, plan_settings, read_summaries
+
+        paths = [summaries] if isinstance(summaries, (str, os.PathLike)) else list(summaries)
+        known = matching([r for p in paths for r in read_summaries(p)], plan_settings(plan))
     grid = [(load, slip) for load in plan.loads for slip in plan.slips]
-    rows = _wheel_rows(plan, grid, cache, bar, plan.image, progress)
+    rows = _wheel_rows(plan, grid, cache, bar, plan.image, progress, known)
     timing["wheel_tests"] = time.perf_counter() - t
     timing["image_path"] = float(sum(r.get("image_s", 0.0) for r in rows))
     t = time.perf_counter()
-    heldout = _wheel_rows(plan, plan.heldout, cache, bar, False, progress)
+    heldout = _wheel_rows(plan, plan.heldout, cache, bar, False, progress, known)
     timing["heldout_tests"] = time.perf_counter() - t
     # the SPH runs' own wall times (also when this call loaded them from the cache)
     timing["sph_compute_plates"] = float(sum(r["wall_s"] for r in bev["runs"]))

@@ -1,0 +1,119 @@
+"""Wheel-run summaries as a small CSV: what a long grid of SPH wheel runs leaves behind, so a
+calibration can be re-run from them on a machine without the run cache (hours of SPH).
+
+One row per run: the condition, the steady means and verdict, the angles (direct and through
+the image path), the run's settings and provenance (`COLUMNS`). `benchmarks/bench_wheel3d.py`
+writes them (`benchmarks/results/wheel3d_grid_*.csv`); `calibrate(plan, summaries=...)` reads
+the rows whose settings are the plan's (`plan_settings`) in place of running those conditions.
+SI units; angles in degrees (the unit in the column name).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+
+__all__ = ["COLUMNS", "plan_settings", "read_summaries", "summary_row", "write_summaries"]
+
+#: the CSV's columns, in order (new columns are appended: older files stay readable)
+COLUMNS = ("soil", "load_N", "slip", "steady", "steady_sinkage", "pull_trend_W_per_m",
+           "heap_growth_ratio", "sinkage_m", "rut_depth_m", "berm_height_m", "drawbar_pull_N",
+           "torque_Nm", "vertical_force_N", "theta_f_deg", "theta_m_deg", "theta_r_deg",
+           "particles", "wall_particles", "steps", "wall_s", "spacing_m", "travel_m",
+           "float32", "speed_m_s", "breadth_m", "depth_m", "side_walls", "solver_version",
+           "pull_trend_se_W_per_m", "steady_from_s", "snapshots", "image_theta_f_deg",
+           "image_theta_m_deg", "image_theta_r_deg", "image_frames", "field_theta_m_deg",
+           "end_wall_displacement_m", "dim", "cfl", "frames")
+
+#: what a row written before a column existed ran with (`sph.wheel_run`'s defaults then)
+_DEFAULTS = {"snapshots": 8, "dim": 3, "cfl": 0.2, "frames": 40}
+
+
+def soil_label(name: str) -> str:
+    """The CSV's soil label of an SPH soil preset: its name and its 3D cone's Kt."""
+    from ..sph import SPH_SOILS
+
+    return f"{name} (Kt {float(SPH_SOILS[name].flow_stress_ratio):g})"
+
+
+def plan_settings(plan) -> dict:
+    """The columns a row must hold to stand for a wheel run of `plan` (a `Plan`): soil,
+    spacing, speed, travel, precision, frames, snapshots, CFL, dimension, the paper's bin
+    (570 × 300 mm, rough walls) in 3D, and this solver version."""
+    from ..sph import SOLVER_VERSION
+
+    out = dict(soil=soil_label(plan.soil), spacing_m=plan.wheel_spacing,
+               speed_m_s=plan.wheel_speed, travel_m=plan.wheel_travel, float32=plan.float32,
+               frames=plan.wheel_frames, snapshots=plan.wheel_snapshots, cfl=plan.cfl,
+               dim=plan.dim, solver_version=SOLVER_VERSION)
+    if plan.dim == 3:
+        out.update(breadth_m=0.57, depth_m=0.3, side_walls="dummy")
+    return out
+
+
+def summary_row(run, soil: str, *, image: bool = True) -> dict:
+    """One CSV row of a `sph.WheelRun` (`soil`: the preset's name): the summary, the run's
+    settings from its parameters and, with `image`, the image path's mean angles over the
+    snapshots (`image_angles`) and the soil field's θm next to the rim."""
+    from ..sph import SOLVER_VERSION
+    from ._pipeline import _field_theta_m, image_angles
+
+    p, s = run.params, run.summary
+    row = dict(soil=soil_label(soil), load_N=float(p["load"]), slip=float(p["slip"]),
+               spacing_m=float(p["spacing"]), speed_m_s=float(p["speed"]),
+               travel_m=float(p["travel"]), float32=bool(p["float32"]),
+               frames=int(p["frames"]), snapshots=int(p["snapshots"]), cfl=float(p["cfl"]),
+               dim=run.dim, solver_version=SOLVER_VERSION,
+               breadth_m=float(p.get("breadth", math.nan)), depth_m=float(p["depth"]),
+               side_walls=p.get("side_walls", "dummy" if run.dim == 3 else ""))
+    row.update({k: s.get(k, math.nan) for k in COLUMNS if k not in row})
+    if image and run.snapshots:
+        (tf, tm, tr), ok = image_angles(run)
+        row.update(image_theta_f_deg=tf, image_theta_m_deg=tm, image_theta_r_deg=tr,
+                   image_frames=ok, field_theta_m_deg=_field_theta_m(run))
+    return row
+
+
+def _parse(value: str):
+    if value in ("True", "False"):
+        return value == "True"
+    if value == "":
+        return math.nan
+    try:
+        number = float(value)
+    except ValueError:
+        return value
+    return int(number) if number.is_integer() and "." not in value and "e" not in value \
+        else number
+
+
+def read_summaries(path) -> list:
+    """The rows of a summaries CSV as dicts of numbers, booleans and strings (missing cells
+    NaN; columns the file predates at what runs then used)."""
+    with open(path, newline="") as f:
+        rows = [{k: _parse(v) for k, v in raw.items() if k in COLUMNS}
+                for raw in csv.DictReader(f)]
+    for row in rows:
+        for k, v in _DEFAULTS.items():
+            row.setdefault(k, v)
+    return rows
+
+
+def write_summaries(path, rows) -> None:
+    """Write `rows` (dicts with `COLUMNS` keys; others ignored) as a summaries CSV."""
+    with open(path, "w", newline="") as f:
+        wr = csv.DictWriter(f, COLUMNS, extrasaction="ignore")
+        wr.writeheader()
+        wr.writerows(rows)
+
+
+def matching(rows, settings: dict) -> dict:
+    """{(load [N], slip): row} of the `rows` that hold every value of `settings`."""
+
+    def same(a, b):
+        if isinstance(b, float) and isinstance(a, (int, float)) and not isinstance(a, bool):
+            return math.isclose(float(a), b, rel_tol=1e-9, abs_tol=1e-12)
+        return a == b
+
+    return {(float(r["load_N"]), float(r["slip"])): r for r in rows
+            if all(same(r.get(k), v) for k, v in settings.items())}
