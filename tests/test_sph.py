@@ -249,14 +249,18 @@ def test_savgol_edges_are_not_noisier_than_the_interior():
     one for the default edge handling at 7 and 15 samples (the shrinking one-sided window
     gives 2.2× and 2.8×: it fails the same bound); the default agrees with
     scipy.signal.savgol_filter(mode="interp") and keeps a quadratic exactly, also on series
-    shorter than one window."""
+    shorter than one window. The smoother is linear, so it is applied to the noise as its
+    matrix (its response to each unit series, checked against a direct call)."""
     from scipy.signal import savgol_filter
 
     rng = np.random.default_rng(0)
     noise = rng.standard_normal((4000, 80))
     for window in (7, 15):
         for edge, ok in (("interp", True), ("shrink", False)):
-            change = np.diff([sph.savgol(y, window, edge=edge) for y in noise], axis=1)
+            matrix = np.array([sph.savgol(e, window, edge=edge) for e in np.eye(80)]).T
+            assert np.allclose(matrix @ noise[1], sph.savgol(noise[1], window, edge=edge),
+                               rtol=0, atol=1e-12)
+            change = np.diff(noise @ matrix.T, axis=1)
             sd = change.std(axis=0)
             interior = sd[30:50].mean()
             quiet_ends = bool(max(sd[0], sd[-1]) <= 1.5 * interior)
