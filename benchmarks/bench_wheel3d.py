@@ -171,7 +171,7 @@ def _write(args, rows):
              "means over the steady window of each frame's mean (solver "
              "2026-12-18a on; earlier reports sampled each frame's last step).", "",
              "| condition | steady (sinkage rule / pull trend ± its standard error [% W/m] / "
-             "heap growth [%]) | "
+             "heap growth ± its standard error [%/m]) | "
              "sinkage [mm] | rut (mid-plane) [mm] | berm [mm] | pull [N] | torque [N·m] | "
              "Fz / W | θf / θm / θr [°] | particles (walls) | wall [s] |",
              "|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|"]
@@ -180,7 +180,8 @@ def _write(args, rows):
             f"| {r['soil']} {r['load_N']:g} N / {r['slip']:g} | "
             f"{'yes' if r['steady'] else 'no'} ({'yes' if r['steady_sinkage'] else 'no'} / "
             f"{100 * r['pull_trend_W_per_m']:+.1f} ± {100 * r['pull_trend_se_W_per_m']:.1f} / "
-            f"{100 * r['heap_growth_ratio']:+.1f}) | "
+            f"{100 * r['heap_growth_ratio']:+.1f} ± "
+            f"{100 * r.get('heap_growth_se', math.nan):.1f}) | "
             f"{mm(r['sinkage_m'])} | {mm(r['rut_depth_m'])} | {mm(r['berm_height_m'])} | "
             f"{r['drawbar_pull_N']:.0f} | {r['torque_Nm']:.0f} | "
             f"{r['vertical_force_N'] / r['load_N']:.3f} | {r['theta_f_deg']:.1f} / "

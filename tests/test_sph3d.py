@@ -410,6 +410,14 @@ def test_pull_trend_standard_error_is_the_least_squares_one():
     assert se > 0.01
     line = sph.steady_state(True, x, 50.0 + 300.0 * x, x, heap, load, swept)
     assert line["pull_trend_se_W_per_m"] < 1e-9
+    # the heap's growth: the same estimate on the heap volume over the swept section
+    heap = 2e-3 + 1e-3 * x + 2e-4 * np.cos(29.0 * x)
+    res = sph.steady_state(True, x, pull, x, heap, load, swept)
+    coef, cov = np.polyfit(x, heap, 1, cov="unscaled")
+    resid = heap - np.polyval(coef, x)
+    se = np.sqrt(cov[0, 0] * (resid @ resid) / (len(x) - 2)) / swept
+    assert res["heap_growth_ratio"] == pytest.approx(coef[0] / swept, rel=1e-9)
+    assert res["heap_growth_se"] == pytest.approx(se, rel=1e-9) and se > 0.01
 
 
 def test_wheel_run_fits_the_pull_trend_over_the_averaging_window():

@@ -23,7 +23,7 @@ COLUMNS = ("soil", "load_N", "slip", "steady", "steady_sinkage", "pull_trend_W_p
            "float32", "speed_m_s", "breadth_m", "depth_m", "side_walls", "solver_version",
            "pull_trend_se_W_per_m", "steady_from_s", "snapshots", "image_theta_f_deg",
            "image_theta_m_deg", "image_theta_r_deg", "image_frames", "field_theta_m_deg",
-           "end_wall_displacement_m", "dim", "cfl", "frames")
+           "end_wall_displacement_m", "dim", "cfl", "frames", "heap_growth_se")
 
 #: what a row written before a column existed ran with (`sph.wheel_run`'s defaults then)
 _DEFAULTS = {"snapshots": 8, "dim": 3, "cfl": 0.2, "frames": 40}

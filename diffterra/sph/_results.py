@@ -248,35 +248,43 @@ PULL_TREND_LIMIT = 0.02
 HEAP_GROWTH_LIMIT = 0.05
 
 
+def _slope_and_se(x, y):
+    """Least-squares slope of y against x and its standard error from the residuals (NaN
+    with fewer than 3 points)."""
+    slope = float(np.polyfit(x, y, 1)[0])
+    if len(x) < 3:
+        return slope, math.nan
+    dx = x - x.mean()
+    resid = y - y.mean() - slope * dx
+    return slope, math.sqrt(float(resid @ resid) / (len(x) - 2) / float(dx @ dx))
+
+
 def steady_state(sinkage_steady: bool, travel, pull, heap_x, heap_volume, load: float,
                  swept_area: float) -> dict:
     """The steady verdict of a wheel run and its parts. `sinkage_steady`: the paper's rule
     (`steady_window`); `travel` [m] and `pull` [N] the series over the averaging window
-    (`WheelRun.steadiness`: the frames the steady means average);
-    `heap_x` [m] the wheel centre and `heap_volume` [m³] the heap ahead (soil above the
-    undisturbed level within 3 radii ahead, for the whole wheel) per snapshot; `load` W [N];
-    `swept_area` [m²] sinkage × wheel width. Returns `pull_trend_W_per_m` (least-squares
-    slope of the pull against the travel, per W [1/m]) and `pull_trend_se_W_per_m` (its
-    standard error from the fit's residuals: what the frames' scatter lets the trend resolve;
-    NaN with fewer than 3 frames), `heap_growth_ratio` (the heap's
-    volume slope [m³/m] over `swept_area`: the share of the swept soil gathered ahead per
-    metre), and `steady`: the sinkage rule and |pull trend| ≤ `PULL_TREND_LIMIT` and heap
-    growth ≤ `HEAP_GROWTH_LIMIT`. With fewer than 3 snapshots the trends are NaN and the
-    verdict is the sinkage rule's."""
+    (`WheelRun.steadiness`: the frames the steady means average); `heap_x` [m] the wheel centre
+    and `heap_volume` [m³] the heap ahead (soil above the undisturbed level within 3 radii
+    ahead, for the whole wheel) per snapshot; `load` W [N]; `swept_area` [m²] sinkage × wheel
+    width. Returns `pull_trend_W_per_m` (least-squares slope of the pull against the travel, per
+    W [1/m]) and `pull_trend_se_W_per_m` (its standard error from the fit's residuals: what the
+    frames' scatter lets the trend resolve; NaN with fewer than 3 frames), `heap_growth_ratio`
+    (the heap's volume slope [m³/m] over `swept_area`: the share of the swept soil gathered
+    ahead per metre) and `heap_growth_se` (its standard error, likewise), and `steady`: the
+    sinkage rule and |pull trend| ≤ `PULL_TREND_LIMIT` and heap growth ≤ `HEAP_GROWTH_LIMIT`.
+    With fewer than 3 snapshots the trends are NaN and the verdict is the sinkage rule's."""
     travel, pull = np.asarray(travel, float), np.asarray(pull, float)
     heap_x, heap_volume = np.asarray(heap_x, float), np.asarray(heap_volume, float)
     if len(heap_x) < 3 or np.ptp(heap_x) <= 0 or np.ptp(travel) <= 0:
         return {"pull_trend_W_per_m": math.nan, "pull_trend_se_W_per_m": math.nan,
-                "heap_growth_ratio": math.nan, "steady": bool(sinkage_steady)}
-    trend = float(np.polyfit(travel, pull, 1)[0]) / load
-    se = math.nan
-    if len(travel) > 2:
-        dx = travel - travel.mean()
-        resid = pull - pull.mean() - trend * load * dx
-        se = math.sqrt(float(resid @ resid) / (len(travel) - 2) / float(dx @ dx)) / load
-    growth = float(np.polyfit(heap_x, heap_volume, 1)[0]) / max(swept_area, 1e-12)
+                "heap_growth_ratio": math.nan, "heap_growth_se": math.nan,
+                "steady": bool(sinkage_steady)}
+    trend, se = _slope_and_se(travel, pull)
+    trend, se = trend / load, se / load
+    growth, growth_se = _slope_and_se(heap_x, heap_volume)
+    growth, growth_se = growth / max(swept_area, 1e-12), growth_se / max(swept_area, 1e-12)
     return {"pull_trend_W_per_m": trend, "pull_trend_se_W_per_m": se,
-            "heap_growth_ratio": growth,
+            "heap_growth_ratio": growth, "heap_growth_se": growth_se,
             "steady": bool(sinkage_steady and abs(trend) <= PULL_TREND_LIMIT
                            and growth <= HEAP_GROWTH_LIMIT)}
 
