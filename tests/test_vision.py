@@ -34,6 +34,9 @@ def test_synthetic_image_angles_within_pixel_tolerance(radius_px, angles):
     assert abs(res.theta_r_deg - tr) <= _tolerance_deg(tr, radius_px)
     # B: centroid direction of a blob of known centre: 1 px of the rim
     assert abs(res.theta_m_deg - tm) <= math.degrees(1.0 / radius_px)
+    # SI in Python: the attributes are radians, the *_deg forms their degrees
+    assert abs(res.theta_f - math.radians(tf)) <= math.radians(_tolerance_deg(tf, radius_px))
+    assert res.theta_m == pytest.approx(math.radians(res.theta_m_deg), rel=1e-12)
     assert np.hypot(*np.subtract(res.centre_px, truth["centre_px"])) <= 0.5
     assert abs(res.radius_px - radius_px) <= 1.0
     assert res.rmse_px < 0.05 * res.radius_px

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from .._angles import RadianAngles
+from .._angles import DegreeAngles
 from ._rim import RimProfile, contact_angles_from_rim
 from ._solver import _contact, _stress_forces, _stress_forces_3d
 
@@ -181,16 +181,17 @@ def mean_profile(profiles) -> RimProfile:
 
 
 @dataclasses.dataclass(frozen=True)
-class WheelResult(RadianAngles):
-    """Steady-state single-wheel result (SI; angles in degrees; forces for the wheel width)."""
+class WheelResult(DegreeAngles):
+    """Steady-state single-wheel result (SI: angles θf, θm, θr in radians, `theta_f_deg`
+    etc. in degrees; forces for the wheel width)."""
 
     sinkage_m: float
     drawbar_pull_N: float
     torque_Nm: float
     vertical_force_N: float
-    theta_f_deg: float
-    theta_m_deg: float
-    theta_r_deg: float
+    theta_f: float
+    theta_m: float
+    theta_r: float
     steady: bool
     steady_from_s: float
     series: dict
@@ -313,7 +314,7 @@ def wheel_result(scene, series, states=(), *, threshold: float = 0.02) -> WheelR
         profile = mean_profile(profiles)
         angles = frame_mean_angles(profiles, threshold=threshold)
     return WheelResult(mean["sinkage"], mean["drawbar_pull"], mean["torque"],
-                       mean["vertical_force"], *angles, steady=steady,
+                       mean["vertical_force"], *(math.radians(a) for a in angles), steady=steady,
                        steady_from_s=steady_from, series=ws, profile=profile)
 
 

@@ -27,7 +27,7 @@ import warnings
 import cv2
 import numpy as np
 
-from .._angles import RadianAngles
+from .._angles import DegreeAngles
 from .._errors import DiffterraError
 from .._status import Status
 
@@ -97,19 +97,20 @@ class ExtractionSettings:
 
 
 @dataclasses.dataclass(frozen=True)
-class ImageAngles(RadianAngles):
+class ImageAngles(DegreeAngles):
     """Result of :func:`contact_angles_from_image`.
 
-    Angles in degrees (NaN when not found), pixel quantities in image pixels (x right, y down).
+    Angles θf, θm, θr in radians (`theta_f_deg` etc. in degrees; NaN when not found), pixel
+    quantities in image pixels (x right, y down).
     `valid` is False with a `reason` when the frame must be excluded (paper: a frame whose circle
     fit fails the RMSE gate is flagged and excluded); angles are then NaN, never a guess.
     `status`: the outcome as a `diffterra.Status` member (`CONVERGED` when valid, else the
     kind of exclusion: `NO_SOIL_REGION`, `TIRE_NOT_CIRCULAR`, ...).
     """
 
-    theta_f_deg: float
-    theta_m_deg: float
-    theta_r_deg: float
+    theta_f: float
+    theta_m: float
+    theta_r: float
     centre_px: tuple[float, float]
     radius_px: float
     rmse_px: float
@@ -225,7 +226,8 @@ def _angle_deg(point, centre, sign_x) -> float:
 def contact_angles_from_image(image, settings: ExtractionSettings | None = None, *,
                               overlay: bool = False, throw: bool = False,
                               strict: bool | None = None) -> ImageAngles:
-    """Entry, maximum-stress and exit angles θf, θm, θr [deg] from a stress-contour image.
+    """Entry, maximum-stress and exit angles θf, θm, θr [rad; `*_deg` in degrees] from a
+    stress-contour image.
 
     **Arguments:**
     - `image`: a path (PNG with alpha, JPEG, …) or an RGB/RGBA uint8 array. The soil is coloured
@@ -409,8 +411,8 @@ def contact_angles_from_image(image, settings: ExtractionSettings | None = None,
                        "was not found in the soil mask (try soil_colour='any')", centre, r,
                        rmse)
     picture = _draw_overlay(rgb, centre, r, entry, peak, exit_) if overlay else None
-    return ImageAngles(theta_f, theta_m, theta_r, centre, float(r), rmse, True, "", entry, peak,
-                       exit_, picture)
+    return ImageAngles(math.radians(theta_f), math.radians(theta_m), math.radians(theta_r),
+                       centre, float(r), rmse, True, "", entry, peak, exit_, picture)
 
 
 def _refine_on_circle(point, surface, soil, centre, r, settings):
