@@ -455,9 +455,14 @@ def test_wheel_run_fits_the_pull_trend_over_the_averaging_window():
 
 @pytest.mark.slow  # ~2 min on 2 cores: 3D, 5 rollouts of ~1300 steps (one in forward mode)
 @pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="measured 2026-12-17: d sinkage / dc by jvp +1.2e-3 m/Pa against "
-                   "central FD -1.1e-5 m/Pa through this tiny 3D window (the 2D twin agrees "
-                   "within 2 %): the tangent grows in 3D; open in the 3D issue")
+                   reason="measured 2026-12-17/18: d sinkage / dc by jvp +1.6e-3 m/Pa against "
+                   "central FD -1.1e-5 m/Pa (h 1e-4 c; +8.2e-7 at h 1e-3 c: the FD itself "
+                   "is not converged) through this tiny 3D window; jvp = FD to the digit until "
+                   "touchdown (step 800: 1.3e-9), parted 60 steps later, likewise with Kt = 1 "
+                   "and with a bin-spanning wheel between free-slip walls (no tread edge): the "
+                   "60 N wheel sinks less than one dx, a few-particle contact whose response "
+                   "is not smooth; the 2D twin (a 7 kN wheel, several dx deep) agrees within "
+                   "2 %. Open in the 3D issue: a window where the wheel sinks several dx")
 def test_3d_wheel_sinkage_jvp_matches_finite_differences():
     """Forward-mode derivative of the sinkage through a short 3D wheel window (half bin
     against the symmetry plane: settling, ω ramp and a few cm of drive; neighbour rebuilds,
