@@ -29,7 +29,7 @@ jax.config.update("jax_enable_x64", True)
 from _report import commit_of, parse_conditions, write_report  # noqa: E402
 
 from diffterra import sph  # noqa: E402
-from diffterra.calibrate import _summaries  # noqa: E402
+from diffterra.calibrate import Plan, _summaries  # noqa: E402
 
 #: the paper's 3D FEM–SPH figures for the 20 % clay: the rut at 7000 N / 40 % (section 4, Fig. 9:
 #: "approximately 40 mm", soil accumulated nearly symmetrically on both sides) and the angle
@@ -47,13 +47,18 @@ COLUMNS = _summaries.COLUMNS
 #: the 15 % and 20 % clays), the 20 % clay at 7000 N first (the paper's rut and angle figures)
 PAPER_GRID = ",".join(f"{soil}:{load}:{slip}" for soil in ("clay-w20", "clay-w15")
                       for load in (7000, 5000) for slip in (0.4, 0.3, 0.2, 0.1))
+#: `--conditions heldout`: the calibration's held-out conditions (`diffterra.calibrate.Plan`,
+#: the paper's validation case 6000 N / 0.08 and slips between the grid's) for both clays
+HELDOUT_GRID = ",".join(f"{soil}:{load:g}:{slip:g}" for soil in ("clay-w20", "clay-w15")
+                        for load, slip in Plan.heldout)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--conditions", default="clay-w20:7000:0.4",
-                    help="soil:load:slip triples, comma separated (load [N]), or 'paper' for "
-                         "the paper's 16 conditions")
+                    help="soil:load:slip triples, comma separated (load [N]), 'paper' for "
+                         "the paper's 16 conditions or 'heldout' for the calibration's "
+                         "held-out ones")
     ap.add_argument("--travel", type=float, default=0.6, help="travel at speed [m]")
     ap.add_argument("--spacing", type=float, default=0.02, help="particle spacing dx [m]")
     ap.add_argument("--float32", action="store_true", help="run in float32")
@@ -77,7 +82,8 @@ def main(argv=None):
                          "this solver version, and run only the other conditions (a grid "
                          "goes on from its committed summaries on a fresh machine)")
     args = ap.parse_args(argv)
-    conditions = parse_conditions(PAPER_GRID if args.conditions == "paper" else args.conditions)
+    conditions = parse_conditions({"paper": PAPER_GRID, "heldout": HELDOUT_GRID}.get(
+        args.conditions, args.conditions))
     done = _resumable(args) if args.resume else {}
     rows = []
     for i, (soil, load, slip) in enumerate(conditions):
