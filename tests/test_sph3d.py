@@ -458,7 +458,7 @@ def test_wheel_run_fits_the_pull_trend_over_the_averaging_window():
                    reason="measured 2026-12-17/18: d sinkage / dc by jvp +1.6e-3 m/Pa against "
                    "central FD -1.1e-5 m/Pa (h 1e-4 c; +8.2e-7 at h 1e-3 c: the FD itself "
                    "is not converged) through this tiny 3D window; jvp = FD to the digit until "
-                   "touchdown (step 800: 1.3e-9), parted 60 steps later, likewise with Kt = 1 "
+                   "touchdown (step 800: -1.53e-9), parted 60 steps later, likewise with Kt = 1 "
                    "and with a bin-spanning wheel between free-slip walls (no tread edge): the "
                    "60 N wheel sinks less than one dx, a few-particle contact whose response "
                    "is not smooth; the 2D twin (a 7 kN wheel, several dx deep) agrees within "
