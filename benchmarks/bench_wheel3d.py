@@ -90,7 +90,7 @@ def main(argv=None):
         material = sph.SPH_SOILS[soil]
         if args.flow_stress_ratio is not None:   # a custom soil (its own cache key)
             material = material.replace(flow_stress_ratio=args.flow_stress_ratio)
-        key = (f"{soil} (Kt {float(material.flow_stress_ratio):g})", load, slip)
+        key = (_summaries.soil_label(soil, material.flow_stress_ratio), load, slip)
         if key in done:
             rows.append(done[key])
             print(f"[{i + 1}/{len(conditions)}] {key}: kept from the CSV", flush=True)
@@ -102,8 +102,9 @@ def main(argv=None):
                             travel=args.travel, float32=args.float32, dim=3,
                             snapshots=args.snapshots, cache_dir=args.cache, progress=True)
         row = _summaries.summary_row(run, soil)
-        row.update(soil=key[0], breadth_m=_settings(args)["breadth_m"],
-                   depth_m=_settings(args)["depth_m"])   # as asked (the run's depth is snapped)
+        settings = _settings(args)
+        row.update(soil=key[0], breadth_m=settings["breadth_m"],
+                   depth_m=settings["depth_m"])   # as asked (the run's depth is snapped)
         rows.append(row)
         print(f"[{i + 1}/{len(conditions)}]", {k: row[k] for k in (
             "soil", "load_N", "slip", "steady", "sinkage_m", "rut_depth_m", "drawbar_pull_N",

@@ -21,10 +21,10 @@ def main(argv=None) -> int:
 
     enable_compilation_cache()
 
+    from .. import calibrate as package
+
     ap = argparse.ArgumentParser(prog="python -m diffterra.calibrate",
-                                 description="Virtual calibration, end to "
-                                 "end: lab parameters → SPH tests → angles and traction → "
-                                 "inversion → held-out prediction")
+                                 description=package.__doc__.splitlines()[0])
     ap.add_argument("--soil", default="clay-w20",
                     choices=sorted(k for k in SPH_SOILS if k.startswith("clay")),
                     help="SPH soil: the paper's simulated clays (Table 2 cone), the -lab "

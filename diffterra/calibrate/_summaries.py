@@ -29,11 +29,13 @@ COLUMNS = ("soil", "load_N", "slip", "steady", "steady_sinkage", "pull_trend_W_p
 _DEFAULTS = {"snapshots": 8, "dim": 3, "cfl": 0.2, "frames": 40}
 
 
-def soil_label(name: str) -> str:
-    """The CSV's soil label of an SPH soil preset: its name and its 3D cone's Kt."""
+def soil_label(name: str, flow_stress_ratio: float | None = None) -> str:
+    """The CSV's soil label of an SPH soil preset: its name and its 3D cone's Kt (the
+    preset's, or `flow_stress_ratio` for a run with another)."""
     from ..sph import SPH_SOILS
 
-    return f"{name} (Kt {float(SPH_SOILS[name].flow_stress_ratio):g})"
+    kt = SPH_SOILS[name].flow_stress_ratio if flow_stress_ratio is None else flow_stress_ratio
+    return f"{name} (Kt {float(kt):g})"
 
 
 def plan_settings(plan) -> dict:
