@@ -78,6 +78,26 @@ def test_quick_fits_inside_wong_reece_ranges_and_joint_not_worse(quick):
             "drawbar_pull_N"], fit
 
 
+def test_quick_table3_fit_holds_the_papers_sinkage_law_and_costs_no_less(quick):
+    """The joint fit with Table 3's kc, kφ, n held fixed (`calibrate._pipeline.TABLE3`):
+    its model carries the paper's kc, kφ, n, it frees only a0, a1, b0, and its least-squares
+    cost on the same observations is no lower than the full joint fit's (which frees a
+    superset: a lower cost would mean the full fit stopped short of its minimum); its
+    held-out errors are reported beside the others."""
+    from diffterra import presets
+    from diffterra.calibrate._pipeline import TABLE3
+
+    result, _, _, _ = quick
+    paper = presets.soil("clay-w20")
+    for angles, by in result.fits.items():
+        soil, _ = result.models[angles][TABLE3]
+        assert (float(soil.kc), float(soil.kphi), float(soil.n)) == pytest.approx(
+            (paper.kc, paper.kphi, paper.n), rel=1e-12)
+        assert set(by[TABLE3]["params"]) == {"a0", "a1", "b0"}
+        assert by["joint"]["cost"] <= by[TABLE3]["cost"] * (1 + 1e-6), (angles, by)
+        assert math.isfinite(result.summary[f"{TABLE3}/{angles}"]["drawbar_pull_N"])
+
+
 def test_quick_outputs_and_cache(quick):
     """report.md, results.json, CSVs that `inverse.read_observations` reads back; a second
     run of the plan loads every SPH run from the cache."""

@@ -264,8 +264,18 @@ def _linear_model(lin, soil0):
     return soil, dt.ContactAngles(a0=p["a0"], a1=p["a1"], b0=p["b0"], b1=p["b1"])
 
 
+#: the pressure–sinkage parameters (paper eq. 1) a plate test gives
+SINKAGE_LAW = ("kc", "kphi", "n")
+#: the method name of the joint fit with Table 3's kc, kφ, n held fixed
+TABLE3 = "joint-table3"
+
+
 def _fits(obs, plates, soil_name, free="a0,a1,b0,kc,kphi,n"):
+    """{method: fit}: "linear" (the paper's regression), "joint" (least squares on angles,
+    traction, sinkage and plates, free `free`) and, where `free` holds any of kc, kφ, n and
+    something else, TABLE3 (the joint fit with the paper's Table 3 kc, kφ, n fixed)."""
     import inverse
+    from inverse._params import canonical
 
     out = {}
     lin = inverse.linear_fit(obs, plates)
@@ -273,12 +283,22 @@ def _fits(obs, plates, soil_name, free="a0,a1,b0,kc,kphi,n"):
     out["linear"] = {"model": _linear_model(lin, fixed), "params": lin.params,
                      "r2": lin.r2, "warnings": lin.warnings}
     soil0, angles0 = _start(soil_name, lin)
-    res = inverse.fit(obs, plates, soil=soil0, angles=angles0, free=free)
-    out["joint"] = {"model": (res.soil, res.angles),
-                    "params": {k: res.params[k] for k in res.free},
-                    "stderr": {k: res.stderr[k] for k in res.free},
-                    "converged": bool(res.converged), "cost": float(res.cost),
-                    "reduced_chi2": float(res.reduced_chi2), "warnings": res.warnings}
+
+    def joint(soil, names):
+        res = inverse.fit(obs, plates, soil=soil, angles=angles0, free=names)
+        return {"model": (res.soil, res.angles),
+                "params": {k: res.params[k] for k in res.free},
+                "stderr": {k: res.stderr[k] for k in res.free},
+                "converged": bool(res.converged), "cost": float(res.cost),
+                "reduced_chi2": float(res.reduced_chi2), "warnings": res.warnings}
+
+    out["joint"] = joint(soil0, free)
+    # the same fit with the pressure–sinkage law the paper measured on the real clay (Table 3's
+    # kc, kφ, n held fixed): the perfectly plastic SPH soil's plates plateau at its bearing
+    # capacity, so this separates what the wheel runs say from what the virtual plates say
+    names = [k for k in canonical(free) if k not in SINKAGE_LAW]
+    if names and len(names) < len(canonical(free)):
+        out[TABLE3] = joint(fixed, ",".join(names))
     return out
 
 

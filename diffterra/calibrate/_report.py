@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from ._pipeline import _observations
+from ._pipeline import TABLE3, _observations
 from ._plan import _command
 
 __all__ = ["write_outputs"]
@@ -52,7 +52,9 @@ def _plots(result, out_dir):
             hsel = [r for r in held if r["load_N"] == load]
             ax.plot([r["slip"] for r in hsel], [r[q] for r in hsel], "s", mfc="none",
                     color=colour, label=f"SPH {load:.0f} N (held out)")
-            for (name, style) in (("joint", "-"), ("linear", "--")):
+            for (name, style) in (("joint", "-"), ("linear", "--"), (TABLE3, ":")):
+                if name not in models["direct"]:
+                    continue
                 soil, angles = models["direct"][name]
                 try:
                     sol = dt.solve(PAPER_WHEEL, soil, angles, load, slips, throw=False)
@@ -68,7 +70,8 @@ def _plots(result, out_dir):
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=6)
     fig.suptitle("Traction–slip: SPH (points) and Bekker–Wong with the fitted parameters "
-                 "(lines: joint —, linear – –; direct angles)")
+                 "(lines: joint —, linear – –, joint with Table 3 kc, kφ, n ···; direct "
+                 "angles)")
     fig.tight_layout()
     files.append("traction_slip.png")
     fig.savefig(os.path.join(out_dir, files[-1]), dpi=120)
@@ -138,6 +141,16 @@ def _report(result, plots):
     lines += ["", f"Bekker regression over both widths: kc = {_fmt(bev['kc'])} N/m^(n+1), "
               f"kφ = {_fmt(bev['kphi'])} N/m^(n+2), n = {_fmt(bev['n'])}, "
               f"smallest R² {_fmt(bev['r2_min'])}.", "",
+              "Why strip plates in plane strain: two widths separate kc from kφ (eq. 1 with "
+              "b the plate's smaller dimension), and a long strip is in plane strain by "
+              "construction (the soil under it flows out to both sides within the section), "
+              "so it needs no third dimension; the paper's plates were circular (radii 35 "
+              "and 50 mm), for which eq. 1 takes b as the radius. The SPH soil is "
+              "perfectly plastic (Drucker–Prager without hardening): its pressure levels off "
+              "at the bearing capacity instead of growing as k zⁿ, so the plate fit reads "
+              "the early, rising part of each curve (after one particle spacing of seating). "
+              "The paper measured kc, kφ, n on the real clay; the joint fit is also reported "
+              "with those (Table 3) held fixed.", "",
               "## 3. Virtual single-wheel tests", "",
               ("3D: half the paper's 570 × 300 mm bin against a free-slip symmetry plane at the "
                "wheel's mid-plane, rough side walls, " if plan.get("dim", 2) == 3
@@ -178,7 +191,9 @@ def _report(result, plots):
               f"Joint fit: free {', '.join(plan['free'].split(','))}"
               + "".join(f"; fixed {what}" for p, what in (
                   ("c", "c (lab)"), ("phi", "φ (lab)"), ("K", "K (the paper's Table 3)"))
-                  if p not in plan["free"].split(",")) + ".", "",
+                  if p not in plan["free"].split(",")) + f". {TABLE3}: the joint fit with "
+              "the paper's Table 3 kc, kφ, n held fixed (the real clay's plate tests) and "
+              "the rest of its free set fitted.", "",
               "| angles | method | " + " | ".join(cols) + " | notes |",
               "|---|---|" + "---:|" * len(cols) + "---|"]
     for angles, by in result.fits.items():
