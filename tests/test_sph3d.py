@@ -312,6 +312,54 @@ def test_free_slip_side_wall_keeps_a_bin_spanning_wheel_in_plane_strain():
                                    atol=1e-12 * np.abs(v).max())
 
 
+def test_3d_contact_is_the_2d_contact_law_times_the_row_width():
+    """Plane-strain equivalence of the wheel–soil contact: particles around the rim of a
+    wheel, extruded into a 3D row of width dx (mass ρ dx³ for ρ dx²), feel dx times the 2D
+    force per unit width — normal penalty, damping, Coulomb friction and its stick cap — so
+    the same contact pressure gives the same penetration in both dims. Solver versions
+    before 2026-12-18b took the 2D stiffness E as the 3D particle's (1/dx times too stiff,
+    its contact oscillation unresolved in time: √(k/m)·dt ≈ 1): that fails here."""
+    soil = sph.SPH_SOILS["clay-w20"]
+    dx, radius = 0.02, 0.1
+    sc2 = sph.wheel_test(soil, radius=radius, spacing=dx, travel=0.02, depth=0.06)
+    sc3 = sph.wheel_test_3d(soil, radius=radius, width=0.06, spacing=dx, travel=0.02,
+                            depth=0.06, breadth=0.14)
+    cfg2 = dataclasses.replace(sc2.cfg, dt=sc3.cfg.dt)
+    cfg3 = dataclasses.replace(sc3.cfg, body=_solver.RigidWheel(radius, 1.0))
+    rng = np.random.default_rng(3)
+    n = 40
+    ang = rng.uniform(-0.6 * np.pi, 0.6 * np.pi, n) - 0.5 * np.pi   # around the lower rim
+    dist = radius + 0.5 * dx - rng.uniform(-1e-3, 2e-3, n)          # some not touching
+    xz = np.stack([dist * np.cos(ang), dist * np.sin(ang)], 1)
+    v = rng.normal(0.0, 0.05, (n, 2))
+    acc = rng.normal(0.0, 5.0, (n, 2))
+    rho = float(soil.density)
+    active = jnp.asarray(np.arange(n) % 7 != 0)
+
+    def body(sc, dim):
+        centre = np.zeros(dim)
+        vel = np.zeros(dim)
+        vel[0] = 0.3
+        return dataclasses.replace(sc.state.body, centre=jnp.asarray(centre),
+                                   velocity=jnp.asarray(vel), omega=jnp.asarray(4.0))
+
+    f2, fb2, m2 = _solver._contact(jnp.asarray(xz), jnp.asarray(v), jnp.full(n, rho * dx**2),
+                                   body(sc2, 2), sc2.soil, cfg2, active, jnp.asarray(acc))
+    lift = lambda a: np.stack([a[:, 0], np.full(n, 0.5 * dx), a[:, 1]], 1)  # noqa: E731
+    lift0 = lambda a: np.stack([a[:, 0], np.zeros(n), a[:, 1]], 1)  # noqa: E731
+    f3, fb3, m3 = _solver._contact(jnp.asarray(lift(xz)), jnp.asarray(lift0(v)),
+                                   jnp.full(n, rho * dx**3), body(sc3, 3), sc3.soil, cfg3,
+                                   active, jnp.asarray(lift0(acc)))
+    f2, f3 = np.asarray(f2), np.asarray(f3)
+    touching = np.abs(f2).sum(1) > 0
+    assert 10 <= touching.sum() < n                  # contacts and misses both sampled
+    assert np.any(np.abs(f2[:, 0]) > 0.5 * 0.4 * np.abs(f2).max())   # friction is loaded
+    np.testing.assert_allclose(f3[:, [0, 2]], dx * f2, rtol=1e-12, atol=1e-12 * np.abs(f2).max())
+    np.testing.assert_allclose(f3[:, 1], 0.0, atol=1e-12 * np.abs(f2).max())
+    np.testing.assert_allclose(np.asarray(fb3)[[0, 2]], dx * np.asarray(fb2), rtol=1e-12)
+    np.testing.assert_allclose(float(m3), dx * float(m2), rtol=1e-12)
+
+
 def test_rut_cross_section_reads_a_known_rut_and_berm():
     """A lattice surface (dx 1 cm, level 0.30 m) with a 4 cm rut over |y| < 6 cm and a 2 cm
     berm over 8 cm < |y| < 12 cm, laid down behind a wheel at x = 1.5 m (r 0.4 m): the
@@ -454,20 +502,16 @@ def test_wheel_run_fits_the_pull_trend_over_the_averaging_window():
 
 
 @pytest.mark.slow  # ~2 min on 2 cores: 3D, 5 rollouts of ~1300 steps (one in forward mode)
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="measured 2026-12-17/18: d sinkage / dc by jvp +1.6e-3 m/Pa against "
-                   "central FD -1.1e-5 m/Pa (h 1e-4 c; +8.2e-7 at h 1e-3 c: the FD itself "
-                   "is not converged) through this tiny 3D window; jvp = FD to the digit until "
-                   "touchdown (step 800: -1.53e-9), parted 60 steps later, likewise with Kt = 1 "
-                   "and with a bin-spanning wheel between free-slip walls (no tread edge): the "
-                   "60 N wheel sinks less than one dx, a few-particle contact whose response "
-                   "is not smooth; the 2D twin (a 7 kN wheel, several dx deep) agrees within "
-                   "2 %. Open in the 3D issue: a window where the wheel sinks several dx")
 def test_3d_wheel_sinkage_jvp_matches_finite_differences():
     """Forward-mode derivative of the sinkage through a short 3D wheel window (half bin
     against the symmetry plane: settling, ω ramp and a few cm of drive; neighbour rebuilds,
     contact, the Kt cone) w.r.t. c and φ: finite and within 2 % of central differences at a
-    step of 1e-4 of the value (the 2D twin in tests/test_sph.py explains the step)."""
+    step of 1e-4 of the value (the 2D twin in tests/test_sph.py explains the step). Measured
+    at solver 2026-12-18b: 1e-4 (c) and 4e-4 (φ) apart, the differences converging with the
+    step (1e-3, 1e-4, 1e-5 of the value). Before it (3D contact k = E, unresolved in time)
+    the tangent parted from the differences at the first rim contacts: a particle bounced
+    off the rim within one step and the jvp of its velocity jumped 30-fold there
+    (benchmarks/results/jvp3d.md)."""
     soil = sph.SPH_SOILS["clay-w20"]
     sc = sph.wheel_test_3d(soil, radius=0.1, width=0.06, load=60.0, spacing=0.02, travel=0.02,
                            depth=0.06, breadth=0.14, settle=0.03, ramp=0.02, symmetry=True)

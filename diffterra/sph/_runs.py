@@ -28,8 +28,9 @@ __all__ = ["SOLVER_VERSION", "WheelRun", "default_cache_dir", "plate_run", "whee
 # b: no vertical damping after settling; c: longer bin; d: non-dilatant plane-strain cone
 # match and the paper-simulated clay presets; 2026-12-14a: friction stick cap on the predicted
 # slip (`Config.stick_predictor`); 2026-12-18a: the series' forces are frame means (the body's
-# impulses over each frame), not the frames' last steps
-SOLVER_VERSION = "2026-12-18a"
+# impulses over each frame), not the frames' last steps; 2026-12-18b: the 3D contact penalty
+# k = E·dx (was E: 1/dx times the 2D stiffness per unit area, unresolved in time); 2D unchanged
+SOLVER_VERSION = "2026-12-18b"
 
 _SERIES = ("t", "x", "sinkage", "drawbar_pull", "vertical_force", "torque", "omega")
 

@@ -118,7 +118,7 @@ class Config:
     art_exponent: float = 2.55
     gravity: float = 9.81
     body: NoBody | RigidWheel | StripPlate = NoBody()   # the rigid body's shape (static)
-    contact_stiffness: float = 1.0     # penalty stiffness / E [-]
+    contact_stiffness: float = 1.0     # penalty stiffness / (E dx^(dim-2)) [-] (see `_contact`)
     friction: float = 0.4              # body–soil Coulomb friction coefficient
     stick_predictor: bool = True       # friction cap on the slip predicted with the step's
                                        # other forces (see `_contact`)
@@ -563,11 +563,19 @@ def _contact(x, v, mass, body: Body, soil: SPHSoil, cfg: Config, active, acc_oth
     sticking particle sticks exactly (the default since solver version 2026-12-14a); without
     it, the slip at the start of the step, which lets a "sticking" particle creep at about
     |a_other|·dt and made the wheel's sinkage depend on the time step (4 % lower at CFL 0.2
-    than at 0.1: benchmarks/studies/bench_stick.py)."""
+    than at 0.1: benchmarks/studies/bench_stick.py).
+
+    Normal force: a penalty k·pen with damping, k = `cfg.contact_stiffness` · E · dx^(dim−2):
+    in 2D a force per unit width [N/m per m of penetration], in 3D a particle's force [N/m];
+    the same penetration under the same contact pressure in both, and the particle's contact
+    oscillation resolved in time (√(k/m)·dt ≈ 0.15 on the clay presets at the default CFL
+    0.2, in both dims and at any dx; solver versions before 2026-12-18b used k = E in 3D:
+    √(k/m)·dt ≈ 1, a particle expelled within one step, and a tangent (jvp) that parted from
+    finite differences at the first rim contacts)."""
     d, normal = _body_sdf(x, body, cfg)
     pen = jnp.maximum(0.5 * cfg.spacing - d, 0.0)
     touching = (pen > 0) & active
-    k = cfg.contact_stiffness * soil.E
+    k = cfg.contact_stiffness * soil.E * cfg.spacing ** (cfg.dim - 2)
     rel = x - body.centre
     if cfg.dim == 2:
         v_point = body.velocity + body.omega * jnp.stack([rel[:, 1], -rel[:, 0]], axis=1)
