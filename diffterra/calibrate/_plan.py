@@ -51,10 +51,12 @@ class Plan:
 #: the 3D plan's wheel runs (`plan_for(dim=3)`): half the paper's 570 × 300 mm bin against
 #: the symmetry plane, dx 30 mm in float32, the paper's test speed 0.8 km/h (0.222 m/s: at
 #: 0.5 m/s the 3D wheel overshoots its sinkage after the ω ramp and is not steady after 0.6
-#: m, benchmarks/results/wheel3d_grid_dx30.md), 0.6 m of travel in 40 frames, angles and heap
-#: over the last 16 (0.27 m); the settings of benchmarks/results/wheel3d_grid_dx30_v0222.md,
-#: so the calibration and that grid share their cached runs
-PLAN_3D = dict(dim=3, float32=True, wheel_spacing=0.03, wheel_speed=0.222, wheel_travel=0.6,
+#: m, benchmarks/results/wheel3d_grid_dx30.md), 1.0 m of travel in 40 frames (0.6 m left
+#: the pull trend undecided, its standard error 2–5 % W/m against the 2 % limit:
+#: wheel3d_grid_dx30_v0222.md), angles and heap over the last 16 (0.43 m); the settings of
+#: benchmarks/results/wheel3d_grid.md and wheel3d_heldout.md, so the calibration and those
+#: grids share their cached runs and `--summaries` reads their CSVs
+PLAN_3D = dict(dim=3, float32=True, wheel_spacing=0.03, wheel_speed=0.222, wheel_travel=1.0,
                wheel_frames=40, wheel_snapshots=16)
 
 
