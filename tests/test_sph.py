@@ -483,6 +483,44 @@ def test_cli_wheel_json_and_outputs(tmp_path):
     assert bad.returncode == 2 and "slip" in bad.stderr and "Traceback" not in bad.stderr
 
 
+PLATE_JSON_KEYS = ("plate_width_m", "k_Pa_per_m_n", "n", "r2", "max_sinkage_m", "particles",
+                   "steps", "wall_s")
+
+
+def test_plate_run_round_trips_the_cache_and_the_cli_keeps_its_keys(tmp_path, monkeypatch):
+    """`sph.plate_run` → a frozen `PlateRun`: a second call loads it from the cache (every
+    field equal, `cached` set); its pressure–sinkage curve starts at the surface and ends at
+    the asked sinkage; the plate CLI's JSON record keeps its keys and reads the same cached
+    run. A field lost between the run and its cache record fails here."""
+    import json
+    import subprocess
+    import sys
+
+    kw = dict(plate_width=0.1, spacing=0.02, max_sinkage=0.03, rate=0.1, frames=12)
+    first = sph.plate_run("clay-w20", cache_dir=str(tmp_path), **kw)
+    again = sph.plate_run("clay-w20", cache_dir=str(tmp_path), **kw)
+    assert isinstance(first, sph.PlateRun) and not first.cached and again.cached
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        first.k = 0.0
+    for f in dataclasses.fields(sph.PlateRun):
+        a, b = getattr(first, f.name), getattr(again, f.name)
+        if f.name != "cached":
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=f.name)
+    assert first.sinkage[0] < 0.5 * kw["spacing"]
+    assert first.max_sinkage == pytest.approx(kw["max_sinkage"], abs=0.25 * kw["spacing"])
+    assert first.pressure[-1] > 0 and np.isfinite([first.k, first.n, first.r2]).all()
+    monkeypatch.setenv("DIFFTERRA_CACHE", str(tmp_path / "cli"))
+    proc = subprocess.run(
+        [sys.executable, "-m", "diffterra.sph", "plate", "--soil", "clay-w20", "--plate-width",
+         "0.1", "--spacing", "0.02", "--max-sinkage", "0.03", "--rate", "0.1", "--frames", "12",
+         "--json"], capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads(proc.stdout)
+    assert set(PLATE_JSON_KEYS) <= set(res)
+    assert res["k_Pa_per_m_n"] == pytest.approx(first.k, rel=1e-9)
+    assert res["n"] == pytest.approx(first.n, rel=1e-9)
+
+
 # ---------------------------------------------------------------------------------------------
 # validation (slow)
 

@@ -117,16 +117,14 @@ def _bevameter(plan, cache, bar):
     widths, z, p = [], [], []
     for b, r in zip(plan.plate_widths, runs):
         # points past one particle spacing (the plate is still seating before) with p > 0
-        sel = (r["sinkage"] > plan.plate_spacing) & (r["pressure"] > 0)
+        sel = (r.sinkage > plan.plate_spacing) & (r.pressure > 0)
         widths += [b] * int(sel.sum())
-        z += list(r["sinkage"][sel])
-        p += list(r["pressure"][sel])
+        z += list(r.sinkage[sel])
+        p += list(r.pressure[sel])
     plates = PlateCurves.create(widths, z, p, source="SPH plate tests")
     kc, kphi, n, r2, warnings = plate_regression(plates)
     return plates, {"kc": kc, "kphi": kphi, "n": n, "r2_min": r2, "warnings": warnings,
-                    "runs": [{k: r[k] for k in ("plate_width_m", "k_Pa_per_m_n", "n", "r2",
-                                                "particles", "steps", "wall_s", "cached")}
-                             for r in runs]}
+                    "runs": [dict(r.summary, cached=r.cached) for r in runs]}
 
 
 def image_angles(run):

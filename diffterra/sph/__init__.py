@@ -7,7 +7,8 @@ blow-up.
 Post-processing: `wheel_result` (steady state, rim contact stresses, contact angles),
 `rim_stress_profile` / `contact_angles_from_rim` (from particle stresses). Runs as data,
 cached on disk by their parameters: `wheel_run` (→ `WheelRun`: summary, series, snapshots,
-images), `wheel_runs` (a sweep, batched by `run_batch`), `plate_run`. SI units.
+images), `wheel_runs` (a sweep, batched by `run_batch`), `plate_run` (→ `PlateRun`: the
+pressure–sinkage curve and its Bekker fit). SI units.
 CLI: `python -m diffterra.sph wheel|plate|column`.
 """
 
@@ -35,6 +36,7 @@ from ._rollout import SPHError as SPHError
 from ._rollout import run as run
 from ._rollout import run_batch as run_batch
 from ._runs import SOLVER_VERSION as SOLVER_VERSION
+from ._runs import PlateRun as PlateRun
 from ._runs import WheelRun as WheelRun
 from ._runs import default_cache_dir as default_cache_dir
 from ._runs import plate_run as plate_run
@@ -89,6 +91,7 @@ __all__ = [
     "run",
     "run_batch",
     "SOLVER_VERSION",
+    "PlateRun",
     "WheelRun",
     "default_cache_dir",
     "plate_run",

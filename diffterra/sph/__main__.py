@@ -136,12 +136,11 @@ def main(argv=None) -> int:
                                     max_sinkage=args.max_sinkage, spacing=args.spacing,
                                     frames=args.frames, float32=args.float32,
                                     progress=not (args.quiet or args.json))
-            out = {k: v for k, v in curve.items()
-                   if k not in ("sinkage", "pressure", "params", "cached")}
+            out = dict(curve.summary)
             out.update(wall_s=time.perf_counter() - t0, soil=args.soil)
             if args.out:
                 _write_csv(os.path.join(args.out, "plate.csv"), ["sinkage_m", "pressure_Pa"],
-                           zip(curve["sinkage"], curve["pressure"]))
+                           zip(curve.sinkage, curve.pressure))
         else:
             scene = _scenes.column_collapse(soil, spacing=args.spacing, dtype=dtype)
             state, series = _rollout.run(scene, args.duration, frames=args.frames,

@@ -21,8 +21,8 @@ import numpy as np
 
 from ._material import SPH_SOILS, SPHSoil
 
-__all__ = ["SOLVER_VERSION", "WheelRun", "default_cache_dir", "plate_run", "wheel_run",
-           "wheel_runs"]
+__all__ = ["SOLVER_VERSION", "PlateRun", "WheelRun", "default_cache_dir", "plate_run",
+           "wheel_run", "wheel_runs"]
 
 # bump when the solver's physics or the scene set-up changes: cached runs then miss
 # b: no vertical damping after settling; c: longer bin; d: non-dilatant plane-strain cone
@@ -491,13 +491,55 @@ def _read_outs(run: WheelRun) -> None:
         run.summary.update(run.steadiness(sinkage_rule), steady_sinkage=sinkage_rule)
 
 
+@dataclasses.dataclass(frozen=True)
+class PlateRun:
+    """A finished strip-plate run (SI units): the pressure–sinkage curve, `sinkage` [m] below
+    the undisturbed surface and `pressure` [Pa] (vertical force over the plate width) per
+    frame, and its Bekker fit p = k zⁿ (paper eq. 1 for one width: `k` [Pa/mⁿ], `n` [-], `r2`
+    the R² in log–log space; points past one particle spacing of seating).
+
+    `plate_width` [m], `max_sinkage` [m] reached, `particles` (soil), `steps`, `wall_s` (of
+    the run itself, also when loaded from the cache), `params` (the cache key: soil, settings,
+    solver version), `cached`. `summary`: the scalar figures as a JSON-ready dict with units
+    in the names (the CLI's record)."""
+
+    plate_width: float
+    sinkage: np.ndarray
+    pressure: np.ndarray
+    k: float
+    n: float
+    r2: float
+    max_sinkage: float
+    particles: int
+    steps: int
+    wall_s: float
+    params: dict
+    cached: bool
+
+    @property
+    def summary(self) -> dict:
+        return {"plate_width_m": self.plate_width, "k_Pa_per_m_n": self.k, "n": self.n,
+                "r2": self.r2, "max_sinkage_m": self.max_sinkage, "particles": self.particles,
+                "steps": self.steps, "wall_s": self.wall_s}
+
+    @classmethod
+    def _of(cls, meta: dict, sinkage, pressure, cached: bool) -> PlateRun:
+        """From the cache's record (`summary` keys and `params`) and the curve."""
+        return cls(plate_width=float(meta["plate_width_m"]), sinkage=np.asarray(sinkage),
+                   pressure=np.asarray(pressure), k=float(meta["k_Pa_per_m_n"]),
+                   n=float(meta["n"]), r2=float(meta["r2"]),
+                   max_sinkage=float(meta["max_sinkage_m"]), particles=int(meta["particles"]),
+                   steps=int(meta["steps"]), wall_s=float(meta["wall_s"]),
+                   params=meta["params"], cached=cached)
+
+
 def plate_run(soil="clay-w20", *, plate_width: float = 0.1, spacing: float = 0.01,
               rate: float = 0.05, max_sinkage: float = 0.05, cfl: float = 0.2,
               frames: int = 30, float32: bool = False, cache_dir: str | None = None,
-              progress: bool = False) -> dict:
-    """Run (or load from `cache_dir`) one strip-plate test (`plate_test`): returns the
-    pressure–sinkage curve `sinkage` [m], `pressure` [Pa] per frame, its Bekker fit (k, n, R²,
-    `plate_curve`), `particles`, `steps`, `wall_s`, `params` and `cached`."""
+              progress: bool = False) -> PlateRun:
+    """Run (or load from `cache_dir`) one strip-plate test (`plate_test`) of `plate_width`
+    [m] pressed at `rate` [m/s] to `max_sinkage` [m], particle spacing `spacing` [m]: a
+    `PlateRun` (the pressure–sinkage curve and its Bekker fit, `plate_curve`)."""
     name, sp = _soil_of(soil)
     params = dict(kind="plate", soil=name,
                   soil_values=_soil_values(sp),
@@ -514,9 +556,7 @@ def plate_run(soil="clay-w20", *, plate_width: float = 0.1, spacing: float = 0.0
     path = _cache_path(cache_dir, "plate", params)
     if path is not None and os.path.exists(path):
         with np.load(path) as z:
-            out = json.loads(str(z["meta"]))
-            out.update(sinkage=z["sinkage"], pressure=z["pressure"], cached=True)
-        return out
+            return PlateRun._of(json.loads(str(z["meta"])), z["sinkage"], z["pressure"], True)
 
     import jax
     import jax.numpy as jnp
@@ -537,5 +577,4 @@ def plate_run(soil="clay-w20", *, plate_width: float = 0.1, spacing: float = 0.0
                 wall_s=time.perf_counter() - t0, params=params)
     if path is not None:
         _write_npz(path, meta, {"sinkage": curve["sinkage"], "pressure": curve["pressure"]})
-    return dict(meta, sinkage=np.asarray(curve["sinkage"]),
-                pressure=np.asarray(curve["pressure"]), cached=False)
+    return PlateRun._of(meta, curve["sinkage"], curve["pressure"], False)
