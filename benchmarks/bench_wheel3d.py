@@ -73,6 +73,9 @@ def main(argv=None):
                     help="the bin's side walls: rough dummy particles or free slip")
     ap.add_argument("--flow-stress-ratio", type=float, default=None,
                     help="the 3D cone's Kt instead of the preset's (1: circular cone)")
+    ap.add_argument("--mass-scale", type=float, default=1.0,
+                    help="mass scaling: the soil's and wheel's inertia times this, weights "
+                         "kept (sph.mass_scaled; √ fewer steps)")
     ap.add_argument("--snapshots", type=int, default=8,
                     help="particle states kept of the last frames (angles, rut, heap growth)")
     ap.add_argument("--cache", default=sph.default_cache_dir(), help="run cache directory")
@@ -100,7 +103,8 @@ def main(argv=None):
                             breadth=args.breadth, depth=args.depth,
                             side_walls=sph.SideWalls(args.side_walls),
                             travel=args.travel, float32=args.float32, dim=3,
-                            snapshots=args.snapshots, cache_dir=args.cache, progress=True)
+                            snapshots=args.snapshots, cache_dir=args.cache, progress=True,
+                            mass_scale=args.mass_scale)
         row = _summaries.summary_row(run, soil)
         settings = _settings(args)
         row.update(soil=key[0], breadth_m=settings["breadth_m"],
@@ -118,7 +122,7 @@ def _settings(args) -> dict:
                 breadth_m=0.57 if args.breadth is None else args.breadth,
                 depth_m=0.3 if args.depth is None else args.depth, side_walls=args.side_walls,
                 travel_m=args.travel, float32=args.float32, solver_version=sph.SOLVER_VERSION,
-                snapshots=args.snapshots)
+                snapshots=args.snapshots, mass_scale=args.mass_scale)
 
 
 def _resumable(args) -> dict:
@@ -150,6 +154,7 @@ def _write(args, rows):
            + (f" --depth {args.depth:g}" if args.depth is not None else "")
            + (f" --side-walls {args.side_walls}" if args.side_walls != "dummy" else "")
            + (f" --snapshots {args.snapshots}" if args.snapshots != 8 else "")
+           + (f" --mass-scale {args.mass_scale:g}" if args.mass_scale != 1.0 else "")
            + f" --out {args.out}")
     breadth_mm = 570 if args.breadth is None else round(1e3 * args.breadth)
     depth_mm = 300 if args.depth is None else round(1e3 * args.depth)
@@ -169,7 +174,10 @@ def _write(args, rows):
              f"symmetry plane at the wheel's mid-plane, dx = {args.spacing * 1e3:g} mm, "
              f"{args.travel} m of travel at {args.speed:g} m/s after 0.15 s of settling and a "
              "0.15 s ω "
-             "ramp, " + ("float32" if args.float32 else "float64") + ". Summaries in "
+             "ramp, " + ("float32" if args.float32 else "float64")
+             + (f", mass scaled × {args.mass_scale:g} (inertia of soil and wheel; weights "
+                "kept: `sph.mass_scaled`)" if args.mass_scale != 1.0 else "")
+             + ". Summaries in "
              f"`{os.path.basename(csv_path)}`. Steady: the paper's sinkage rule (`sph."
              "steady_window`), the frame-mean drawbar pull's trend over the averaging window "
              f"(from the steady window's start) within {100 * sph.PULL_TREND_LIMIT:g} % of W "

@@ -165,6 +165,42 @@ def test_geostatic_column_at_rest_in_3d():
     assert np.abs(np.asarray(state.v[:ns])).max() < 5e-3
 
 
+def test_mass_scaling_keeps_the_weight_and_halves_the_steps():
+    """`mass_scale` = 4 on a tiny 3D wheel scene: about twice the time step (the CFL limit
+    goes with √ρ), the same initial geostatic stress, the wheel's mass 4× with its load kept. After
+    0.04 s (the wheel pressing in) the soil away from the wheel still carries its own weight,
+    σzz = ρ g depth within 3 % with ρ the soil's (not the scaled inertia's) and the wheel's
+    frame-mean vertical force is within 10 % of the unscaled run's: a scaled density that
+    also scaled the weight (or gravity not scaled back) fails either."""
+    soil = sph.SPH_SOILS["clay-w20"]
+    kw = dict(radius=0.1, width=0.06, load=60.0, spacing=0.02, travel=0.02, depth=0.08,
+              breadth=0.2, settle=0.04, ramp=0.02, symmetry=True)
+    one = sph.wheel_test_3d(soil, **kw)
+    four = sph.wheel_test_3d(soil, mass_scale=4.0, **kw)
+    # dt = cfl h / (c_p + wheel speeds): c_p halves, the speeds (< 1 m/s) do not
+    assert 1.95 < four.cfg.dt / one.cfg.dt <= 2.0
+    assert four.cfg.gravity == pytest.approx(9.81 / 4.0, rel=1e-12)
+    assert float(four.state.body.mass) == pytest.approx(4.0 * float(one.state.body.mass))
+    assert float(four.state.body.load) == float(one.state.body.load)
+    np.testing.assert_allclose(np.asarray(four.state.sigma), np.asarray(one.state.sigma),
+                               rtol=1e-12, atol=1e-9)
+    with pytest.raises(ValueError, match="mass_scale"):
+        sph.wheel_test_3d(soil, mass_scale=0.5, **kw)
+    out = {}
+    for name, sc in (("one", one), ("four", four)):
+        state, series = sph.run(sc, 0.04, frames=2)
+        ns = sc.cfg.n_soil
+        x, s = np.asarray(state.x[:ns]), np.asarray(state.sigma[:ns])
+        depth = sc.meta["surface"] - x[:, 2]
+        away = (np.abs(x[:, 0] - float(sc.state.body.centre[0])) > 0.15) & (depth > 0.02) & (
+            x[:, 2] > 0.03) & (x[:, 0] > 0.03) & (x[:, 1] < 0.06)
+        assert away.sum() >= 10, name
+        ratio = -s[away, 2] / (float(soil.density) * 9.81 * depth[away])
+        assert np.all(np.abs(ratio - 1.0) < 0.03), (name, ratio.min(), ratio.max())
+        out[name] = float(np.asarray(series["mean_force"])[-1, 2])
+    assert out["four"] == pytest.approx(out["one"], rel=0.10), out
+
+
 def test_3d_config_refuses_what_it_does_not_model_yet():
     with pytest.raises(ValueError, match="no plate"):
         _solver.Config(spacing=0.01, dt=1e-5, n_soil=1, n_wall=0, domain=(0, 1) * 3, dim=3,

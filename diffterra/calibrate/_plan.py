@@ -34,6 +34,7 @@ class Plan:
     free: str = "a0,a1,b0,kc,kphi,n"   # the joint fit's free parameters (`inverse.fit`)
     dim: int = 2                   # the wheel runs' dimension: 2 (plane strain) or 3
     float32: bool = False          # the wheel runs' precision (the 3D plan runs float32)
+    wheel_mass_scale: float = 1.0  # 3D: the wheel runs' mass scaling (`sph.mass_scaled`)
 
     def wheel_settings(self, **change) -> dict:
         """The keyword arguments of `sph.wheel_run` / `sph.wheel_runs` for this plan's wheel
@@ -44,6 +45,8 @@ class Plan:
                   cfl=self.cfl, frames=self.wheel_frames, snapshots=self.wheel_snapshots)
         if self.dim != 2 or self.float32:
             kw.update(dim=self.dim, float32=self.float32)
+        if self.wheel_mass_scale != 1.0:
+            kw.update(mass_scale=self.wheel_mass_scale)
         kw.update(change)
         return kw
 

@@ -23,10 +23,10 @@ COLUMNS = ("soil", "load_N", "slip", "steady", "steady_sinkage", "pull_trend_W_p
            "float32", "speed_m_s", "breadth_m", "depth_m", "side_walls", "solver_version",
            "pull_trend_se_W_per_m", "steady_from_s", "snapshots", "image_theta_f_deg",
            "image_theta_m_deg", "image_theta_r_deg", "image_frames", "field_theta_m_deg",
-           "end_wall_displacement_m", "dim", "cfl", "frames", "heap_growth_se")
+           "end_wall_displacement_m", "dim", "cfl", "frames", "heap_growth_se", "mass_scale")
 
 #: what a row written before a column existed ran with (`sph.wheel_run`'s defaults then)
-_DEFAULTS = {"snapshots": 8, "dim": 3, "cfl": 0.2, "frames": 40}
+_DEFAULTS = {"snapshots": 8, "dim": 3, "cfl": 0.2, "frames": 40, "mass_scale": 1.0}
 
 
 def soil_label(name: str, flow_stress_ratio: float | None = None) -> str:
@@ -41,7 +41,7 @@ def soil_label(name: str, flow_stress_ratio: float | None = None) -> str:
 def plan_settings(plan) -> dict:
     """The columns a row must hold to stand for a wheel run of `plan` (a `Plan`): soil,
     spacing, speed, travel, precision, frames, snapshots, CFL, dimension, the paper's bin
-    (570 × 300 mm, rough walls) in 3D, and this solver version."""
+    (570 × 300 mm, rough walls) and the mass scaling in 3D, and this solver version."""
     from ..sph import SOLVER_VERSION
 
     out = dict(soil=soil_label(plan.soil), spacing_m=plan.wheel_spacing,
@@ -49,7 +49,8 @@ def plan_settings(plan) -> dict:
                frames=plan.wheel_frames, snapshots=plan.wheel_snapshots, cfl=plan.cfl,
                dim=plan.dim, solver_version=SOLVER_VERSION)
     if plan.dim == 3:
-        out.update(breadth_m=0.57, depth_m=0.3, side_walls="dummy")
+        out.update(breadth_m=0.57, depth_m=0.3, side_walls="dummy",
+                   mass_scale=float(plan.wheel_mass_scale))
     return out
 
 
@@ -67,7 +68,8 @@ def summary_row(run, soil: str, *, image: bool = True) -> dict:
                frames=int(p["frames"]), snapshots=int(p["snapshots"]), cfl=float(p["cfl"]),
                dim=run.dim, solver_version=SOLVER_VERSION,
                breadth_m=float(p.get("breadth", math.nan)), depth_m=float(p["depth"]),
-               side_walls=p.get("side_walls", "dummy" if run.dim == 3 else ""))
+               side_walls=p.get("side_walls", "dummy" if run.dim == 3 else ""),
+               mass_scale=float(p.get("mass_scale", 1.0)))
     row.update({k: s.get(k, math.nan) for k in COLUMNS if k not in row})
     if image and run.snapshots:
         (tf, tm, tr), ok = image_angles(run)

@@ -48,6 +48,7 @@ from ._scenes import capacities as capacities
 from ._scenes import column_collapse as column_collapse
 from ._scenes import geostatic_bin as geostatic_bin
 from ._scenes import geostatic_bin_3d as geostatic_bin_3d
+from ._scenes import mass_scaled as mass_scaled
 from ._scenes import plate_test as plate_test
 from ._scenes import time_step as time_step
 from ._scenes import wheel_test as wheel_test
@@ -101,6 +102,7 @@ __all__ = [
     "SideWalls",
     "column_collapse",
     "geostatic_bin",
+    "mass_scaled",
     "geostatic_bin_3d",
     "plate_test",
     "time_step",

@@ -255,7 +255,7 @@ def _soil_of(soil) -> tuple[str, SPHSoil]:
 
 def _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius, width,
                   frames, snapshots, float32, ramp=None, dim=2, breadth=None,
-                  side_walls=None):
+                  side_walls=None, mass_scale=1.0):
     from ._scenes import WHEEL_BIN_BREADTH, WHEEL_BIN_DEPTH, WHEEL_RAMP_S, SideWalls, whole_rows
 
     if dim not in (2, 3):
@@ -270,9 +270,13 @@ def _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radi
         walls = SideWalls.DUMMY if side_walls is None else SideWalls(side_walls)
         if walls is not SideWalls.DUMMY:    # in the key only where not the (older) default
             extra["side_walls"] = walls.value
-    elif breadth is not None or side_walls is not None:
-        raise ValueError("breadth and side_walls are the 3D bin's; a plane-strain run has "
-                         "none")
+        if not float(mass_scale) >= 1.0:
+            raise ValueError(f"mass_scale must be ≥ 1, got {mass_scale}")
+        if float(mass_scale) != 1.0:        # likewise
+            extra["mass_scale"] = float(mass_scale)
+    elif breadth is not None or side_walls is not None or float(mass_scale) != 1.0:
+        raise ValueError("breadth, side_walls and mass_scale are the 3D scene's; a "
+                         "plane-strain run has none")
     return dict(soil=name, soil_values=_soil_values(sp, dim), **extra,
                 load=float(load), slip=float(slip), spacing=float(spacing),
                 speed=float(speed), travel=float(travel), depth=float(depth),
@@ -302,7 +306,8 @@ def _wheel_scene(sp, params):
               dtype=jnp.float32 if params["float32"] else jnp.float64)
     if params.get("dim", 2) == 3:
         return _scenes.wheel_test_3d(sp, breadth=params["breadth"], symmetry=True,
-                                     side_walls=params.get("side_walls", "dummy"), **kw)
+                                     side_walls=params.get("side_walls", "dummy"),
+                                     mass_scale=params.get("mass_scale", 1.0), **kw)
     return _scenes.wheel_test(sp, **kw)
 
 
@@ -348,7 +353,7 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
               width: float = 0.285, frames: int = 40, snapshots: int = 8,
               float32: bool = False, ramp: float | None = None, cache_dir: str | None = None,
               progress: bool = False, dim: int = 2, breadth: float | None = None,
-              side_walls=None, wheel=None) -> WheelRun:
+              side_walls=None, wheel=None, mass_scale: float = 1.0) -> WheelRun:
     """Run (or load from `cache_dir`) one single-wheel test; see `wheel_test` (2D) and
     `wheel_test_3d` (3D) for the scene.
 
@@ -361,7 +366,9 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     `WHEEL_RAMP_S`, 0.15 s; the paper ramps ω "over a designated period" it does not state).
     `dim`: 2 (plane strain) or 3 (half the bin, `breadth` [m] across in all, default the
     paper's 0.57, against a symmetry plane at the wheel's mid-plane; forces of the whole
-    wheel); `side_walls`: the 3D bin's (`SideWalls`, default `SideWalls.DUMMY`).
+    wheel); `side_walls`: the 3D bin's (`SideWalls`, default `SideWalls.DUMMY`);
+    `mass_scale` (3D, ≥ 1): the soil's and the wheel's inertia × mass_scale with their
+    weights kept (`sph.mass_scaled`: √mass_scale fewer steps).
     `wheel`: a `diffterra.Wheel` (the Bekker–Wong model's) in place of `radius` and `width`.
     """
     radius, width = _wheel_size(wheel, radius, width)
@@ -369,7 +376,8 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     if ramp is not None and not ramp > 0:
         raise ValueError(f"ramp must be positive [s], got {ramp}")
     params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius,
-                           width, frames, snapshots, float32, ramp, dim, breadth, side_walls)
+                           width, frames, snapshots, float32, ramp, dim, breadth, side_walls,
+                           mass_scale)
     path = _cache_path(cache_dir, "wheel", params)
     if path is not None and os.path.exists(path):
         return _load(path, params)
@@ -389,7 +397,8 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
                frames: int = 40, snapshots: int = 8, float32: bool = False,
                ramp: float | None = None, cache_dir: str | None = None,
                progress: bool = False, batch: bool | None = None, dim: int = 2,
-               breadth: float | None = None, side_walls=None, wheel=None) -> list:
+               breadth: float | None = None, side_walls=None, wheel=None,
+               mass_scale: float = 1.0) -> list:
     """Several single-wheel tests, `conditions` a sequence of (load [N], slip [-]); the other
     arguments as `wheel_run`. Returns the `WheelRun`s in the order of `conditions`.
 
@@ -412,7 +421,7 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
     for i, (load, slip) in enumerate(conditions):
         params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl,
                                radius, width, frames, snapshots, float32, ramp, dim, breadth,
-                               side_walls)
+                               side_walls, mass_scale)
         path = _cache_path(cache_dir, "wheel", params)
         if path is not None and os.path.exists(path):
             runs[i] = _load(path, params)

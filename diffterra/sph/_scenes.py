@@ -212,11 +212,12 @@ def _walls_3d(length, y_lo, y_hi, depth, dx, layers, side_lo=True, side_hi=True)
     return np.concatenate(parts)
 
 
-def _geostatic_stress_3d(z, surface, soil: SPHSoil):
+def _geostatic_stress_3d(z, surface, soil: SPHSoil, gravity=9.81):
     """(σxx, σyy, σzz, σxy, σxz, σyz) [Pa] at rest: σzz = −ρ g (surface − z), σxx = σyy =
-    K0 σzz with K0 = ν/(1 − ν)."""
+    K0 σzz with K0 = ν/(1 − ν); ρ g with the scene's gravity [m/s²] (the weight ρ g stays
+    the soil's under mass scaling, `mass_scaled`)."""
     nu = float(soil.poisson)
-    szz = -float(soil.density) * 9.81 * np.maximum(surface - z, 0.0)
+    szz = -float(soil.density) * gravity * np.maximum(surface - z, 0.0)
     zero = np.zeros_like(szz)
     k0 = nu / (1 - nu)
     return np.stack([k0 * szz, k0 * szz, szz, zero, zero, zero], axis=1)
@@ -243,7 +244,7 @@ def _bin_3d(soil, length, half_breadth, depth, spacing, wall_layers, symmetry, h
                   domain=(-pad, length + pad, -half_breadth - pad, half_breadth + pad, -pad,
                           depth + headroom + pad), **config)
     x_all = np.concatenate([soil_x, wall_x])
-    sigma = _geostatic_stress_3d(x_all[:, 2], depth, soil)
+    sigma = _geostatic_stress_3d(x_all[:, 2], depth, soil, cfg.gravity)
     return cfg, _initial_state(x_all, sigma, soil, cfg, body, dtype)
 
 
@@ -365,10 +366,27 @@ def wheel_test(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0
                   "duration": duration})
 
 
+def mass_scaled(soil: SPHSoil, mass_scale: float, gravity: float = 9.81):
+    """Mass scaling for a quasi-static test: the soil's inertia × `mass_scale` with its weight
+    ρ g kept. Returns (the soil with density × mass_scale, the gravity ÷ mass_scale [m/s²]):
+    the momentum balance ρ_m dv/dt = ∇·σ + ρ g reads the same at rest (the geostatic stress
+    is unchanged), waves are √mass_scale slower and so is the CFL time step's limit: a run
+    takes √mass_scale fewer steps for the same travel. The particle volumes m/ρ, the
+    elasticity, the strength and the contact law are unchanged; a body's mass must scale
+    with it (its weight kept). Explicit FE codes do the same for quasi-static runs (Abaqus:
+    "mass scaling"); what it changes in a wheel run is measured, not assumed
+    (benchmarks/results/wheel3d_mass_scale.md)."""
+    if not mass_scale >= 1.0:
+        raise ValueError(f"mass_scale must be ≥ 1, got {mass_scale}")
+    if mass_scale == 1.0:
+        return soil, gravity
+    return soil.replace(density=soil.density * mass_scale), gravity / mass_scale
+
+
 def wheel_test_3d(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0.2,
                   speed=0.5, spacing=0.02, travel=0.8, depth=WHEEL_BIN_DEPTH[3],
                   breadth=WHEEL_BIN_BREADTH, symmetry=False, side_walls=SideWalls.DUMMY,
-                  settle=WHEEL_SETTLE_S, ramp=WHEEL_RAMP_S,
+                  settle=WHEEL_SETTLE_S, ramp=WHEEL_RAMP_S, mass_scale=1.0,
                   dtype=jnp.float64, wall_layers=3, cfl=0.2, **config):
     """Single-wheel test in 3D: a rigid cylinder of `radius` and `width` [m] with flat sides
     (sharp tread edge) under `load` [N], axis along y through y = 0 (the wheel's mid-plane),
@@ -379,7 +397,9 @@ def wheel_test_3d(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, sli
     y ≥ 0 is simulated against a free-slip symmetry plane at the mid-plane: half the
     particles, the same forces (`Body.force` and `moment` are the whole wheel's, N and N·m,
     either way). Side walls as `side_walls` (`SideWalls`: rough dummy particles or free
-    slip). No artificial stress (not built in 3D yet)."""
+    slip). No artificial stress (not built in 3D yet). `mass_scale` (≥ 1): the soil's and the
+    wheel's inertia × mass_scale, their weights kept (`mass_scaled`)."""
+    soil, gravity = mass_scaled(soil, mass_scale)
     depth = whole_rows(depth, spacing)
     half = whole_rows(max(0.5 * breadth, 0.5 * width + 2 * spacing), spacing)
     x_start = radius + 0.1
@@ -388,14 +408,14 @@ def wheel_test_3d(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, sli
     rim_speed = speed / (1.0 - max(slip, 0.5))
     z = jnp.zeros((), dtype)
     body = Body(centre=jnp.array([x_start, 0.0, depth + radius + 0.5 * spacing], dtype),
-                velocity=jnp.zeros(3, dtype), omega=z, load=z + load, mass=z + load / 9.81,
+                velocity=jnp.zeros(3, dtype), omega=z, load=z + load, mass=z + load / gravity,
                 damping=z + 40.0, slip=z + slip, omega_target=z + omega_target, rate=z,
                 t_start=z + settle, t_ramp=z + ramp, force=jnp.zeros(3, dtype), moment=z,
                 impulse=jnp.zeros(3, dtype), angular_impulse=z)
     # neighbour lists rebuilt every 20 steps: the half skin (0.15 dx) then holds for
     # particles up to 0.15 dx / (20 dt) ≈ 0.03 c_p (about 2 m/s in the paper's clays, twice
     # the rim speed at slip 0.5); faster ones raise flag 16
-    cfg_kwargs = dict(body=RigidWheel(radius, 0.5 * width), rebuild_every=20)
+    cfg_kwargs = dict(body=RigidWheel(radius, 0.5 * width), rebuild_every=20, gravity=gravity)
     cfg_kwargs.update(config)
     cfg, state = _bin_3d(soil, length, half, depth, spacing, wall_layers, symmetry,
                          2 * radius, body,
@@ -406,5 +426,5 @@ def wheel_test_3d(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, sli
                  {"kind": "wheel", "dim": 3, "radius": radius, "width": width, "load": load,
                   "slip": slip, "speed": speed, "surface": depth, "breadth": 2 * half,
                   "symmetry": bool(symmetry), "side_walls": SideWalls(side_walls).value,
-                  "settle": settle, "ramp": ramp,
+                  "settle": settle, "ramp": ramp, "mass_scale": float(mass_scale),
                   "duration": duration})
