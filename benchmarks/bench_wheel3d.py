@@ -76,6 +76,7 @@ def main(argv=None):
     ap.add_argument("--mass-scale", type=float, default=1.0,
                     help="mass scaling: the soil's and wheel's inertia times this, weights "
                          "kept (sph.mass_scaled; √ fewer steps)")
+    ap.add_argument("--frames", type=int, default=40, help="output frames of a run")
     ap.add_argument("--snapshots", type=int, default=8,
                     help="particle states kept of the last frames (angles, rut, heap growth)")
     ap.add_argument("--cache", default=sph.default_cache_dir(), help="run cache directory")
@@ -103,8 +104,8 @@ def main(argv=None):
                             breadth=args.breadth, depth=args.depth,
                             side_walls=sph.SideWalls(args.side_walls),
                             travel=args.travel, float32=args.float32, dim=3,
-                            snapshots=args.snapshots, cache_dir=args.cache, progress=True,
-                            mass_scale=args.mass_scale)
+                            frames=args.frames, snapshots=args.snapshots,
+                            cache_dir=args.cache, progress=True, mass_scale=args.mass_scale)
         row = _summaries.summary_row(run, soil)
         settings = _settings(args)
         row.update(soil=key[0], breadth_m=settings["breadth_m"],
@@ -122,7 +123,7 @@ def _settings(args) -> dict:
                 breadth_m=0.57 if args.breadth is None else args.breadth,
                 depth_m=0.3 if args.depth is None else args.depth, side_walls=args.side_walls,
                 travel_m=args.travel, float32=args.float32, solver_version=sph.SOLVER_VERSION,
-                snapshots=args.snapshots, mass_scale=args.mass_scale)
+                frames=args.frames, snapshots=args.snapshots, mass_scale=args.mass_scale)
 
 
 def _resumable(args) -> dict:
@@ -153,6 +154,7 @@ def _write(args, rows):
            + (f" --breadth {args.breadth:g}" if args.breadth is not None else "")
            + (f" --depth {args.depth:g}" if args.depth is not None else "")
            + (f" --side-walls {args.side_walls}" if args.side_walls != "dummy" else "")
+           + (f" --frames {args.frames}" if args.frames != 40 else "")
            + (f" --snapshots {args.snapshots}" if args.snapshots != 8 else "")
            + (f" --mass-scale {args.mass_scale:g}" if args.mass_scale != 1.0 else "")
            + f" --out {args.out}")

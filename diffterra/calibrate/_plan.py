@@ -53,14 +53,16 @@ class Plan:
 
 #: the 3D plan's wheel runs (`plan_for(dim=3)`): half the paper's 570 × 300 mm bin against
 #: the symmetry plane, dx 30 mm in float32, the paper's test speed 0.8 km/h (0.222 m/s: at
-#: 0.5 m/s the 3D wheel overshoots its sinkage after the ω ramp and is not steady after 0.6
-#: m, benchmarks/results/wheel3d_grid_dx30.md), 1.0 m of travel in 40 frames (0.6 m left
-#: the pull trend undecided, its standard error 2–5 % W/m against the 2 % limit:
-#: wheel3d_grid_dx30_v0222.md), angles and heap over the last 16 (0.43 m); the settings of
-#: benchmarks/results/wheel3d_grid.md and wheel3d_heldout.md, so the calibration and those
-#: grids share their cached runs and `--summaries` reads their CSVs
-PLAN_3D = dict(dim=3, float32=True, wheel_spacing=0.03, wheel_speed=0.222, wheel_travel=1.0,
-               wheel_frames=40, wheel_snapshots=16)
+#: 0.5 m/s the 3D wheel overshoots its sinkage after the ω ramp, benchmarks/results/
+#: wheel3d_grid_dx30.md), 1.5 m of travel (at 7000 N / 0.4 the sinkage creeps to its plateau
+#: over the first 0.5–0.6 m and 1.0 m left the pull trend undecided:
+#: benchmarks/results/wheel3d_mass_scale.md) in 60 frames (27 mm of travel each), angles and
+#: heap over the last 16 (0.42 m), mass scaling × 4 (half the steps; sinkage −3 %, pull
+#: +0.5 % of W, torque +0.5 % against M = 1 on that condition: the same report); the
+#: settings of benchmarks/results/wheel3d_grid.md and wheel3d_heldout.md, so the calibration
+#: and those grids share their cached runs and `--summaries` reads their CSVs
+PLAN_3D = dict(dim=3, float32=True, wheel_spacing=0.03, wheel_speed=0.222, wheel_travel=1.5,
+               wheel_frames=60, wheel_snapshots=16, wheel_mass_scale=4.0)
 
 
 def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True,
