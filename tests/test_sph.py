@@ -481,6 +481,11 @@ def test_cli_wheel_json_and_outputs(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "diffterra.sph", "wheel", "--slip", "1.5"],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "slip" in bad.stderr and "Traceback" not in bad.stderr
+    for argv in (["--mass-scale", "4"], ["--dim", "3", "--mass-scale", "0.5"]):
+        bad = subprocess.run([sys.executable, "-m", "diffterra.sph", "wheel", *argv],
+                             capture_output=True, text=True, timeout=300)
+        assert bad.returncode == 2 and "mass_scale" in bad.stderr, (argv, bad.stderr)
+        assert "Traceback" not in bad.stderr
 
 
 PLATE_JSON_KEYS = ("plate_width_m", "k_Pa_per_m_n", "n", "r2", "max_sinkage_m", "particles",

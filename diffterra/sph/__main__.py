@@ -67,6 +67,9 @@ def _parser():
     w.add_argument("--side-walls", choices=_side_wall_names(), default=None,
                    help="3D: the bin's side walls, rough dummy particles (default) or free "
                         "slip")
+    w.add_argument("--mass-scale", type=float, default=1.0,
+                   help="3D: the soil's and the wheel's inertia × this, their weights kept "
+                        "(sph.mass_scaled: √ fewer steps; the 3D grid runs 4)")
     w.add_argument("--cfl", type=float, default=0.2, help="time-step safety factor [-]")
     w.add_argument("--cache", metavar="DIR",
                    help="cache finished runs in DIR by their parameters (a re-run loads them)")
@@ -124,7 +127,8 @@ def main(argv=None) -> int:
                                   width=args.width, frames=args.frames,
                                   float32=args.float32, cache_dir=args.cache,
                                   progress=not (args.quiet or args.json), dim=args.dim,
-                                  breadth=args.breadth, side_walls=args.side_walls)
+                                  breadth=args.breadth, side_walls=args.side_walls,
+                                  mass_scale=args.mass_scale)
             out = dict(run.summary)
             out.update(wall_s=time.perf_counter() - t0, spacing_m=args.spacing,
                        soil=args.soil, load_N=args.load, slip=args.slip, dim=args.dim,
