@@ -266,3 +266,32 @@ def test_quick_calibration_reruns_from_summaries_without_sph(quick, tmp_path, mo
     with pytest.raises(AssertionError, match="SPH wheel run was asked"):
         calibrate.calibrate(plan, cache_dir=str(cache), progress=False, summaries=path)
     assert len(asked) == 1 and len(asked[0]) == len(plan.loads) * len(plan.slips)
+
+
+def test_committed_3d_summaries_carry_the_3d_plans_settings():
+    """The committed 3D grid summaries (`benchmarks/results/wheel3d_grid.csv`, and the
+    held-out ones where committed) are what `calibrate --dim 3 --summaries` reads: their rows
+    of the current solver version must match the 3D plan's settings (spacing, speed, travel,
+    frames, snapshots, precision, bin, mass scaling), so that a calibration on a fresh machine
+    finds them instead of asking for hours of SPH. A change of `PLAN_3D` without a grid run
+    at the new settings fails here; rows of an older solver are left to the next grid run."""
+    import pathlib
+
+    from diffterra import calibrate, sph
+    from diffterra.calibrate import _summaries
+
+    results = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+    paths = [p for p in (results / "wheel3d_grid.csv", results / "wheel3d_heldout.csv")
+             if p.exists()]
+    assert paths, "benchmarks/results/wheel3d_grid.csv is missing"
+    for path in paths:
+        rows = [r for r in _summaries.read_summaries(path)
+                if r["solver_version"] == sph.SOLVER_VERSION]
+        by_soil = {}
+        for r in rows:
+            by_soil.setdefault(r["soil"].split(" ")[0], []).append(r)
+        for soil, soil_rows in by_soil.items():
+            want = _summaries.plan_settings(calibrate.plan_for(soil, dim=3))
+            found = _summaries.matching(soil_rows, want)
+            assert len(found) == len(soil_rows), (path.name, soil, want, [
+                {k: r.get(k) for k in want} for r in soil_rows])
