@@ -543,11 +543,11 @@ def test_3d_wheel_sinkage_jvp_matches_finite_differences():
     against the symmetry plane: settling, ω ramp and a few cm of drive; neighbour rebuilds,
     contact, the Kt cone) w.r.t. c and φ: finite and within 2 % of central differences at a
     step of 1e-4 of the value (the 2D twin in tests/test_sph.py explains the step). Measured
-    at solver 2026-12-18b: 1e-4 (c) and 4e-4 (φ) apart, the differences converging with the
-    step (1e-3, 1e-4, 1e-5 of the value). Before it (3D contact k = E, unresolved in time)
-    the tangent parted from the differences at the first rim contacts: a particle bounced
-    off the rim within one step and the jvp of its velocity jumped 30-fold there
-    (benchmarks/results/jvp3d.md)."""
+    at solver 2026-12-18b (ad hoc, not a repo script): 1e-4 (c) and 4e-4 (φ) apart, the
+    differences converging with the step (1e-3, 1e-4, 1e-5 of the value). Before it (3D
+    contact k = E, unresolved in time) the tangent parted from the differences at the first
+    rim contacts: a particle bounced off the rim within one step and the jvp of its velocity
+    jumped 30-fold there (benchmarks/results/jvp3d.md)."""
     soil = sph.SPH_SOILS["clay-w20"]
     sc = sph.wheel_test_3d(soil, radius=0.1, width=0.06, load=60.0, spacing=0.02, travel=0.02,
                            depth=0.06, breadth=0.14, settle=0.03, ramp=0.02, symmetry=True)
