@@ -600,3 +600,48 @@ def test_frame_mean_force_is_the_mean_of_the_steps_forces():
         np.testing.assert_allclose(np.asarray(series["force"])[f], forces[frame][-1],
                                    rtol=1e-9, atol=1e-9 * abs(want[2]))
     assert abs(forces[steps:, 2].std()) > 1e-3 * abs(forces[steps:, 2].mean())
+
+
+def test_adaptive_rebuild_keeps_every_pair_within_the_support_and_skips_rebuilds():
+    """`Config.adaptive_rebuild`: a tiny 3D wheel pressed into the soil and spun up, checked
+    every 5 steps (`_rebuild_if_stale`). Before every step, every particle pair (and mirror
+    image) within the kernel's support 2h is in the list (brute force), so the forces are the
+    full sums; the list is rebuilt at some checks and skipped at most; the state after 300
+    steps is the fixed schedule's (rebuilt every step) to rounding. A missing reach term or a
+    wrong threshold lets a pair slip out of the list and fails it."""
+    _, half, _ = _twins(radius=0.1, width=0.06, load=60.0, spacing=0.02, travel=0.0,
+                        depth=0.06, breadth=0.14, settle=0.0, ramp=0.005)
+    body = dataclasses.replace(half.state.body,
+                               centre=half.state.body.centre - jnp.array([0.0, 0.0, 0.0102]))
+    state0 = dataclasses.replace(half.state, body=body)
+    # a thin skin (0.05 dx: half of it 0.5 mm) so that the list goes stale in 300 steps
+    cfg = dataclasses.replace(half.cfg, adaptive_rebuild=True, rebuild_every=5, skin=0.05)
+    one = jax.jit(lambda s: _solver.step(s, half.soil, cfg))
+    check = jax.jit(lambda s: _solver._rebuild_if_stale(s, cfg))
+    support = 2.0 * cfg.h
+    state, rebuilds, checks = state0, 0, 0
+    for k in range(300):
+        if k % cfg.rebuild_every == 0:
+            new = check(state)
+            checks += 1
+            rebuilds += int(not np.array_equal(np.asarray(new.x_ref), np.asarray(state.x_ref)))
+            state = new
+        x = np.asarray(state.x)
+        images = np.concatenate([x] + [x * np.array([1.0, -1.0, 1.0]) + np.array([0, 2 * p, 0])
+                                       for p in cfg.mirrors])
+        nbr = np.asarray(state.nbr)[: cfg.n_soil]
+        d2 = ((x[: cfg.n_soil, None] - images[None]) ** 2).sum(-1)
+        need = (d2 < support**2) & (np.arange(len(images))[None] != np.arange(cfg.n_soil)[:, None])
+        listed = np.zeros_like(need)
+        rows = np.repeat(np.arange(cfg.n_soil), nbr.shape[1])
+        keep = nbr.reshape(-1) < len(images)
+        listed[rows[keep], nbr.reshape(-1)[keep]] = True
+        assert not (need & ~listed).any(), (k, np.argwhere(need & ~listed)[:5])
+        state = one(state)
+    assert int(state.flags) == 0
+    assert 2 <= rebuilds < checks / 2, (rebuilds, checks)
+    every = dataclasses.replace(cfg, adaptive_rebuild=False, rebuild_every=1)
+    ref = _solver.advance(state0, half.soil, every, 300)
+    np.testing.assert_allclose(np.asarray(state.x), np.asarray(ref.x), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(state.body.force), np.asarray(ref.body.force),
+                               rtol=1e-6)

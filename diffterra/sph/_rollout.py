@@ -134,6 +134,9 @@ def run(scene: Scene, duration: float, *, frames: int = 50, progress: bool = Fal
 
 @functools.partial(jax.jit, static_argnames=("cfg", "n_steps", "checkpoint"))
 def _advance_batch(states, soils, cfg, n_steps, checkpoint):
+    # vmapped, a rebuild's condition would be per run and XLA would rebuild every step:
+    # batches keep the fixed schedule (flag 16 tells if it is too long)
+    cfg = dataclasses.replace(cfg, adaptive_rebuild=False)
     return jax.vmap(lambda st, so: advance(st, so, cfg, n_steps, checkpoint))(states, soils)
 
 

@@ -111,7 +111,11 @@ class Config:
     capacity: int = 40                 # neighbours per particle
     cell_capacity: int = 48            # particles per run of three grid cells (vertical)
     skin: float = 0.3                  # Verlet skin / dx
-    rebuild_every: int = 10            # steps between neighbour rebuilds
+    rebuild_every: int = 10            # steps between neighbour rebuilds (with
+                                       # `adaptive_rebuild`: between checks)
+    adaptive_rebuild: bool = False     # rebuild at a check only when the list could go stale
+                                       # before the next (`_rebuild_if_stale`); `run_batch`
+                                       # keeps the fixed schedule
     visc_alpha: float = 0.1            # Monaghan Π: linear (α) and quadratic (β) terms
     visc_beta: float = 0.0
     art_stress: float = 0.0            # Gray–Monaghan ε (0: off; cohesive soil 0.3)
@@ -959,11 +963,36 @@ def _flagged(state, cfg, new_x, new_v, new_sigma, new_rho, new_body, p_cap):
     flags = flags | jnp.where(jnp.any(out), 4, 0)
     vmax = jnp.max(jnp.sum(new_v * new_v, axis=1))
     flags = flags | jnp.where(vmax > cfg.v_max**2, 8, 0)
-    moved = jnp.max(jnp.sum((jax.lax.stop_gradient(new_x) - state.x_ref) ** 2, axis=1))
-    flags = flags | jnp.where(moved > (0.5 * cfg.skin * cfg.spacing) ** 2, 16, 0)
+    flags = flags | jnp.where(_stale(new_x, state.x_ref, cfg), 16, 0)
     return dataclasses.replace(state, x=new_x, v=new_v, sigma=new_sigma, rho=new_rho,
                                t=state.t + cfg.dt, steps=state.steps + 1, flags=flags,
                                body=new_body, p_cap=p_cap)
+
+
+def _stale(x, x_ref, cfg: Config, reach=0.0):
+    """Whether a particle of `x` has moved more than half the skin less `reach` [m] from
+    `x_ref` (the last rebuild's positions): past half the skin a pair within 2h may be missing
+    from the list."""
+    moved = jnp.sqrt(jnp.max(jnp.sum((jax.lax.stop_gradient(x) - x_ref) ** 2, axis=1)))
+    return moved + reach > 0.5 * cfg.skin * cfg.spacing
+
+
+def _rebuild_if_stale(state: State, cfg: Config) -> State:
+    """`_rebuild` when the list could go stale within the next `cfg.rebuild_every` steps:
+    the largest displacement since the last rebuild plus twice the fastest particle's speed
+    over those steps reaches half the skin (`_stale`). Flag 16 still guards every step.
+    Only the list is inside the condition: a condition over the whole state measured twice
+    the time of a step here (XLA copies its operands)."""
+    v = jax.lax.stop_gradient(state.v)
+    reach = 2.0 * cfg.rebuild_every * cfg.dt * jnp.sqrt(jnp.max(jnp.sum(v * v, axis=1)))
+
+    def rebuild(s):
+        nbr, overflow = build_neighbours(s.x, cfg)
+        return nbr, jax.lax.stop_gradient(s.x), s.flags | jnp.where(overflow, 1, 0)
+
+    nbr, x_ref, flags = jax.lax.cond(_stale(state.x, state.x_ref, cfg, reach), rebuild,
+                                     lambda s: (s.nbr, s.x_ref, s.flags), state)
+    return dataclasses.replace(state, nbr=nbr, x_ref=x_ref, flags=flags)
 
 
 def _rebuild(state: State, cfg: Config) -> State:
@@ -975,8 +1004,10 @@ def _rebuild(state: State, cfg: Config) -> State:
 @functools.partial(jax.jit, static_argnames=("cfg", "n_steps", "checkpoint"))
 def advance(state: State, soil: SPHSoil, cfg: Config, n_steps: int, checkpoint: bool = True):
     """`n_steps` steps (a multiple of `cfg.rebuild_every`), neighbour list rebuilt every
-    `cfg.rebuild_every` steps. Each step is wrapped in `jax.checkpoint` (reverse mode stores
-    only the chunk boundaries' states)."""
+    `cfg.rebuild_every` steps, or with `cfg.adaptive_rebuild` checked every `rebuild_every`
+    steps and rebuilt only when it could go stale before the next check
+    (`_rebuild_if_stale`). Each step is
+    wrapped in `jax.checkpoint` (reverse mode stores only the chunk boundaries' states)."""
     if n_steps % cfg.rebuild_every:
         raise ValueError(f"n_steps={n_steps} must be a multiple of rebuild_every="
                          f"{cfg.rebuild_every}")
@@ -985,7 +1016,7 @@ def advance(state: State, soil: SPHSoil, cfg: Config, n_steps: int, checkpoint: 
         one = jax.checkpoint(one)
 
     def chunk(s, _):
-        s = _rebuild(s, cfg)
+        s = _rebuild_if_stale(s, cfg) if cfg.adaptive_rebuild else _rebuild(s, cfg)
         s = jax.lax.fori_loop(0, cfg.rebuild_every, lambda i, s: one(s), s)
         return s, None
 
