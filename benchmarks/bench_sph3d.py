@@ -10,7 +10,12 @@ checkout measured in the same run.
 Each case runs in its own process with the tree's `diffterra` on the path (compilation
 excluded: one warm-up call, then the best of 2 timed calls of `--steps` steps). The wheel
 rows' scene is the default 3D wheel test with no travel (bin 1.63 m long: start, 2.5 radii
-ahead): the same per-step work as a run's, contact included.
+ahead): the same per-step work as a run's, contact included. The driven rows are the 3D
+grid's run (7000 N / slip 0.4 at 0.222 m/s, mass scale 4) advanced through settling and the
+ω ramp, then timed over 4 × `--steps` steps of the drive under each neighbour schedule
+(rebuilt every N steps, or `Config.adaptive_rebuild` checked every N): what a rebuild costs
+depends on how far the particles move, so these rows are the ones to read for the schedule.
+A baseline checkout without `adaptive_rebuild` skips those rows.
 """
 
 from __future__ import annotations
@@ -34,8 +39,9 @@ import jax
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp
 from diffterra import sph
-kind, dtype, h_ratio, spacing, steps = (sys.argv[1], sys.argv[2], float(sys.argv[3]),
-                                        float(sys.argv[4]), int(sys.argv[5]))
+kind, dtype, h_ratio, rebuild, spacing, steps = (sys.argv[1], sys.argv[2], float(sys.argv[3]),
+                                                 sys.argv[4], float(sys.argv[5]),
+                                                 int(sys.argv[6]))
 dtype = {"float64": jnp.float64, "float32": jnp.float32}[dtype]
 clay = sph.SPH_SOILS["clay-w20"]
 if kind == "bin 3D":
@@ -44,24 +50,44 @@ if kind == "bin 3D":
 elif kind == "wheel 3D half":
     sc = sph.wheel_test_3d(clay, load=5000.0, travel=0.0, spacing=spacing, symmetry=True,
                            dtype=dtype, h_ratio=h_ratio)
+elif kind == "wheel 3D driven":   # the grid's run: 7000 N / 0.4, 0.222 m/s, mass scale 4
+    sc = sph.wheel_test_3d(clay, load=7000.0, slip=0.4, travel=0.1, speed=0.222,
+                           spacing=spacing, symmetry=True, dtype=dtype, h_ratio=h_ratio,
+                           mass_scale=4.0)
 else:
     sc = sph.geostatic_bin(clay, width=0.6, depth=0.3, spacing=spacing, dtype=dtype,
                            h_ratio=h_ratio)
-state = sph.advance(sc.state, sc.soil, sc.cfg, steps)
+import dataclasses
+cfg = sc.cfg
+if rebuild != "scene":    # "fixed N" or "adaptive N": the neighbour schedule
+    how, every = rebuild.split()
+    cfg = dataclasses.replace(cfg, adaptive_rebuild=how == "adaptive", rebuild_every=int(every))
+state = sc.state
+if kind == "wheel 3D driven":    # through settling and the ω ramp, then time the drive
+    steps *= 4                   # several rebuilds in each timed call, whatever the schedule
+    per = cfg.rebuild_every
+    start = sc.meta["settle"] + sc.meta["ramp"]
+    state = sph.advance(state, sc.soil, cfg, per * int(round(start / cfg.dt / per)))
+state = sph.advance(state, sc.soil, cfg, steps)
 jax.block_until_ready(state.x)
 best = float("inf")
 for _ in range(2):
     t0 = time.perf_counter()
-    out = sph.advance(state, sc.soil, sc.cfg, steps)
+    out = sph.advance(state, sc.soil, cfg, steps)
     jax.block_until_ready(out.x)
     best = min(best, time.perf_counter() - t0)
-print(json.dumps({"n": sc.cfg.n, "n_soil": sc.cfg.n_soil, "capacity": sc.cfg.capacity,
+print(json.dumps({"n": cfg.n, "n_soil": cfg.n_soil, "capacity": cfg.capacity,
                   "per_step": best / steps, "flags": int(out.flags)}))
 '''
 
-CASES = (("wheel 3D half", "float32", 1.3), ("wheel 3D half", "float64", 1.3),
-         ("bin 3D", "float32", 1.3), ("bin 3D", "float32", 1.2), ("bin 3D", "float64", 1.3),
-         ("bin 2D", "float64", 1.3))
+#: (scene, dtype, h/dx, neighbour schedule: "scene" (the scene's own), "fixed N" (rebuilt
+#: every N steps) or "adaptive N" (checked every N steps, `Config.adaptive_rebuild`))
+CASES = (("wheel 3D half", "float32", 1.3, "scene"), ("wheel 3D half", "float64", 1.3, "scene"),
+         ("wheel 3D driven", "float32", 1.3, "fixed 20"),
+         ("wheel 3D driven", "float32", 1.3, "adaptive 5"),
+         ("wheel 3D driven", "float32", 1.3, "adaptive 10"),
+         ("bin 3D", "float32", 1.3, "scene"), ("bin 3D", "float32", 1.2, "scene"),
+         ("bin 3D", "float64", 1.3, "scene"), ("bin 2D", "float64", 1.3, "scene"))
 
 
 def measure(tree, case, spacing, steps):
@@ -84,6 +110,8 @@ def main(argv=None):
     rows = {}
     for case in CASES:
         for label, tree in trees:
+            if label == "baseline" and case[3].startswith("adaptive"):
+                continue
             rows[case, label] = measure(tree, case, args.spacing, args.steps)
             print(case, label, rows[case, label], flush=True)
     import jax
@@ -97,21 +125,23 @@ def main(argv=None):
              f"on CPU, {__import__('time').strftime('%Y-%m-%d')}. Particle-steps/s count all "
              "particles (soil and walls); the soil column counts the soil only. Best of 2 "
              f"calls of {args.steps} steps after a warm-up call (compilation excluded).", ""]
-    head = ("| scene | dtype | h/dx | particles (soil) | neighbour capacity | ms/step | "
-            "particle-steps/s | soil particle-steps/s | flags |")
-    sep = "|---|---|---:|---:|---:|---:|---:|---:|---:|"
+    head = ("| scene | dtype | h/dx | neighbours rebuilt | particles (soil) | neighbour "
+            "capacity | ms/step | particle-steps/s | soil particle-steps/s | flags |")
+    sep = "|---|---|---:|---|---:|---:|---:|---:|---:|---:|"
     if args.baseline:
         head += " baseline ms/step | speed-up |"
         sep += "---:|---:|"
     lines += [head, sep]
     for case in CASES:
         r = rows[case, "this tree"]
-        line = (f"| {case[0]} | {case[1]} | {case[2]} | {r['n']} ({r['n_soil']}) | "
+        line = (f"| {case[0]} | {case[1]} | {case[2]} | {case[3]} | {r['n']} ({r['n_soil']}) | "
                 f"{r['capacity']} | {1e3 * r['per_step']:.1f} | {r['n'] / r['per_step']:.3e} | "
                 f"{r['n_soil'] / r['per_step']:.3e} | {r['flags']} |")
-        if args.baseline:
+        if args.baseline and (case, "baseline") in rows:
             b = rows[case, "baseline"]
             line += f" {1e3 * b['per_step']:.1f} | {b['per_step'] / r['per_step']:.2f} |"
+        elif args.baseline:
+            line += " – | – |"
         lines.append(line)
     lines += ["", "Issue target for the 3D wheel on this 2-core CPU: ≥ 5e5 particle-steps/s in "
               "float32. The machine's timing noise is about ±30 %: a speed-up is believed "

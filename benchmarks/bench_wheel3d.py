@@ -76,6 +76,8 @@ def main(argv=None):
     ap.add_argument("--mass-scale", type=float, default=1.0,
                     help="mass scaling: the soil's and wheel's inertia times this, weights "
                          "kept (sph.mass_scaled; √ fewer steps)")
+    ap.add_argument("--h-ratio", type=float, default=1.3,
+                    help="kernel smoothing length h / dx (the time step stays h = 1.3 dx's)")
     ap.add_argument("--frames", type=int, default=40, help="output frames of a run")
     ap.add_argument("--snapshots", type=int, default=8,
                     help="particle states kept of the last frames (angles, rut, heap growth)")
@@ -105,7 +107,8 @@ def main(argv=None):
                             side_walls=sph.SideWalls(args.side_walls),
                             travel=args.travel, float32=args.float32, dim=3,
                             frames=args.frames, snapshots=args.snapshots,
-                            cache_dir=args.cache, progress=True, mass_scale=args.mass_scale)
+                            cache_dir=args.cache, progress=True, mass_scale=args.mass_scale,
+                            h_ratio=args.h_ratio)
         row = _summaries.summary_row(run, soil)
         settings = _settings(args)
         row.update(soil=key[0], breadth_m=settings["breadth_m"],
@@ -123,7 +126,8 @@ def _settings(args) -> dict:
                 breadth_m=0.57 if args.breadth is None else args.breadth,
                 depth_m=0.3 if args.depth is None else args.depth, side_walls=args.side_walls,
                 travel_m=args.travel, float32=args.float32, solver_version=sph.SOLVER_VERSION,
-                frames=args.frames, snapshots=args.snapshots, mass_scale=args.mass_scale)
+                frames=args.frames, snapshots=args.snapshots, mass_scale=args.mass_scale,
+                h_ratio=args.h_ratio)
 
 
 def _resumable(args) -> dict:
@@ -157,6 +161,7 @@ def _write(args, rows):
            + (f" --frames {args.frames}" if args.frames != 40 else "")
            + (f" --snapshots {args.snapshots}" if args.snapshots != 8 else "")
            + (f" --mass-scale {args.mass_scale:g}" if args.mass_scale != 1.0 else "")
+           + (f" --h-ratio {args.h_ratio:g}" if args.h_ratio != 1.3 else "")
            + f" --out {args.out}")
     breadth_mm = 570 if args.breadth is None else round(1e3 * args.breadth)
     depth_mm = 300 if args.depth is None else round(1e3 * args.depth)
@@ -179,6 +184,8 @@ def _write(args, rows):
              "ramp, " + ("float32" if args.float32 else "float64")
              + (f", mass scaled × {args.mass_scale:g} (inertia of soil and wheel; weights "
                 "kept: `sph.mass_scaled`)" if args.mass_scale != 1.0 else "")
+             + (f", h = {args.h_ratio:g} dx (the time step of h = 1.3 dx)"
+                if args.h_ratio != 1.3 else "")
              + ". Summaries in "
              f"`{os.path.basename(csv_path)}`. Steady: the paper's sinkage rule (`sph."
              "steady_window`), the frame-mean drawbar pull's trend over the averaging window "

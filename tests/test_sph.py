@@ -301,6 +301,29 @@ def test_wheel_ramp_is_a_run_parameter_keyed_only_off_its_default():
         sph.wheel_run("clay-w20", ramp=0.0)
 
 
+def test_wheel_h_ratio_is_a_run_parameter_keyed_only_off_its_default():
+    """`wheel_run(h_ratio=...)`: the smoothing length reaches the scene's configuration (h,
+    the neighbour capacity, the cutoff) and the cache key, the time step stays the default
+    h's, and the default keeps the key it had before h_ratio was a parameter; a ratio outside
+    [1, 2] is refused."""
+    from diffterra.sph import _runs
+
+    name, sp = _runs._soil_of("clay-w20")
+    args = (name, sp, 5000.0, 0.2, 0.04, 0.5, 0.2, 0.4, 0.2, 0.4154, 0.285, 10, 2, False)
+    default = _runs._wheel_params(*args)
+    assert "h_ratio" not in default
+    narrow = _runs._wheel_params(*args, None, 2, None, None, 1.0, 1.2)
+    assert narrow["h_ratio"] == 1.2
+    assert {k: v for k, v in narrow.items() if k != "h_ratio"} == default
+    assert _runs._cache_path("/c", "wheel", narrow) != _runs._cache_path("/c", "wheel", default)
+    base, small = _runs._wheel_scene(sp, default), _runs._wheel_scene(sp, narrow)
+    assert base.cfg.h_ratio == 1.3 and small.cfg.h_ratio == 1.2
+    assert small.cfg.h == pytest.approx(1.2 * 0.04) and small.cfg.capacity < base.cfg.capacity
+    assert small.cfg.dt == base.cfg.dt
+    with pytest.raises(ValueError, match="h_ratio"):
+        sph.wheel_run("clay-w20", h_ratio=0.9)
+
+
 def test_scenes_fill_their_bins_to_the_stated_surface():
     """The soil lattice's top (last row + dx/2) is the surface the sinkage, the geostatic stress
     and the plate and column heights are measured from, also where the bin is not a whole

@@ -645,3 +645,40 @@ def test_adaptive_rebuild_keeps_every_pair_within_the_support_and_skips_rebuilds
     np.testing.assert_allclose(np.asarray(state.x), np.asarray(ref.x), rtol=0, atol=1e-9)
     np.testing.assert_allclose(np.asarray(state.body.force), np.asarray(ref.body.force),
                                rtol=1e-6)
+
+
+def test_wall_rows_list_their_soil_neighbours_only_and_step_the_same():
+    """`Config.wall_capacity` (3D scenes' default, `sph.wall_capacity`): the wall rows list
+    exactly the soil entries (particles and images) of the full list, in its order, in the
+    first `wall_capacity` columns; the soil rows are unchanged; a wheel pressed in and spun
+    for 200 steps moves as with full wall lists, to rounding (the walls' stress reads the soil
+    only). Too small a wall capacity is flagged."""
+    _, half, _ = _twins(radius=0.1, width=0.06, load=60.0, spacing=0.02, travel=0.0,
+                        depth=0.06, breadth=0.14, settle=0.0, ramp=0.005)
+    cfg = half.cfg
+    assert cfg.wall_capacity == sph.wall_capacity() < cfg.capacity
+    full_cfg = dataclasses.replace(cfg, wall_capacity=0)
+    ns, n = cfg.n_soil, cfg.n
+    nbr, overflow = map(np.asarray, sph.build_neighbours(half.state.x, cfg))
+    full, _ = map(np.asarray, sph.build_neighbours(half.state.x, full_cfg))
+    assert not overflow
+    np.testing.assert_array_equal(nbr[:ns], full[:ns])
+    source = np.where(full >= cfg.n_table, n, full % n)
+    soil_entries = 0
+    for i in range(ns, n):
+        want = full[i][source[i] < ns]
+        soil_entries += len(want)
+        np.testing.assert_array_equal(nbr[i][: len(want)], want)
+        assert (nbr[i][len(want):] == cfg.n_table).all()
+    assert soil_entries > 3 * (n - ns)     # the walls do read the soil
+    body = dataclasses.replace(half.state.body,
+                               centre=half.state.body.centre - jnp.array([0.0, 0.0, 0.0102]))
+    state = dataclasses.replace(half.state, body=body)
+    a = _solver.advance(state, half.soil, cfg, 200)
+    b = _solver.advance(state, half.soil, full_cfg, 200)
+    assert int(a.flags) == 0
+    np.testing.assert_allclose(np.asarray(a.x), np.asarray(b.x), rtol=0, atol=1e-10)
+    np.testing.assert_allclose(np.asarray(a.sigma), np.asarray(b.sigma), rtol=0,
+                               atol=1e-7 * float(jnp.abs(b.sigma).max()))
+    small = dataclasses.replace(cfg, wall_capacity=10)
+    assert bool(sph.build_neighbours(half.state.x, small)[1])

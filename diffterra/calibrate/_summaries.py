@@ -23,10 +23,12 @@ COLUMNS = ("soil", "load_N", "slip", "steady", "steady_sinkage", "pull_trend_W_p
            "float32", "speed_m_s", "breadth_m", "depth_m", "side_walls", "solver_version",
            "pull_trend_se_W_per_m", "steady_from_s", "snapshots", "image_theta_f_deg",
            "image_theta_m_deg", "image_theta_r_deg", "image_frames", "field_theta_m_deg",
-           "end_wall_displacement_m", "dim", "cfl", "frames", "heap_growth_se", "mass_scale")
+           "end_wall_displacement_m", "dim", "cfl", "frames", "heap_growth_se", "mass_scale",
+           "h_ratio")
 
 #: what a row written before a column existed ran with (`sph.wheel_run`'s defaults then)
-_DEFAULTS = {"snapshots": 8, "dim": 3, "cfl": 0.2, "frames": 40, "mass_scale": 1.0}
+_DEFAULTS = {"snapshots": 8, "dim": 3, "cfl": 0.2, "frames": 40, "mass_scale": 1.0,
+             "h_ratio": 1.3}
 
 
 def soil_label(name: str, flow_stress_ratio: float | None = None) -> str:
@@ -59,6 +61,7 @@ def summary_row(run, soil: str, *, image: bool = True) -> dict:
     settings from its parameters and, with `image`, the image path's mean angles over the
     snapshots (`image_angles`) and the soil field's θm next to the rim."""
     from ..sph import SOLVER_VERSION
+    from ..sph._solver import H_RATIO
     from ._pipeline import _field_theta_m, image_angles
 
     p, s = run.params, run.summary
@@ -69,7 +72,8 @@ def summary_row(run, soil: str, *, image: bool = True) -> dict:
                dim=run.dim, solver_version=SOLVER_VERSION,
                breadth_m=float(p.get("breadth", math.nan)), depth_m=float(p["depth"]),
                side_walls=p.get("side_walls", "dummy" if run.dim == 3 else ""),
-               mass_scale=float(p.get("mass_scale", 1.0)))
+               mass_scale=float(p.get("mass_scale", 1.0)),
+               h_ratio=float(p.get("h_ratio", H_RATIO)))
     row.update({k: s.get(k, math.nan) for k in COLUMNS if k not in row})
     if image and run.snapshots:
         (tf, tm, tr), ok = image_angles(run)

@@ -51,6 +51,7 @@ from ._scenes import geostatic_bin_3d as geostatic_bin_3d
 from ._scenes import mass_scaled as mass_scaled
 from ._scenes import plate_test as plate_test
 from ._scenes import time_step as time_step
+from ._scenes import wall_capacity as wall_capacity
 from ._scenes import wheel_test as wheel_test
 from ._scenes import wheel_test_3d as wheel_test_3d
 from ._solver import FLAGS as FLAGS
@@ -106,6 +107,7 @@ __all__ = [
     "geostatic_bin_3d",
     "plate_test",
     "time_step",
+    "wall_capacity",
     "wheel_test",
     "wheel_test_3d",
     "Body",

@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from ._material import SPH_SOILS, SPHSoil
+from ._solver import H_RATIO
 
 __all__ = ["SOLVER_VERSION", "PlateRun", "WheelRun", "default_cache_dir", "plate_run",
            "wheel_run", "wheel_runs"]
@@ -30,6 +31,7 @@ __all__ = ["SOLVER_VERSION", "PlateRun", "WheelRun", "default_cache_dir", "plate
 # slip (`Config.stick_predictor`); 2026-12-18a: the series' forces are frame means (the body's
 # impulses over each frame), not the frames' last steps; 2026-12-18b: the 3D contact penalty
 # k = E·dx (was E: 1/dx times the 2D stiffness per unit area, unresolved in time); 2D unchanged
+
 SOLVER_VERSION = "2026-12-18b"
 
 _SERIES = ("t", "x", "sinkage", "drawbar_pull", "vertical_force", "torque", "omega")
@@ -255,7 +257,7 @@ def _soil_of(soil) -> tuple[str, SPHSoil]:
 
 def _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius, width,
                   frames, snapshots, float32, ramp=None, dim=2, breadth=None,
-                  side_walls=None, mass_scale=1.0):
+                  side_walls=None, mass_scale=1.0, h_ratio=H_RATIO):
     from ._scenes import WHEEL_BIN_BREADTH, WHEEL_BIN_DEPTH, WHEEL_RAMP_S, SideWalls, whole_rows
 
     if dim not in (2, 3):
@@ -274,7 +276,12 @@ def _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radi
             raise ValueError(f"mass_scale must be ≥ 1, got {mass_scale}")
         if float(mass_scale) != 1.0:        # likewise
             extra["mass_scale"] = float(mass_scale)
-    elif breadth is not None or side_walls is not None or float(mass_scale) != 1.0:
+    if not 1.0 <= float(h_ratio) <= 2.0:
+        raise ValueError(f"h_ratio (h / dx) must be in [1, 2], got {h_ratio}")
+    if float(h_ratio) != H_RATIO:           # in the key only where not the default
+        extra["h_ratio"] = float(h_ratio)
+    if dim == 2 and (breadth is not None or side_walls is not None
+                     or float(mass_scale) != 1.0):
         raise ValueError("breadth, side_walls and mass_scale are the 3D scene's; a "
                          "plane-strain run has none")
     return dict(soil=name, soil_values=_soil_values(sp, dim), **extra,
@@ -303,7 +310,8 @@ def _wheel_scene(sp, params):
     kw = dict(radius=params["radius"], width=params["width"], load=load, slip=slip,
               speed=params["speed"], spacing=params["spacing"], travel=params["travel"],
               depth=params["depth"], cfl=params["cfl"], ramp=_ramp(params),
-              dtype=jnp.float32 if params["float32"] else jnp.float64)
+              dtype=jnp.float32 if params["float32"] else jnp.float64,
+              h_ratio=params.get("h_ratio", H_RATIO))
     if params.get("dim", 2) == 3:
         return _scenes.wheel_test_3d(sp, breadth=params["breadth"], symmetry=True,
                                      side_walls=params.get("side_walls", "dummy"),
@@ -353,7 +361,8 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
               width: float = 0.285, frames: int = 40, snapshots: int = 8,
               float32: bool = False, ramp: float | None = None, cache_dir: str | None = None,
               progress: bool = False, dim: int = 2, breadth: float | None = None,
-              side_walls=None, wheel=None, mass_scale: float = 1.0) -> WheelRun:
+              side_walls=None, wheel=None, mass_scale: float = 1.0,
+              h_ratio: float = H_RATIO) -> WheelRun:
     """Run (or load from `cache_dir`) one single-wheel test; see `wheel_test` (2D) and
     `wheel_test_3d` (3D) for the scene.
 
@@ -368,7 +377,9 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     paper's 0.57, against a symmetry plane at the wheel's mid-plane; forces of the whole
     wheel); `side_walls`: the 3D bin's (`SideWalls`, default `SideWalls.DUMMY`);
     `mass_scale` (3D, ≥ 1): the soil's and the wheel's inertia × mass_scale with their
-    weights kept (`sph.mass_scaled`: √mass_scale fewer steps).
+    weights kept (`sph.mass_scaled`: √mass_scale fewer steps). `h_ratio`: the kernel's
+    smoothing length h / dx (default 1.3; the time step stays that of h = 1.3 dx, so a
+    smaller h changes the neighbour sums only).
     `wheel`: a `diffterra.Wheel` (the Bekker–Wong model's) in place of `radius` and `width`.
     """
     radius, width = _wheel_size(wheel, radius, width)
@@ -377,7 +388,7 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
         raise ValueError(f"ramp must be positive [s], got {ramp}")
     params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius,
                            width, frames, snapshots, float32, ramp, dim, breadth, side_walls,
-                           mass_scale)
+                           mass_scale, h_ratio)
     path = _cache_path(cache_dir, "wheel", params)
     if path is not None and os.path.exists(path):
         return _load(path, params)
@@ -398,7 +409,7 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
                ramp: float | None = None, cache_dir: str | None = None,
                progress: bool = False, batch: bool | None = None, dim: int = 2,
                breadth: float | None = None, side_walls=None, wheel=None,
-               mass_scale: float = 1.0) -> list:
+               mass_scale: float = 1.0, h_ratio: float = H_RATIO) -> list:
     """Several single-wheel tests, `conditions` a sequence of (load [N], slip [-]); the other
     arguments as `wheel_run`. Returns the `WheelRun`s in the order of `conditions`.
 
@@ -421,7 +432,7 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
     for i, (load, slip) in enumerate(conditions):
         params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl,
                                radius, width, frames, snapshots, float32, ramp, dim, breadth,
-                               side_walls, mass_scale)
+                               side_walls, mass_scale, h_ratio)
         path = _cache_path(cache_dir, "wheel", params)
         if path is not None and os.path.exists(path):
             runs[i] = _load(path, params)

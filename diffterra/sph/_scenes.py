@@ -20,6 +20,7 @@ import numpy as np
 
 from ._material import SPHSoil
 from ._solver import (
+    H_RATIO,
     Body,
     Config,
     RigidWheel,
@@ -54,7 +55,7 @@ class Scene:
     meta: dict
 
 
-def time_step(soil: SPHSoil, spacing: float, h_ratio: float = 1.3, cfl: float = 0.2,
+def time_step(soil: SPHSoil, spacing: float, h_ratio: float = H_RATIO, cfl: float = 0.2,
               speed: float = 0.0) -> float:
     """CFL time step [s]: cfl·h / (c_p + speed), c_p the P-wave speed √((K + 4G/3)/ρ)
     (Bui et al. 2008 use c = √(E/ρ) with a 0.1–0.2 factor; c_p is ≥ that)."""
@@ -63,7 +64,7 @@ def time_step(soil: SPHSoil, spacing: float, h_ratio: float = 1.3, cfl: float = 
     return cfl * h_ratio * spacing / (math.sqrt(modulus / rho) + speed)
 
 
-def capacities(h_ratio=1.3, skin=0.3, compacting=False, dim=2):
+def capacities(h_ratio=H_RATIO, skin=0.3, compacting=False, dim=2):
     """(capacity, cell_capacity) for a square (cubic) lattice: 1.3 × the lattice neighbours
     within the cutoff 2h + skin (compression and shear add a few), and 1.5 × the lattice
     particles in a run of three cells (`build_neighbours`; per cell 2 × before the runs, whose
@@ -80,14 +81,30 @@ def capacities(h_ratio=1.3, skin=0.3, compacting=False, dim=2):
     return int(math.ceil(1.3 * grow * count)), int(math.ceil(1.5 * grow * 3 * reach**dim))
 
 
+def wall_capacity(h_ratio=H_RATIO, skin=0.3, compacting=False):
+    """Soil neighbours a 3D wall row lists at most (`Config.wall_capacity`): 1.3 × the
+    lattice points within the cutoff 2h + skin one row or more beyond the wall's surface row
+    (the soil's half-space; a row deeper in the wall or at an edge has fewer), 1.7/1.3 times
+    more for a `compacting` soil, as `capacities`."""
+    reach = 2 * h_ratio + skin
+    k = int(math.ceil(reach))
+    g = np.arange(-k, k + 1)
+    a, b, c = np.meshgrid(g, g, g, indexing="ij")
+    count = int(((a * a + b * b + c * c <= reach * reach) & (c >= 1)).sum())
+    grow = 1.7 / 1.3 if compacting else 1.0
+    return int(math.ceil(1.3 * grow * count))
+
+
 def _config(soil=None, **kwargs):
-    h_ratio, skin = kwargs.get("h_ratio", 1.3), kwargs.get("skin", 0.3)
+    h_ratio, skin = kwargs.get("h_ratio", H_RATIO), kwargs.get("skin", 0.3)
     dim = kwargs.get("dim", 2)
     if soil is not None:
         kwargs.setdefault("cap", float(soil.cap_pressure) > 0)
     cap, cell = capacities(h_ratio, skin, compacting=kwargs.get("cap", False), dim=dim)
     kwargs.setdefault("capacity", cap)
     kwargs.setdefault("cell_capacity", cell)
+    if dim == 3:
+        kwargs.setdefault("wall_capacity", wall_capacity(h_ratio, skin, kwargs.get("cap", False)))
     kwargs.setdefault("grad_scale", lattice_grad_scale(h_ratio, dim))
     return Config(**kwargs)
 

@@ -97,6 +97,10 @@ class StripPlate:
     half_height: float
 
 
+#: the kernel's default smoothing length h / dx (`Config.h_ratio`)
+H_RATIO = 1.3
+
+
 @dataclasses.dataclass(frozen=True)
 class Config:
     """Static configuration (changing it recompiles). Lengths [m], times [s]."""
@@ -106,9 +110,12 @@ class Config:
     n_soil: int
     n_wall: int
     domain: tuple[float, float, float, float]   # x_lo, x_hi, z_lo, z_hi (grid and escape)
-    h_ratio: float = 1.3               # h / dx
+    h_ratio: float = H_RATIO           # h / dx
     grad_scale: float = 1.0            # kernel-gradient renormalisation (see lattice_grad_scale)
     capacity: int = 40                 # neighbours per particle
+    wall_capacity: int = 0             # 3D: the wall rows list their soil neighbours only,
+                                       # in the first `wall_capacity` columns (all a wall's
+                                       # stress extrapolation reads); 0: as the soil rows
     cell_capacity: int = 48            # particles per run of three grid cells (vertical)
     skin: float = 0.3                  # Verlet skin / dx
     rebuild_every: int = 10            # steps between neighbour rebuilds (with
@@ -297,7 +304,8 @@ def build_neighbours(x, cfg: Config):
     `cfg.mirrors` the candidates include the mirror images (x, 2p − y, z) of all particles
     across each plane y = p, as indices kN … (k + 1)N − 1 for the k-th plane; images outside
     the domain's y range are left out (the range covers those within the cutoff of a plane).
-    Neighbours come in the order of the sorted candidates.
+    Neighbours come in the order of the sorted candidates. With `cfg.wall_capacity` (3D) the
+    wall rows list the soil candidates only (and their images), at most `wall_capacity`.
     """
     x = jax.lax.stop_gradient(x)
     nq = x.shape[0]                        # the particles whose neighbours are listed
@@ -348,6 +356,10 @@ def build_neighbours(x, cfg: Config):
         ca = x[order, a][pos] - x[None, :nq, a]
         d2 = ca * ca if d2 is None else d2 + ca * ca
     ok = ok & (pos != rank[None, :nq]) & (d2 <= c * c)
+    walls_soil_only = cfg.dim == 3 and cfg.wall_capacity > 0
+    if walls_soil_only:
+        soil_sorted = (order % nq) < cfg.n_soil        # the sorted candidates that are soil
+        ok = ok & ((jnp.arange(nq) < cfg.n_soil)[None] | soil_sorted[pos])
     # compact each row: entry k takes the candidate where the running count of valid ones
     # reaches k + 1. The count is a scan over the candidates and the position is found by
     # binary search, both in the (candidates, N) layout: `jnp.cumsum` along a row (XLA: a
@@ -360,6 +372,8 @@ def build_neighbours(x, cfg: Config):
     chosen = jnp.take_along_axis(run_start, col // width, axis=0) + col % width
     nbr = jnp.where(found, order[jnp.clip(chosen, 0, n - 1)], n).T
     overflow = (count[-1].max() > cfg.capacity) | (run_len.max() > cfg.cell_capacity)
+    if walls_soil_only:
+        overflow = overflow | (count[-1, cfg.n_soil:].max(initial=0) > cfg.wall_capacity)
     return nbr.astype(jnp.int32), overflow
 
 
@@ -839,7 +853,7 @@ def _stress_forces_3d(state: State, soil: SPHSoil, cfg: Config):
 
     # walls: stress extrapolated from the soil neighbours with the hydrostatic correction
     # (Adami et al. 2012)
-    nbr_w = nbr[ns:]
+    nbr_w = nbr[ns:, :cfg.wall_capacity] if cfg.wall_capacity else nbr[ns:]
     walls = slice(ns, n)
     dw, _, (ww, _) = kernel_terms(walls, [t[nbr_w] for t in tab_x])
     wb = jnp.where(_source(nbr_w, cfg) < ns, ww, 0.0)
