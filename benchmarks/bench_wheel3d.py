@@ -188,7 +188,10 @@ def _write(args, rows):
                 if args.h_ratio != 1.3 else "")
              + ". Summaries in "
              f"`{os.path.basename(csv_path)}`. Steady: the paper's sinkage rule (`sph."
-             "steady_window`), the frame-mean drawbar pull's trend over the averaging window "
+             "steady_window`, smoothed over "
+             f"{1e3 * sph._results.STEADY_SMOOTH_TRAVEL[3]:g} mm of travel, windows of at "
+             f"least {1e3 * sph._results.STEADY_MIN_TRAVEL[3]:g} mm: "
+             "benchmarks/results/wheel3d_travel.md), the frame-mean drawbar pull's trend over the averaging window "
              f"(from the steady window's start) within {100 * sph.PULL_TREND_LIMIT:g} % of W "
              "per metre, and the heap ahead over the last snapshots gathering at most "
              f"{100 * sph.HEAP_GROWTH_LIMIT:g} % of the swept section per metre. Forces are "

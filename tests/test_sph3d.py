@@ -648,16 +648,17 @@ def test_adaptive_rebuild_keeps_every_pair_within_the_support_and_skips_rebuilds
 
 
 def test_wall_rows_list_their_soil_neighbours_only_and_step_the_same():
-    """`Config.wall_capacity` (3D scenes' default, `sph.wall_capacity`): the wall rows list
+    """`Config.wall_capacity` (`sph.wall_capacity`, off by default): the wall rows list
     exactly the soil entries (particles and images) of the full list, in its order, in the
     first `wall_capacity` columns; the soil rows are unchanged; a wheel pressed in and spun
     for 200 steps moves as with full wall lists, to rounding (the walls' stress reads the soil
     only). Too small a wall capacity is flagged."""
     _, half, _ = _twins(radius=0.1, width=0.06, load=60.0, spacing=0.02, travel=0.0,
                         depth=0.06, breadth=0.14, settle=0.0, ramp=0.005)
-    cfg = half.cfg
-    assert cfg.wall_capacity == sph.wall_capacity() < cfg.capacity
-    full_cfg = dataclasses.replace(cfg, wall_capacity=0)
+    full_cfg = half.cfg
+    assert full_cfg.wall_capacity == 0
+    cfg = dataclasses.replace(full_cfg, wall_capacity=sph.wall_capacity())
+    assert cfg.wall_capacity < cfg.capacity
     ns, n = cfg.n_soil, cfg.n
     nbr, overflow = map(np.asarray, sph.build_neighbours(half.state.x, cfg))
     full, _ = map(np.asarray, sph.build_neighbours(half.state.x, full_cfg))
@@ -682,3 +683,32 @@ def test_wall_rows_list_their_soil_neighbours_only_and_step_the_same():
                                atol=1e-7 * float(jnp.abs(b.sigma).max()))
     small = dataclasses.replace(cfg, wall_capacity=10)
     assert bool(sph.build_neighbours(half.state.x, small)[1])
+
+
+def test_3d_steady_window_sees_through_the_sinkage_swing_but_not_a_creep():
+    """`steady_means(dim=3)` smooths the sinkage over `STEADY_SMOOTH_TRAVEL[3]` and needs
+    windows of `STEADY_MIN_TRAVEL[3]`: a synthetic 3D series (frames every 25 mm, a transient
+    over the first 0.5 m, then a ±1.5 mm swing with a 0.5 m period, as measured in
+    benchmarks/results/wheel3d_travel.md) is steady from the transient's end under the 3D
+    rule but only over a last flank under the 2D smoothing; a creep of 3 % of the travel on top
+    of the same swing is not steady under either."""
+    from diffterra.sph import _results
+
+    x = np.arange(0.0, 1.5001, 0.025)
+    t = x / 0.222
+    transient = 0.065 * (1.0 - np.exp(-x / 0.12))
+    swing = 0.0015 * np.sin(2 * np.pi * x / 0.5)
+    zeros = np.zeros_like(x)
+
+    def window(z, dim):
+        ws = {"t": t, "x": x, "sinkage": z, "drawbar_pull": zeros, "torque": zeros,
+              "vertical_force": zeros}
+        _, steady, t0 = _results.steady_means(ws, 0.0, dim)
+        return steady, x[-1] - float(np.interp(t0, t, x))
+
+    steady3, span3 = window(transient + swing, 3)
+    steady2, span2 = window(transient + swing, 2)
+    assert steady3 and 0.8 <= span3 <= 1.1, span3
+    assert span2 < 0.3, span2
+    creep = transient + swing + 0.03 * x
+    assert not window(creep, 3)[0] and not window(creep, 2)[0]

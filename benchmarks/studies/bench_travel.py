@@ -9,8 +9,9 @@ The run is `sph.wheel_run(dim=3)` at the 3D plan's settings (`calibrate.plan_for
 dx 30 mm, float32, 0.222 m/s, mass scale 4, 16 snapshots) with `--travel` and `--frames`
 instead of the plan's (frames at the plan's spacing in travel by default: 60 frames per
 1.5 m); a cached run loads. Each prefix keeps the frames up to that travel and applies the
-steady rules to them: the paper's sinkage rule (`sph.steady_window`) and the frame-mean
-pull's trend over the averaging window, with its standard error (`sph.steady_state`'s
+steady rules to them: the paper's sinkage rule (`sph.steady_window`, smoothed over the 2D
+rig's 0.165 m and over the 3D rule's span) and the frame-mean pull's trend over the averaging
+window, with its standard error (`sph.steady_state`'s
 least-squares fit). The heap rule needs the snapshots, which only the full run's last
 frames hold: its figure is given for the full travel only. Means are over each prefix's own
 window. The per-frame table and `wheel3d_travel.png` show the sinkage and pull series, so a
@@ -41,11 +42,13 @@ from diffterra.calibrate import _summaries, plan_for  # noqa: E402
 from diffterra.sph import _results, _runs, _scenes  # noqa: E402
 
 
-def judge(series, t_drive, load, t_end):
-    """The sinkage rule and the pull trend on the frames up to `t_end` [s]."""
+def judge(series, t_drive, load, t_end, smooth, shortest):
+    """The sinkage rule (smoothed over `smooth` [m], windows of at least `shortest` [m]) and
+    the pull trend on the frames up to `t_end` [s]."""
     keep = np.asarray(series["t"]) <= t_end + 1e-9
     s = {k: np.asarray(v)[keep] for k, v in series.items()}
-    i0, ok = _results.steady_window(s["sinkage"], s["x"], s["t"], t_drive)
+    i0, ok = _results.steady_window(s["sinkage"], s["x"], s["t"], t_drive,
+                                    smooth_travel=smooth, min_travel=shortest)
     trend, se = _results._slope_and_se(s["x"][i0:], s["drawbar_pull"][i0:])
     return {"frames": int(keep.sum()), "sinkage_rule": bool(ok),
             "window_m": float(s["x"][-1] - s["x"][i0]), "from_s": float(s["t"][i0]),
@@ -78,7 +81,12 @@ def main(argv=None):
     t_drive = _scenes.WHEEL_SETTLE_S + _runs._ramp(run.params)   # settling and ω ramp [s]
     speed = settings["speed"]
     prefixes = [float(p) for p in args.prefixes.split(",")]
-    judged = [judge(ws, t_drive, load, t_drive + p / speed) for p in prefixes]
+    #: the rules compared: the 2D rig's smoothing (0.165 m, windows from 0.09 m) and the 3D
+    #: rule's (`sph._results.STEADY_SMOOTH_TRAVEL[3]`, `STEADY_MIN_TRAVEL[3]`)
+    rules = [(_results.STEADY_SMOOTH_TRAVEL[d], _results.STEADY_MIN_TRAVEL[d]) for d in (2, 3)]
+    table = {(r, p): judge(ws, t_drive, load, t_drive + p / speed, *r)
+             for r in rules for p in prefixes}
+    judged = [table[rules[-1], p] for p in prefixes]
 
     cmd = (f"python benchmarks/studies/bench_travel.py --condition {args.condition} "
            f"--travel {args.travel:g}" + (f" --frames {args.frames}" if args.frames else "")
@@ -94,16 +102,18 @@ def main(argv=None):
              "judged on its own frames (sinkage rule, pull trend ± its standard error over "
              "the averaging window, means over that window); the heap rule only at the full "
              "travel (the snapshots are the last frames).", "",
-             "| travel [m] | frames | sinkage rule | window [m] (from [s]) | pull trend ± SE "
-             "[% W/m] | steady (sinkage + pull) | sinkage [mm] | pull [N] | torque [N·m] |",
-             "|---:|---:|---|---|---:|---|---:|---:|---:|"]
-    for p, j in zip(prefixes, judged):
+             "| smoothing / shortest window [m] | travel [m] | frames | sinkage rule | window [m] "
+             "(from [s]) | pull trend ± SE [% W/m] | steady (sinkage + pull) | sinkage [mm] | "
+             "pull [N] | torque [N·m] |",
+             "|---|---:|---:|---|---|---:|---|---:|---:|---:|"]
+    for (rule, p), j in table.items():
         lines.append(
-            f"| {p:g} | {j['frames']} | {'yes' if j['sinkage_rule'] else 'no'} | "
+            f"| {rule[0]:g} / {rule[1]:g}{' (3D rule)' if rule == rules[-1] else ''} | "
+            f"{p:g} | {j['frames']} | {'yes' if j['sinkage_rule'] else 'no'} | "
             f"{j['window_m']:.2f} ({j['from_s']:.2f}) | {100 * j['trend']:+.1f} ± "
             f"{100 * j['se']:.1f} | {'yes' if j['steady'] else 'no'} | "
             f"{1e3 * j['sinkage']:.1f} | {j['pull']:.0f} | {j['torque']:.0f} |")
-    lines += ["", f"Full run ({args.travel:g} m), all three rules: steady "
+    lines += ["", f"Full run ({args.travel:g} m), all three rules (3D window): steady "
               f"{'yes' if row['steady'] else 'no'}; heap growth "
               f"{100 * row['heap_growth_ratio']:+.1f} ± {100 * row['heap_growth_se']:.1f} %/m; "
               f"θf / θm / θr {row['theta_f_deg']:.1f} / {row['theta_m_deg']:.1f} / "

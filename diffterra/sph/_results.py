@@ -58,8 +58,21 @@ def savgol(y, window: int = 7, order: int = 2, *, edge: str = "interp"):
     return out
 
 
+#: the steady window's smoothing span and shortest window [m of travel], by dimension
+#: (`steady_window`'s `smooth_travel` and `min_travel` for a run's `steady_means`). In 3D the
+#: steady sinkage swings by about ±1.5 mm with a period of about 0.5 m (20 % clay, 7000 N /
+#: 0.2 over 2 m: benchmarks/results/wheel3d_travel.md); smoothed over 0.165 m the rule
+#: follows the swing and its window starts at the last steep flank (0.08–0.54 m windows,
+#: pull-trend standard errors up to 9 % of W per metre), smoothed over a period it finds the
+#: end of the transient (0.77–1.52 m windows from 1.25 m of travel on). A 3D window must also
+#: span a period, so that its trends are not a swing's.
+STEADY_SMOOTH_TRAVEL = {2: 0.165, 3: 0.5}
+STEADY_MIN_TRAVEL = {2: 0.09, 3: 0.5}
+
+
 def steady_window(sinkage, travel, t, t_from, *, slope: float = 0.02,
-                  smooth_travel: float = 0.165, min_travel: float = 0.09):
+                  smooth_travel: float = STEADY_SMOOTH_TRAVEL[2],
+                  min_travel: float = STEADY_MIN_TRAVEL[2]):
     """Index of the first frame of the steady window and whether one was found.
 
     The paper (section 5, Fig. 13) calls the drive steady "when the absolute change in sinkage
@@ -290,11 +303,15 @@ def steady_state(sinkage_steady: bool, travel, pull, heap_x, heap_volume, load: 
                            and growth <= HEAP_GROWTH_LIMIT)}
 
 
-def steady_means(ws, t_drive: float):
+def steady_means(ws, t_drive: float, dim: int = 2):
     """Steady-state means of a wheel series `ws` (`wheel_series`): (dict of the mean sinkage
     [m], drawbar_pull [N], torque [N·m], vertical_force [N] over the steady window,
-    steady, steady_from_s); `t_drive` [s]: settling plus ω ramp, before which nothing counts."""
-    i0, steady = steady_window(ws["sinkage"], ws["x"], ws["t"], t_drive)
+    steady, steady_from_s); `t_drive` [s]: settling plus ω ramp, before which nothing counts;
+    the window's smoothing and shortest span those of `dim` (`STEADY_SMOOTH_TRAVEL`,
+    `STEADY_MIN_TRAVEL`)."""
+    i0, steady = steady_window(ws["sinkage"], ws["x"], ws["t"], t_drive,
+                               smooth_travel=STEADY_SMOOTH_TRAVEL[dim],
+                               min_travel=STEADY_MIN_TRAVEL[dim])
     mean = {k: float(np.mean(np.asarray(ws[k])[i0:])) for k in STEADY_KEYS}
     return mean, bool(steady), float(np.asarray(ws["t"])[i0])
 
@@ -306,7 +323,8 @@ def wheel_result(scene, series, states=(), *, threshold: float = 0.02) -> WheelR
     θf/θr at `threshold` of the peak normal stress."""
     meta = scene.meta
     ws = wheel_series(series, meta)
-    mean, steady, steady_from = steady_means(ws, meta["settle"] + meta["ramp"])
+    mean, steady, steady_from = steady_means(ws, meta["settle"] + meta["ramp"],
+                                             meta.get("dim", 2))
     profile = None
     angles = (math.nan, math.nan, math.nan)
     if states:

@@ -30,9 +30,12 @@ __all__ = ["SOLVER_VERSION", "PlateRun", "WheelRun", "default_cache_dir", "plate
 # match and the paper-simulated clay presets; 2026-12-14a: friction stick cap on the predicted
 # slip (`Config.stick_predictor`); 2026-12-18a: the series' forces are frame means (the body's
 # impulses over each frame), not the frames' last steps; 2026-12-18b: the 3D contact penalty
-# k = E·dx (was E: 1/dx times the 2D stiffness per unit area, unresolved in time); 2D unchanged
+# k = E·dx (was E: 1/dx times the 2D stiffness per unit area, unresolved in time); 2D unchanged;
+# 2026-12-20a: the physics as 2026-12-18b; the 3D steady window smoothed over 0.5 m and at
+# least 0.5 m long (`_results.STEADY_SMOOTH_TRAVEL`): summaries judged on the older 3D window
+# (the 3D grid's first rows) carry the older version
 
-SOLVER_VERSION = "2026-12-18b"
+SOLVER_VERSION = "2026-12-20a"
 
 _SERIES = ("t", "x", "sinkage", "drawbar_pull", "vertical_force", "torque", "omega")
 
@@ -491,7 +494,7 @@ def _load(path, params) -> WheelRun:
     from . import _results, _scenes
 
     mean, steady, steady_from = _results.steady_means(
-        series, _scenes.WHEEL_SETTLE_S + _ramp(params))
+        series, _scenes.WHEEL_SETTLE_S + _ramp(params), int(params.get("dim", 2)))
     summary.update(sinkage_m=mean["sinkage"], drawbar_pull_N=mean["drawbar_pull"],
                    torque_Nm=mean["torque"], vertical_force_N=mean["vertical_force"],
                    steady=steady, steady_from_s=steady_from)

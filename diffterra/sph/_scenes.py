@@ -103,8 +103,6 @@ def _config(soil=None, **kwargs):
     cap, cell = capacities(h_ratio, skin, compacting=kwargs.get("cap", False), dim=dim)
     kwargs.setdefault("capacity", cap)
     kwargs.setdefault("cell_capacity", cell)
-    if dim == 3:
-        kwargs.setdefault("wall_capacity", wall_capacity(h_ratio, skin, kwargs.get("cap", False)))
     kwargs.setdefault("grad_scale", lattice_grad_scale(h_ratio, dim))
     return Config(**kwargs)
 

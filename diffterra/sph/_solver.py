@@ -115,7 +115,8 @@ class Config:
     capacity: int = 40                 # neighbours per particle
     wall_capacity: int = 0             # 3D: the wall rows list their soil neighbours only,
                                        # in the first `wall_capacity` columns (all a wall's
-                                       # stress extrapolation reads); 0: as the soil rows
+                                       # stress extrapolation reads; `sph.wall_capacity`);
+                                       # 0: as the soil rows
     cell_capacity: int = 48            # particles per run of three grid cells (vertical)
     skin: float = 0.3                  # Verlet skin / dx
     rebuild_every: int = 10            # steps between neighbour rebuilds (with
