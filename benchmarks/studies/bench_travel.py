@@ -118,7 +118,9 @@ def main(argv=None):
               f"{100 * row['heap_growth_ratio']:+.1f} ± {100 * row['heap_growth_se']:.1f} %/m; "
               f"θf / θm / θr {row['theta_f_deg']:.1f} / {row['theta_m_deg']:.1f} / "
               f"{row['theta_r_deg']:.1f}°; rut {1e3 * row['rut_depth_m']:.1f} mm.", "",
-              "![sinkage and pull against travel](wheel3d_travel.png)", "",
+              "The script also plots the sinkage and pull against travel with each prefix's "
+              "trend line (`wheel3d_travel.png` beside the report; images are not committed).",
+              "",
               "Per frame (every second one):", "",
               "| t [s] | x [m] | sinkage [mm] | pull [N] | torque [N·m] |",
               "|---:|---:|---:|---:|---:|"]
