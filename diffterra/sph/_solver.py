@@ -1002,8 +1002,8 @@ def _rebuild_if_stale(state: State, cfg: Config) -> State:
     reach = 2.0 * cfg.rebuild_every * cfg.dt * jnp.sqrt(jnp.max(jnp.sum(v * v, axis=1)))
 
     def rebuild(s):
-        nbr, overflow = build_neighbours(s.x, cfg)
-        return nbr, jax.lax.stop_gradient(s.x), s.flags | jnp.where(overflow, 1, 0)
+        r = _rebuild(s, cfg)
+        return r.nbr, r.x_ref, r.flags
 
     nbr, x_ref, flags = jax.lax.cond(_stale(state.x, state.x_ref, cfg, reach), rebuild,
                                      lambda s: (s.nbr, s.x_ref, s.flags), state)
@@ -1021,8 +1021,8 @@ def advance(state: State, soil: SPHSoil, cfg: Config, n_steps: int, checkpoint: 
     """`n_steps` steps (a multiple of `cfg.rebuild_every`), neighbour list rebuilt every
     `cfg.rebuild_every` steps, or with `cfg.adaptive_rebuild` checked every `rebuild_every`
     steps and rebuilt only when it could go stale before the next check
-    (`_rebuild_if_stale`). Each step is
-    wrapped in `jax.checkpoint` (reverse mode stores only the chunk boundaries' states)."""
+    (`_rebuild_if_stale`). Each step is wrapped in `jax.checkpoint` (reverse mode stores only
+    the chunk boundaries' states)."""
     if n_steps % cfg.rebuild_every:
         raise ValueError(f"n_steps={n_steps} must be a multiple of rebuild_every="
                          f"{cfg.rebuild_every}")
