@@ -64,6 +64,16 @@ def time_step(soil: SPHSoil, spacing: float, h_ratio: float = H_RATIO, cfl: floa
     return cfl * h_ratio * spacing / (math.sqrt(modulus / rho) + speed)
 
 
+def _lattice_points(reach, dim, beyond_plane=False):
+    """Points of the unit lattice within `reach` of a lattice point (itself included), or
+    only those one row or more beyond the plane through it (`beyond_plane`, last axis)."""
+    k = int(math.ceil(reach))
+    g = np.arange(-k, k + 1)
+    axes = np.meshgrid(*([g] * dim), indexing="ij")
+    inside = sum(a * a for a in axes) <= reach * reach
+    return int((inside & (axes[-1] >= 1)).sum() if beyond_plane else inside.sum())
+
+
 def capacities(h_ratio=H_RATIO, skin=0.3, compacting=False, dim=2):
     """(capacity, cell_capacity) for a square (cubic) lattice: 1.3 × the lattice neighbours
     within the cutoff 2h + skin (compression and shear add a few), and 1.5 × the lattice
@@ -73,10 +83,7 @@ def capacities(h_ratio=H_RATIO, skin=0.3, compacting=False, dim=2):
     1.7/1.3 times more. Overflow is detected and reported by the run either way. The
     capacities only size the padded lists: they are not part of a run's cache key."""
     reach = 2 * h_ratio + skin
-    k = int(math.ceil(reach))
-    g = np.arange(-k, k + 1)
-    axes = np.meshgrid(*([g] * dim), indexing="ij")
-    count = int((sum(a * a for a in axes) <= reach * reach).sum()) - 1
+    count = _lattice_points(reach, dim) - 1
     grow = 1.7 / 1.3 if compacting else 1.0
     return int(math.ceil(1.3 * grow * count)), int(math.ceil(1.5 * grow * 3 * reach**dim))
 
@@ -86,11 +93,7 @@ def wall_capacity(h_ratio=H_RATIO, skin=0.3, compacting=False):
     lattice points within the cutoff 2h + skin one row or more beyond the wall's surface row
     (the soil's half-space; a row deeper in the wall or at an edge has fewer), 1.7/1.3 times
     more for a `compacting` soil, as `capacities`."""
-    reach = 2 * h_ratio + skin
-    k = int(math.ceil(reach))
-    g = np.arange(-k, k + 1)
-    a, b, c = np.meshgrid(g, g, g, indexing="ij")
-    count = int(((a * a + b * b + c * c <= reach * reach) & (c >= 1)).sum())
+    count = _lattice_points(2 * h_ratio + skin, 3, beyond_plane=True)
     grow = 1.7 / 1.3 if compacting else 1.0
     return int(math.ceil(1.3 * grow * count))
 

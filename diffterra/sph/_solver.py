@@ -996,8 +996,8 @@ def _rebuild_if_stale(state: State, cfg: Config) -> State:
     """`_rebuild` when the list could go stale within the next `cfg.rebuild_every` steps:
     the largest displacement since the last rebuild plus twice the fastest particle's speed
     over those steps reaches half the skin (`_stale`). Flag 16 still guards every step.
-    Only the list is inside the condition: a condition over the whole state measured twice
-    the time of a step here (XLA copies its operands)."""
+    Only the list is inside the condition: a condition over the whole state took about twice
+    the time of a step in an ad hoc timing (not in a report; XLA copies its operands)."""
     v = jax.lax.stop_gradient(state.v)
     reach = 2.0 * cfg.rebuild_every * cfg.dt * jnp.sqrt(jnp.max(jnp.sum(v * v, axis=1)))
 
