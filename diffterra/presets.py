@@ -24,9 +24,10 @@ import math
 
 from ._wheel_soil import ContactAngles, Soil, Wheel
 from .sph._material import SPH_SOILS, SPHSoil
+from .sph._scenes import WHEEL_RADIUS, WHEEL_WIDTH
 
 #: Kenda Klever R/T KR601 LT285/70R17 as a rigid wheel: r = (17·0.0254 + 2·0.285·0.70)/2 m.
-PAPER_WHEEL = Wheel(radius=0.4154, width=0.285)
+PAPER_WHEEL = Wheel(radius=WHEEL_RADIUS, width=WHEEL_WIDTH)
 
 #: Paper Table 3, 15 % moisture (below the plastic limit).
 CLAY_W15 = Soil(kc=-737e3, kphi=22693e3, n=1.25, c=10.9e3, phi=math.radians(13.0), K=0.012)

@@ -35,6 +35,8 @@ def _side_wall_names():
 
 
 def _parser():
+    from ._scenes import WHEEL_RADIUS, WHEEL_WIDTH
+
     ap = argparse.ArgumentParser(prog="python -m diffterra.sph",
                                  description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="scene", required=True)
@@ -53,8 +55,9 @@ def _parser():
     common(w, 0.02)
     w.add_argument("--load", type=float, default=5000.0, help="vertical load W [N]")
     w.add_argument("--slip", type=float, default=0.2, help="slip ratio s (eq. 2) [-]")
-    w.add_argument("--radius", type=float, default=0.4154, help="wheel radius [m] (paper tire)")
-    w.add_argument("--width", type=float, default=0.285, help="wheel width [m] (paper tire)")
+    w.add_argument("--radius", type=float, default=WHEEL_RADIUS,
+                   help="wheel radius [m] (paper tire)")
+    w.add_argument("--width", type=float, default=WHEEL_WIDTH, help="wheel width [m] (paper tire)")
     w.add_argument("--speed", type=float, default=0.5, help="steady forward speed [m/s]")
     w.add_argument("--travel", type=float, default=0.8, help="travel at speed [m]")
     w.add_argument("--dim", type=int, choices=(2, 3), default=2,

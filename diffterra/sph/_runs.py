@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from ._material import SPH_SOILS, SPHSoil
+from ._scenes import WHEEL_RADIUS, WHEEL_WIDTH
 from ._solver import H_RATIO
 
 __all__ = ["SOLVER_VERSION", "PlateRun", "WheelRun", "default_cache_dir", "plate_run",
@@ -360,8 +361,8 @@ def _finish_wheel(scene, state, series, params, wall_s, path, batch=1) -> WheelR
 
 def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
               spacing: float = 0.02, speed: float = 0.5, travel: float = 0.8,
-              depth: float | None = None, cfl: float = 0.2, radius: float = 0.4154,
-              width: float = 0.285, frames: int = 40, snapshots: int = 8,
+              depth: float | None = None, cfl: float = 0.2, radius: float = WHEEL_RADIUS,
+              width: float = WHEEL_WIDTH, frames: int = 40, snapshots: int = 8,
               float32: bool = False, ramp: float | None = None, cache_dir: str | None = None,
               progress: bool = False, dim: int = 2, breadth: float | None = None,
               side_walls=None, wheel=None, mass_scale: float = 1.0,
@@ -407,7 +408,7 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
 
 def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float = 0.02,
                speed: float = 0.5, travel: float = 0.8, depth: float | None = None,
-               cfl: float = 0.2, radius: float = 0.4154, width: float = 0.285,
+               cfl: float = 0.2, radius: float = WHEEL_RADIUS, width: float = WHEEL_WIDTH,
                frames: int = 40, snapshots: int = 8, float32: bool = False,
                ramp: float | None = None, cache_dir: str | None = None,
                progress: bool = False, batch: bool | None = None, dim: int = 2,

@@ -335,13 +335,15 @@ def plate_test(soil: SPHSoil, *, plate_width=0.1, rate=0.05, max_sinkage=0.05, s
                   "settle": settle, "duration": duration, "half_height": half_h})
 
 
+WHEEL_RADIUS = 0.4154   # wheel test: the paper's tire as a rigid wheel [m] (from its size
+WHEEL_WIDTH = 0.285     # code LT285/70R17) and its width [m]; `presets.PAPER_WHEEL` too
 WHEEL_SETTLE_S = 0.15   # wheel test: settling before the drive [s]
 WHEEL_RAMP_S = 0.15     # ω ramp [s]
 WHEEL_BIN_BREADTH = 0.57  # 3D wheel test: the soil bin's breadth [m] (the paper's 570 mm box)
 WHEEL_BIN_DEPTH = {2: 0.4, 3: 0.3}  # soil bin depth [m]: 2D; 3D the paper's 300 mm box
 
 
-def wheel_test(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0.2,
+def wheel_test(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load=5000.0, slip=0.2,
                speed=0.5, spacing=0.02, travel=0.8, depth=0.4, settle=WHEEL_SETTLE_S,
                ramp=WHEEL_RAMP_S, dtype=jnp.float64, wall_layers=3, cfl=0.2, **config):
     """Single-wheel test: rigid wheel of `radius` [m], `width` [m] under `load` [N] (vertical
@@ -401,7 +403,7 @@ def mass_scaled(soil: SPHSoil, mass_scale: float, gravity: float = 9.81):
     return soil.replace(density=soil.density * mass_scale), gravity / mass_scale
 
 
-def wheel_test_3d(soil: SPHSoil, *, radius=0.4154, width=0.285, load=5000.0, slip=0.2,
+def wheel_test_3d(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load=5000.0, slip=0.2,
                   speed=0.5, spacing=0.02, travel=0.8, depth=WHEEL_BIN_DEPTH[3],
                   breadth=WHEEL_BIN_BREADTH, symmetry=False, side_walls=SideWalls.DUMMY,
                   settle=WHEEL_SETTLE_S, ramp=WHEEL_RAMP_S, mass_scale=1.0,
