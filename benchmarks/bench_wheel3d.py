@@ -87,6 +87,9 @@ def main(argv=None):
                          "kept (sph.mass_scaled; √ fewer steps)")
     ap.add_argument("--h-ratio", type=float, default=1.3,
                     help="kernel smoothing length h / dx (the time step stays h = 1.3 dx's)")
+    ap.add_argument("--ahead", type=float, default=None,
+                    help="the bin's soil ahead of the wheel's last position [m] (default "
+                         f"{sph._scenes.WHEEL_BIN_AHEAD_RADII:g} radii: sph.wheel_bin_length)")
     ap.add_argument("--frames", type=int, default=40, help="output frames of a run")
     ap.add_argument("--snapshots", type=int, default=8,
                     help="particle states kept of the last frames (angles, rut, heap growth)")
@@ -117,7 +120,7 @@ def main(argv=None):
                             travel=args.travel, float32=args.float32, dim=3,
                             frames=args.frames, snapshots=args.snapshots,
                             cache_dir=args.cache, progress=True, mass_scale=args.mass_scale,
-                            h_ratio=args.h_ratio)
+                            h_ratio=args.h_ratio, ahead=args.ahead)
         row = _summaries.summary_row(run, soil)
         settings = _settings(args)
         row.update(soil=key[0], breadth_m=settings["breadth_m"],
@@ -138,7 +141,9 @@ def _settings(args) -> dict:
                 side_walls=args.side_walls,
                 travel_m=args.travel, float32=args.float32, solver_version=sph.SOLVER_VERSION,
                 frames=args.frames, snapshots=args.snapshots, mass_scale=args.mass_scale,
-                h_ratio=args.h_ratio)
+                h_ratio=args.h_ratio,
+                bin_ahead_m=(sph._scenes.WHEEL_BIN_AHEAD_RADII * sph._scenes.WHEEL_RADIUS
+                             if args.ahead is None else args.ahead))
 
 
 def _resumable(args) -> dict:
@@ -173,6 +178,7 @@ def _write(args, rows):
            + (f" --snapshots {args.snapshots}" if args.snapshots != 8 else "")
            + (f" --mass-scale {args.mass_scale:g}" if args.mass_scale != 1.0 else "")
            + (f" --h-ratio {args.h_ratio:g}" if args.h_ratio != 1.3 else "")
+           + (f" --ahead {args.ahead:g}" if args.ahead is not None else "")
            + f" --out {args.out}")
     breadth_mm = round(1e3 * (WHEEL_BIN_BREADTH if args.breadth is None else args.breadth))
     depth_mm = round(1e3 * (WHEEL_BIN_DEPTH[3] if args.depth is None else args.depth))
@@ -197,6 +203,9 @@ def _write(args, rows):
                 "kept: `sph.mass_scaled`)" if args.mass_scale != 1.0 else "")
              + (f", h = {args.h_ratio:g} dx (the time step of h = 1.3 dx)"
                 if args.h_ratio != 1.3 else "")
+             + (f", {1e3 * args.ahead:g} mm of soil ahead of the wheel's last position (the "
+                f"default: {sph._scenes.WHEEL_BIN_AHEAD_RADII:g} radii)"
+                if args.ahead is not None else "")
              + ". Summaries in "
              f"`{os.path.basename(csv_path)}`. Steady: the paper's sinkage rule (`sph."
              "steady_window`, smoothed over "

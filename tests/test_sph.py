@@ -324,6 +324,39 @@ def test_wheel_h_ratio_is_a_run_parameter_keyed_only_off_its_default():
         sph.wheel_run("clay-w20", h_ratio=0.9)
 
 
+def test_wheel_bin_ahead_is_a_run_parameter_keyed_only_off_its_default():
+    """`wheel_run(ahead=...)`: the soil ahead of the wheel's last position [m] sets the bin's
+    length in 2D and 3D (start r + 0.1 m, the travel, speed × ramp for the ramp, then
+    `ahead`), enters the cache key only off its default (2.5 radii: the key of the runs made
+    before it was a parameter), and an `ahead` that would put the rim into the end wall is
+    refused."""
+    from diffterra.sph import _runs, _scenes
+
+    name, sp = _runs._soil_of("clay-w20")
+    r, travel, speed, dx = 0.4154, 0.3, 0.5, 0.04
+    for dim in (2, 3):
+        args = (name, sp, 5000.0, 0.2, dx, speed, travel, 0.2, 0.2, r, 0.285, 10, 2, False,
+                None, dim)
+        default = _runs._wheel_params(*args)
+        assert "ahead" not in default
+        assert _runs._wheel_params(*args, ahead=2.5 * r) == default
+        short = _runs._wheel_params(*args, ahead=0.6)
+        assert short["ahead"] == 0.6 and {k: v for k, v in short.items()
+                                         if k != "ahead"} == default
+        assert _runs._cache_path("/c", "wheel", short) != _runs._cache_path("/c", "wheel",
+                                                                             default)
+        for params, ahead in ((default, 2.5 * r), (short, 0.6)):
+            scene = _runs._wheel_scene(sp, params)
+            soil_x = np.asarray(scene.state.x[:scene.cfg.n_soil, 0])
+            length = (r + 0.1) + travel + speed * 0.15 + ahead
+            assert abs(soil_x.max() + 0.5 * dx - length) <= 0.5 * dx + 1e-9, (dim, ahead)
+            assert float(scene.state.body.centre[0]) == pytest.approx(r + 0.1)
+    with pytest.raises(ValueError, match="ahead must exceed the wheel radius"):
+        sph.wheel_run("clay-w20", ahead=0.4)
+    with pytest.raises(ValueError, match="ahead must exceed the wheel radius"):
+        _scenes.wheel_test(sp, ahead=0.3)
+
+
 def test_scenes_fill_their_bins_to_the_stated_surface():
     """The soil lattice's top (last row + dx/2) is the surface the sinkage, the geostatic stress
     and the plate and column heights are measured from, also where the bin is not a whole

@@ -24,7 +24,14 @@ COLUMNS = ("soil", "load_N", "slip", "steady", "steady_sinkage", "pull_trend_W_p
            "pull_trend_se_W_per_m", "steady_from_s", "snapshots", "image_theta_f_deg",
            "image_theta_m_deg", "image_theta_r_deg", "image_frames", "field_theta_m_deg",
            "end_wall_displacement_m", "dim", "cfl", "frames", "heap_growth_se", "mass_scale",
-           "h_ratio")
+           "h_ratio", "bin_ahead_m")
+
+def _default_ahead() -> float:
+    """The bin's soil ahead of the wheel's last position [m] of the paper's wheel by default."""
+    from ..sph._scenes import WHEEL_BIN_AHEAD_RADII, WHEEL_RADIUS
+
+    return WHEEL_BIN_AHEAD_RADII * WHEEL_RADIUS
+
 
 #: what a row written before a column existed ran with (`sph.wheel_run`'s defaults then)
 _DEFAULTS = {"snapshots": 8, "dim": 3, "cfl": 0.2, "frames": 40, "mass_scale": 1.0,
@@ -52,7 +59,7 @@ def plan_settings(plan) -> dict:
                dim=plan.dim, solver_version=SOLVER_VERSION)
     if plan.dim == 3:
         out.update(breadth_m=0.57, depth_m=0.3, side_walls="dummy",
-                   mass_scale=float(plan.wheel_mass_scale))
+                   mass_scale=float(plan.wheel_mass_scale), bin_ahead_m=_default_ahead())
     return out
 
 
@@ -61,6 +68,7 @@ def summary_row(run, soil: str, *, image: bool = True) -> dict:
     settings from its parameters and, with `image`, the image path's mean angles over the
     snapshots (`image_angles`) and the soil field's θm next to the rim."""
     from ..sph import SOLVER_VERSION
+    from ..sph._scenes import WHEEL_BIN_AHEAD_RADII
     from ..sph._solver import H_RATIO
     from ._pipeline import _field_theta_m, image_angles
 
@@ -73,7 +81,8 @@ def summary_row(run, soil: str, *, image: bool = True) -> dict:
                breadth_m=float(p.get("breadth", math.nan)), depth_m=float(p["depth"]),
                side_walls=p.get("side_walls", "dummy" if run.dim == 3 else ""),
                mass_scale=float(p.get("mass_scale", 1.0)),
-               h_ratio=float(p.get("h_ratio", H_RATIO)))
+               h_ratio=float(p.get("h_ratio", H_RATIO)),
+               bin_ahead_m=float(p.get("ahead", WHEEL_BIN_AHEAD_RADII * float(p["radius"]))))
     row.update({k: s.get(k, math.nan) for k in COLUMNS if k not in row})
     if image and run.snapshots:
         (tf, tm, tr), ok = image_angles(run)
@@ -104,6 +113,7 @@ def read_summaries(path) -> list:
     for row in rows:
         for k, v in _DEFAULTS.items():
             row.setdefault(k, v)
+        row.setdefault("bin_ahead_m", _default_ahead())
     return rows
 
 

@@ -52,6 +52,7 @@ from ._scenes import mass_scaled as mass_scaled
 from ._scenes import plate_test as plate_test
 from ._scenes import time_step as time_step
 from ._scenes import wall_capacity as wall_capacity
+from ._scenes import wheel_bin_length as wheel_bin_length
 from ._scenes import wheel_test as wheel_test
 from ._scenes import wheel_test_3d as wheel_test_3d
 from ._solver import FLAGS as FLAGS
@@ -108,6 +109,7 @@ __all__ = [
     "plate_test",
     "time_step",
     "wall_capacity",
+    "wheel_bin_length",
     "wheel_test",
     "wheel_test_3d",
     "Body",

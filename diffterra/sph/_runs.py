@@ -261,8 +261,15 @@ def _soil_of(soil) -> tuple[str, SPHSoil]:
 
 def _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius, width,
                   frames, snapshots, float32, ramp=None, dim=2, breadth=None,
-                  side_walls=None, mass_scale=1.0, h_ratio=H_RATIO):
-    from ._scenes import WHEEL_BIN_BREADTH, WHEEL_BIN_DEPTH, WHEEL_RAMP_S, SideWalls, whole_rows
+                  side_walls=None, mass_scale=1.0, h_ratio=H_RATIO, ahead=None):
+    from ._scenes import (
+        WHEEL_BIN_AHEAD_RADII,
+        WHEEL_BIN_BREADTH,
+        WHEEL_BIN_DEPTH,
+        WHEEL_RAMP_S,
+        SideWalls,
+        whole_rows,
+    )
 
     if dim not in (2, 3):
         raise ValueError(f"dim must be 2 (plane strain) or 3, got {dim}")
@@ -284,6 +291,12 @@ def _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radi
         raise ValueError(f"h_ratio (h / dx) must be in [1, 2], got {h_ratio}")
     if float(h_ratio) != H_RATIO:           # in the key only where not the default
         extra["h_ratio"] = float(h_ratio)
+    if ahead is not None:
+        if not float(ahead) > float(radius):
+            raise ValueError(f"ahead must exceed the wheel radius {radius} m (the rim would "
+                             f"reach the end wall), got {ahead}")
+        if float(ahead) != WHEEL_BIN_AHEAD_RADII * float(radius):   # likewise
+            extra["ahead"] = float(ahead)
     if dim == 2 and (breadth is not None or side_walls is not None
                      or float(mass_scale) != 1.0):
         raise ValueError("breadth, side_walls and mass_scale are the 3D scene's; a "
@@ -315,7 +328,7 @@ def _wheel_scene(sp, params):
               speed=params["speed"], spacing=params["spacing"], travel=params["travel"],
               depth=params["depth"], cfl=params["cfl"], ramp=_ramp(params),
               dtype=jnp.float32 if params["float32"] else jnp.float64,
-              h_ratio=params.get("h_ratio", H_RATIO))
+              h_ratio=params.get("h_ratio", H_RATIO), ahead=params.get("ahead"))
     if params.get("dim", 2) == 3:
         return _scenes.wheel_test_3d(sp, breadth=params["breadth"], symmetry=True,
                                      side_walls=params.get("side_walls", "dummy"),
@@ -366,7 +379,7 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
               float32: bool = False, ramp: float | None = None, cache_dir: str | None = None,
               progress: bool = False, dim: int = 2, breadth: float | None = None,
               side_walls=None, wheel=None, mass_scale: float = 1.0,
-              h_ratio: float = H_RATIO) -> WheelRun:
+              h_ratio: float = H_RATIO, ahead: float | None = None) -> WheelRun:
     """Run (or load from `cache_dir`) one single-wheel test; see `wheel_test` (2D) and
     `wheel_test_3d` (3D) for the scene.
 
@@ -383,7 +396,8 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     `mass_scale` (3D, ≥ 1): the soil's and the wheel's inertia × mass_scale with their
     weights kept (`sph.mass_scaled`: √mass_scale fewer steps). `h_ratio`: the kernel's
     smoothing length h / dx (default 1.3; the time step stays that of h = 1.3 dx, so a
-    smaller h changes the neighbour sums only).
+    smaller h changes the neighbour sums only). `ahead` [m]: the bin's soil ahead of the
+    wheel centre's last position (default 2.5 radii, `sph.wheel_bin_length`).
     `wheel`: a `diffterra.Wheel` (the Bekker–Wong model's) in place of `radius` and `width`.
     """
     radius, width = _wheel_size(wheel, radius, width)
@@ -392,7 +406,7 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
         raise ValueError(f"ramp must be positive [s], got {ramp}")
     params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius,
                            width, frames, snapshots, float32, ramp, dim, breadth, side_walls,
-                           mass_scale, h_ratio)
+                           mass_scale, h_ratio, ahead)
     path = _cache_path(cache_dir, "wheel", params)
     if path is not None and os.path.exists(path):
         return _load(path, params)
@@ -413,7 +427,8 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
                ramp: float | None = None, cache_dir: str | None = None,
                progress: bool = False, batch: bool | None = None, dim: int = 2,
                breadth: float | None = None, side_walls=None, wheel=None,
-               mass_scale: float = 1.0, h_ratio: float = H_RATIO) -> list:
+               mass_scale: float = 1.0, h_ratio: float = H_RATIO,
+               ahead: float | None = None) -> list:
     """Several single-wheel tests, `conditions` a sequence of (load [N], slip [-]); the other
     arguments as `wheel_run`. Returns the `WheelRun`s in the order of `conditions`.
 
@@ -436,7 +451,7 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
     for i, (load, slip) in enumerate(conditions):
         params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl,
                                radius, width, frames, snapshots, float32, ramp, dim, breadth,
-                               side_walls, mass_scale, h_ratio)
+                               side_walls, mass_scale, h_ratio, ahead)
         path = _cache_path(cache_dir, "wheel", params)
         if path is not None and os.path.exists(path):
             runs[i] = _load(path, params)

@@ -341,22 +341,37 @@ WHEEL_SETTLE_S = 0.15   # wheel test: settling before the drive [s]
 WHEEL_RAMP_S = 0.15     # ω ramp [s]
 WHEEL_BIN_BREADTH = 0.57  # 3D wheel test: the soil bin's breadth [m] (the paper's 570 mm box)
 WHEEL_BIN_DEPTH = {2: 0.4, 3: 0.3}  # soil bin depth [m]: 2D; 3D the paper's 300 mm box
+# soil ahead of the wheel centre's last position [radii]: with plane-strain sinkage of
+# 60–170 mm the heap reaches about 1.5 r ahead of the centre; 0.3 m past the rim let it
+# touch the end wall
+WHEEL_BIN_AHEAD_RADII = 2.5
+
+
+def wheel_bin_length(radius, travel, speed, ramp, ahead=None):
+    """(x_start, length) [m] of a wheel test's bin: the wheel starts r + 0.1 m from the back
+    wall, travels `travel` at `speed` after the ω ramp (`speed`·`ramp` allowed for it) and
+    ends `ahead` [m] (default `WHEEL_BIN_AHEAD_RADII` radii) short of the front wall."""
+    ahead = WHEEL_BIN_AHEAD_RADII * radius if ahead is None else float(ahead)
+    if not ahead > radius:
+        raise ValueError(f"ahead must exceed the wheel radius {radius} m (the rim would reach "
+                         f"the end wall), got {ahead}")
+    x_start = radius + 0.1
+    return x_start, x_start + travel + speed * ramp + ahead
 
 
 def wheel_test(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load=5000.0, slip=0.2,
                speed=0.5, spacing=0.02, travel=0.8, depth=0.4, settle=WHEEL_SETTLE_S,
-               ramp=WHEEL_RAMP_S, dtype=jnp.float64, wall_layers=3, cfl=0.2, **config):
+               ramp=WHEEL_RAMP_S, dtype=jnp.float64, wall_layers=3, cfl=0.2, ahead=None,
+               **config):
     """Single-wheel test: rigid wheel of `radius` [m], `width` [m] under `load` [N] (vertical
     motion free), ω ramped over `ramp` [s] after settling for `settle` [s], forward speed
     v = r ω (1 − s) (eq. 2) with steady v = `speed` [m/s]; travels `travel` [m] at speed.
     Bin: `depth` deep (rounded to whole rows of `spacing`, `whole_rows`; `meta["surface"]` is
     the soil surface the sinkage is measured from), long enough for the start, the travel and
-    2.5 radii ahead."""
+    `ahead` [m] beyond the wheel centre's last position (`wheel_bin_length`; default 2.5
+    radii)."""
     depth = whole_rows(depth, spacing)
-    x_start = radius + 0.1
-    # room ahead for the bow wave: with plane-strain sinkage of 60–170 mm the heap reaches
-    # about 1.5 r ahead of the centre; 0.3 m past the rim let it touch the end wall
-    length = x_start + travel + speed * ramp + 2.5 * radius
+    x_start, length = wheel_bin_length(radius, travel, speed, ramp, ahead)
     soil_x = _lattice(0.0, length, 0.0, depth, spacing)
     wall_x = _walls(length, depth + 2 * spacing, spacing, wall_layers)
     pad = (wall_layers + 4) * spacing
@@ -407,13 +422,14 @@ def wheel_test_3d(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load
                   speed=0.5, spacing=0.02, travel=0.8, depth=WHEEL_BIN_DEPTH[3],
                   breadth=WHEEL_BIN_BREADTH, symmetry=False, side_walls=SideWalls.DUMMY,
                   settle=WHEEL_SETTLE_S, ramp=WHEEL_RAMP_S, mass_scale=1.0,
-                  dtype=jnp.float64, wall_layers=3, cfl=0.2, **config):
+                  dtype=jnp.float64, wall_layers=3, cfl=0.2, ahead=None, **config):
     """Single-wheel test in 3D: a rigid cylinder of `radius` and `width` [m] with flat sides
     (sharp tread edge) under `load` [N], axis along y through y = 0 (the wheel's mid-plane),
     driven as `wheel_test` (ω ramped after settling, v = rω(1 − s), eq. 2). Bin: `breadth`
     [m] across, centred on the mid-plane (default the paper's 570 mm; its half rounded to
     whole rows, at least the wheel's half width and two rows), `depth` deep (default the
-    paper's 300 mm), length as in 2D. With `symmetry` only the half
+    paper's 300 mm), length as in 2D (`ahead` [m] beyond the wheel's last position,
+    `wheel_bin_length`). With `symmetry` only the half
     y ≥ 0 is simulated against a free-slip symmetry plane at the mid-plane: half the
     particles, the same forces (`Body.force` and `moment` are the whole wheel's, N and N·m,
     either way). Side walls as `side_walls` (`SideWalls`: rough dummy particles or free
@@ -422,8 +438,8 @@ def wheel_test_3d(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load
     soil, gravity = mass_scaled(soil, mass_scale)
     depth = whole_rows(depth, spacing)
     half = whole_rows(max(0.5 * breadth, 0.5 * width + 2 * spacing), spacing)
-    x_start = radius + 0.1
-    length = whole_rows(x_start + travel + speed * ramp + 2.5 * radius, spacing)
+    x_start, length = wheel_bin_length(radius, travel, speed, ramp, ahead)
+    length = whole_rows(length, spacing)
     omega_target = speed / (radius * (1.0 - slip))
     rim_speed = speed / (1.0 - max(slip, 0.5))
     z = jnp.zeros((), dtype)
