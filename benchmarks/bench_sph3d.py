@@ -52,8 +52,10 @@ if kind == "bin 3D":
 elif kind == "wheel 3D half":
     sc = sph.wheel_test_3d(clay, load=5000.0, travel=0.0, spacing=spacing, symmetry=True,
                            dtype=dtype, h_ratio=h_ratio)
-elif kind == "wheel 3D driven":   # the grid's run: 7000 N / 0.4, 0.222 m/s, mass scale 4
-    sc = sph.wheel_test_3d(clay, load=7000.0, slip=0.4, travel=0.1, speed=0.222,
+elif kind in ("wheel 3D driven", "wheel 3D grid"):   # the grid's run: 7000 N / 0.4,
+    # 0.222 m/s, mass scale 4; "grid": its whole 1.5 m bin (19k particles)
+    sc = sph.wheel_test_3d(clay, load=7000.0, slip=0.4,
+                           travel=1.5 if kind == "wheel 3D grid" else 0.1, speed=0.222,
                            spacing=spacing, symmetry=True, dtype=dtype, h_ratio=h_ratio,
                            mass_scale=4.0, settle=0.05, ramp=0.05)
 else:
@@ -68,7 +70,8 @@ if rebuild != "scene":    # "fixed N" or "adaptive N": the neighbour schedule
         change["adaptive_rebuild"] = how == "adaptive"
     cfg = dataclasses.replace(cfg, **change)
 state = sc.state
-if kind == "wheel 3D driven":    # through settling and the ω ramp, then time the drive
+if kind != "wheel 3D half" and kind.startswith("wheel"):   # through settling and the ω ramp,
+    # then time the drive
     steps *= 4                   # several rebuilds in each timed call, whatever the schedule
     per = cfg.rebuild_every
     start = sc.meta["settle"] + sc.meta["ramp"]
@@ -88,6 +91,7 @@ print(json.dumps({"n": cfg.n, "n_soil": cfg.n_soil, "capacity": cfg.capacity,
 #: (scene, dtype, h/dx, neighbour schedule: "scene" (the scene's own), "fixed N" (rebuilt
 #: every N steps) or "adaptive N" (checked every N steps, `Config.adaptive_rebuild`))
 CASES = (("wheel 3D half", "float32", 1.3, "scene"), ("wheel 3D half", "float64", 1.3, "scene"),
+         ("wheel 3D grid", "float32", 1.3, "fixed 20"),
          ("wheel 3D driven", "float32", 1.3, "fixed 20"),
          ("wheel 3D driven", "float32", 1.3, "adaptive 5"),
          ("wheel 3D driven", "float32", 1.3, "adaptive 10"),

@@ -34,9 +34,12 @@ __all__ = ["SOLVER_VERSION", "PlateRun", "WheelRun", "default_cache_dir", "plate
 # k = E·dx (was E: 1/dx times the 2D stiffness per unit area, unresolved in time); 2D unchanged;
 # 2026-12-20a: the physics as 2026-12-18b; the 3D steady window smoothed over 0.5 m and at
 # least 0.5 m long (`_results.STEADY_SMOOTH_TRAVEL`): summaries judged on the older 3D window
-# (the 3D grid's first rows) carry the older version
+# (the 3D grid's first rows) carry the older version; 2026-12-20b: the physics as 2026-12-18b;
+# the 3D step's passes over the neighbour lists go in blocks of 512 rows (`Config.row_block`):
+# float64 bit for bit the same on the test scene, float32 to rounding (3e-8 m in 80 steps),
+# so a 2026-12-20a run is not reproduced bit for bit
 
-SOLVER_VERSION = "2026-12-20a"
+SOLVER_VERSION = "2026-12-20b"
 
 _SERIES = ("t", "x", "sinkage", "drawbar_pull", "vertical_force", "torque", "omega")
 

@@ -121,6 +121,10 @@ class Config:
     skin: float = 0.3                  # Verlet skin / dx
     rebuild_every: int = 10            # steps between neighbour rebuilds (with
                                        # `adaptive_rebuild`: between checks)
+    row_block: int = 512               # 3D: rows per block of the passes over the neighbour
+                                       # lists (`_map_rows`; 0: all rows at once; 512 ran
+                                       # the grid's scene 1.6-1.9x faster than 0 here,
+                                       # benchmarks/results/sph3d_blocks.md)
     adaptive_rebuild: bool = False     # rebuild at a check only when the list could go stale
                                        # before the next (`_rebuild_if_stale`); `run_batch`
                                        # keeps the fixed schedule
@@ -829,91 +833,115 @@ def cone_of(soil: SPHSoil, flow_stress_ratio=None):
                                yield_stress=d / (1.0 - tan_b / 3.0))
 
 
-def _stress_forces_3d(state: State, soil: SPHSoil, cfg: Config):
-    """3D counterpart of `_stress_forces`: the soil particles' accelerations (n_soil, 3)
-    [m/s²], the walls' extrapolated stress (n_wall, 6) and the soil rows' pair terms
-    (structure of arrays: one (n_soil, K) array per component). Wall rows only gather what
-    the extrapolation needs (the soil's positions, densities and stresses)."""
+def _map_rows(fn, n_rows: int, block: int, offset: int = 0):
+    """`fn(rows)` over the rows offset … offset + n_rows − 1: all at once (`rows` a slice) when
+    `block` is 0 or covers them, else in blocks of `block` rows (`lax.map` over index arrays;
+    the last block padded with copies of the last row), the results (pytrees of arrays with
+    the rows first) put back together. Blocks keep each pass's (rows, K) intermediates in
+    cache."""
+    if not block or n_rows <= block:
+        return fn(slice(offset, offset + n_rows))
+    n_blocks = -(-n_rows // block)
+    rows = jnp.minimum(jnp.arange(n_blocks * block), n_rows - 1) + offset
+    out = jax.lax.map(fn, rows.reshape(n_blocks, block))
+    return jax.tree.map(lambda a: a.reshape((n_blocks * block,) + a.shape[2:])[:n_rows], out)
+
+
+def _tables_3d(state: State, soil: SPHSoil, cfg: Config):
+    """The neighbour tables (`_table`) of the positions, densities and stresses, and the
+    velocity and density with the walls' at rest and reference values."""
     ns, n = cfg.n_soil, cfg.n
-    h = cfg.h
-    rho0 = soil.density
-    mass = rho0 * cfg.spacing**3
-    grav = cfg.gravity
-    x, v, sigma, rho, nbr = state.x, state.v, state.sigma, state.rho, state.nbr
+    x, v, sigma, rho = state.x, state.v, state.sigma, state.rho
     is_wall = jnp.arange(n) >= ns
     v = jnp.where(is_wall[:, None], 0.0, v)
-    rho = jnp.where(is_wall, rho0, rho)
+    rho = jnp.where(is_wall, soil.density, rho)
     tab_x = [_table(x[:, a], cfg, _MIRROR_X[a], 1e9, lateral=a == 1) for a in range(3)]
     tab_rho = _table(rho, cfg, 1.0, 1.0)
     tab_s = [_table(sigma[:, k], cfg, _MIRROR_S[k]) for k in range(6)]
+    return tab_x, tab_rho, tab_s, v, rho
 
-    def kernel_terms(rows, nb_x):
-        d = [x[rows, a][:, None] - nb_x[a] for a in range(3)]       # x_ij components
-        r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
-        return d, r2, _kernel(r2, h, 3)
 
-    # walls: stress extrapolated from the soil neighbours with the hydrostatic correction
-    # (Adami et al. 2012)
-    nbr_w = nbr[ns:, :cfg.wall_capacity] if cfg.wall_capacity else nbr[ns:]
-    walls = slice(ns, n)
-    dw, _, (ww, _) = kernel_terms(walls, [t[nbr_w] for t in tab_x])
-    wb = jnp.where(_source(nbr_w, cfg) < ns, ww, 0.0)
+def _wall_stress_3d(rows, x, nbr, tab_x, tab_rho, tab_s, cfg: Config):
+    """The wall rows' stress (rows, 6), extrapolated from their soil neighbours with the
+    hydrostatic correction (Adami et al. 2012)."""
+    nbr_w = nbr[rows, :cfg.wall_capacity] if cfg.wall_capacity else nbr[rows]
+    dw = [x[rows, a][:, None] - tab_x[a][nbr_w] for a in range(3)]
+    ww, _ = _kernel(dw[0] * dw[0] + dw[1] * dw[1] + dw[2] * dw[2], cfg.h, 3)
+    wb = jnp.where(_source(nbr_w, cfg) < cfg.n_soil, ww, 0.0)
     wsum = jnp.sum(wb, axis=1)
-    hyd = tab_rho[nbr_w] * grav * dw[2]
+    hyd = tab_rho[nbr_w] * cfg.gravity * dw[2]
     wall_sigma = []
     for k in range(6):
         sk = tab_s[k][nbr_w] + (hyd if k < 3 else 0.0)
         ext = jnp.sum(wb * sk, axis=1) / jnp.maximum(wsum, 1e-30)
         wall_sigma.append(jnp.where(wsum > 0, ext, 0.0))
-    wall_sigma = jnp.stack(wall_sigma, axis=1)
+    return jnp.stack(wall_sigma, axis=1)
 
-    # soil: momentum
-    nbr_s = nbr[:ns]
-    soil_rows = slice(0, ns)
-    dxa, r2, (w, fgrad) = kernel_terms(soil_rows, [t[nbr_s] for t in tab_x])
-    valid = nbr_s < cfg.n_table
+
+def _pair_terms_3d(rows, x, nbr, tab_x, tab_rho, cfg: Config):
+    """The soil rows' pair terms: their neighbour indices, x_ij (3 arrays), r², which slots
+    hold a neighbour, ∇_i W_ij (3 arrays, renormalised) and ρ_j."""
+    nb = nbr[rows]
+    d = [x[rows, a][:, None] - tab_x[a][nb] for a in range(3)]      # x_ij components
+    r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+    _, fgrad = _kernel(r2, cfg.h, 3)
+    valid = nb < cfg.n_table
     fgrad = jnp.where(valid, fgrad, 0.0) * cfg.grad_scale
-    g = [fgrad * d for d in dxa]                                   # ∇_i W_ij (renormalised)
-    rj = tab_rho[nbr_s]
-    vi = v[:ns]
-    vij = [vi[:, a][:, None] - _table(v[:, a], cfg, _MIRROR_X[a])[nbr_s] for a in range(3)]
+    return nb, d, r2, valid, [fgrad * da for da in d], tab_rho[nb]
+
+
+def _momentum_3d(rows, pair, v, sigma, rho, tab_s, tab_v, soil: SPHSoil, cfg: Config):
+    """The soil rows' accelerations (rows, 3) [m/s²]: stress divergence, Monaghan Π and
+    gravity."""
+    nb, dxa, r2, valid, g, rj = pair
+    h = cfg.h
+    rho0 = soil.density
+    mass = rho0 * cfg.spacing**3
+    vi = v[rows]
+    vij = [vi[:, a][:, None] - tab_v[a][nb] for a in range(3)]
     c_sound = jnp.sqrt(soil.E / rho0)
     vdotx = vij[0] * dxa[0] + vij[1] * dxa[1] + vij[2] * dxa[2]
     mu = h * vdotx / (r2 + 0.01 * h * h)
-    rho_bar = 0.5 * (rho[:ns, None] + rj)
+    rho_i = rho[rows]
+    rho_bar = 0.5 * (rho_i[:, None] + rj)
     pi = jnp.where(vdotx < 0,
                    (-cfg.visc_alpha * c_sound * mu + cfg.visc_beta * mu * mu) / rho_bar, 0.0)
-    inv_i = 1.0 / (rho[:ns] * rho[:ns])
+    inv_i = 1.0 / (rho_i * rho_i)
     inv_j = 1.0 / (rj * rj)
-    a_k = [(sigma[:ns, k] * inv_i)[:, None] + tab_s[k][nbr_s] * inv_j
+    sig = sigma[rows]
+    a_k = [(sig[:, k] * inv_i)[:, None] + tab_s[k][nb] * inv_j
            - (pi if k < 3 else 0.0) for k in range(6)]
     acc = [mass * jnp.sum(sum(a_k[_VOIGT[a][b]] * g[b] for b in range(3)), axis=1)
            for a in range(3)]
-    acc[2] = acc[2] - grav
-    return jnp.stack(acc, axis=1), wall_sigma, (vi, valid, g, rj)
+    acc[2] = acc[2] - cfg.gravity
+    return jnp.stack(acc, axis=1)
 
 
-def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
-    """One symplectic-Euler step in 3D (soil, walls and the wheel): Jaumann stress rate,
-    isotropic elasticity and the return onto the Abaqus cone `cone_of(soil)` (the soil's Kt,
-    `SPHSoil.flow_stress_ratio`; `return_map_3d`). The dynamics run over the soil rows only;
-    the walls take their extrapolated stress."""
-    ns = cfg.n_soil
-    dt = cfg.dt
+def _stress_forces_3d(state: State, soil: SPHSoil, cfg: Config):
+    """3D counterpart of `_stress_forces`: the soil particles' accelerations (n_soil, 3)
+    [m/s²], the walls' extrapolated stress (n_wall, 6) and the soil rows' pair terms
+    (`_pair_terms_3d`: structure of arrays, one (n_soil, K) array per component). Wall rows
+    only gather what the extrapolation needs (the soil's positions, densities and
+    stresses)."""
+    ns, n = cfg.n_soil, cfg.n
+    tab_x, tab_rho, tab_s, v, rho = _tables_3d(state, soil, cfg)
+    wall_sigma = _wall_stress_3d(slice(ns, n), state.x, state.nbr, tab_x, tab_rho, tab_s, cfg)
+    rows = slice(0, ns)
+    pair = _pair_terms_3d(rows, state.x, state.nbr, tab_x, tab_rho, cfg)
+    tab_v = [_table(v[:, a], cfg, _MIRROR_X[a]) for a in range(3)]
+    acc = _momentum_3d(rows, pair, v, state.sigma, rho, tab_s, tab_v, soil, cfg)
+    return acc, wall_sigma, pair
+
+
+def _rates_3d(rows, pair, new_v, tab_new_v, sigma, soil: SPHSoil, cfg: Config):
+    """The soil rows' stress after the step's elastic predictor (Jaumann rate) and the
+    return onto the cone (rows, 6) [Pa], and their density rate (rows,) [kg/m³/s], from the
+    kicked velocities `new_v` (n_soil, 3) and their table `tab_new_v`."""
+    nb, _, _, valid, g, rj = pair
     mass = soil.density * cfg.spacing**3
-    acc, wall_sigma, (v, valid, g, rj) = _stress_forces_3d(state, soil, cfg)
-    x = state.x[:ns]
-    body = state.body
-    if isinstance(cfg.body, RigidWheel):
-        f_contact, force, moment = _contact(x, v, mass, body, soil, cfg,
-                                            jnp.ones(ns, bool), acc)
-        acc = acc + f_contact / mass
-        body = _wheel_update(body, cfg, state.t + dt, force, moment)
-    new_v = v + dt * acc
-    nbr = state.nbr[:ns]
-    v_all = jnp.concatenate([new_v, jnp.zeros((cfg.n_wall, 3), new_v.dtype)])
-    dv = [jnp.where(valid, _table(v_all[:, a], cfg, _MIRROR_X[a])[nbr] - new_v[:, a][:, None],
-                    0.0) for a in range(3)]                         # v_j − v_i
+    vi = new_v[rows]
+    dv = [jnp.where(valid, tab_new_v[a][nb] - vi[:, a][:, None], 0.0)
+          for a in range(3)]                                        # v_j − v_i
     drho = -mass * jnp.sum(dv[0] * g[0] + dv[1] * g[1] + dv[2] * g[2], axis=1)
     vg = [(mass / rj) * gb for gb in g]
     grad_v = [[jnp.sum(dv[a] * vg[b], axis=1) for b in range(3)] for a in range(3)]  # L_ab
@@ -923,7 +951,7 @@ def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
     strain = [[0.5 * (grad_v[a][b] + grad_v[b][a]) for b in range(3)] for a in range(3)]
     spin = [[0.5 * (grad_v[a][b] - grad_v[b][a]) for b in range(3)] for a in range(3)]
     tr = strain[0][0] + strain[1][1] + strain[2][2]
-    sigma = state.sigma[:ns]
+    sigma = sigma[rows]
     sig = [[sigma[:, _VOIGT[a][b]] for b in range(3)] for a in range(3)]
     pairs = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
     # Jaumann: σ̇ = 2G ε̇ + λ tr(ε̇) I + W σ − σ W
@@ -932,14 +960,60 @@ def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
         + sum(spin[a][k] * sig[k][b] - sig[a][k] * spin[k][b] for k in range(3))
         for a, b in pairs], axis=1)
     cone = cone_of(soil)
-    new_sigma = return_map_3d(sigma + dt * rate, cone.beta, cone.flow_stress_ratio,
+    new_sigma = return_map_3d(sigma + cfg.dt * rate, cone.beta, cone.flow_stress_ratio,
                               cone.yield_stress)
+    return new_sigma, drho
+
+
+def _step_3d(state: State, soil: SPHSoil, cfg: Config) -> State:
+    """One symplectic-Euler step in 3D (soil, walls and the wheel): Jaumann stress rate,
+    isotropic elasticity and the return onto the Abaqus cone `cone_of(soil)` (the soil's Kt,
+    `SPHSoil.flow_stress_ratio`; `return_map_3d`). The dynamics run over the soil rows only;
+    the walls take their extrapolated stress. With `cfg.row_block` the two passes over the
+    neighbour lists (forces; stress and density rates) go over blocks of rows, the second
+    recomputing the pair terms (`_map_rows`)."""
+    ns, n = cfg.n_soil, cfg.n
+    dt = cfg.dt
+    mass = soil.density * cfg.spacing**3
+    block = cfg.row_block
+    if block:
+        tab_x, tab_rho, tab_s, v_w, rho = _tables_3d(state, soil, cfg)
+        tab_v = [_table(v_w[:, a], cfg, _MIRROR_X[a]) for a in range(3)]
+
+        def pairs(rows):
+            return _pair_terms_3d(rows, state.x, state.nbr, tab_x, tab_rho, cfg)
+
+        acc = _map_rows(lambda rows: _momentum_3d(rows, pairs(rows), v_w, state.sigma, rho,
+                                                  tab_s, tab_v, soil, cfg), ns, block)
+        wall_sigma = _map_rows(lambda rows: _wall_stress_3d(rows, state.x, state.nbr, tab_x,
+                                                            tab_rho, tab_s, cfg),
+                               cfg.n_wall, block, offset=ns)
+        pair = None
+    else:
+        acc, wall_sigma, pair = _stress_forces_3d(state, soil, cfg)
+    v = state.v[:ns]
+    x = state.x[:ns]
+    body = state.body
+    if isinstance(cfg.body, RigidWheel):
+        f_contact, force, moment = _contact(x, v, mass, body, soil, cfg,
+                                            jnp.ones(ns, bool), acc)
+        acc = acc + f_contact / mass
+        body = _wheel_update(body, cfg, state.t + dt, force, moment)
+    new_v = v + dt * acc
+    v_all = jnp.concatenate([new_v, jnp.zeros((cfg.n_wall, 3), new_v.dtype)])
+    tab_new_v = [_table(v_all[:, a], cfg, _MIRROR_X[a]) for a in range(3)]
+    if block:
+        new_sigma, drho = _map_rows(lambda rows: _rates_3d(rows, pairs(rows), new_v, tab_new_v,
+                                                           state.sigma, soil, cfg), ns, block)
+    else:
+        new_sigma, drho = _rates_3d(slice(0, ns), pair, new_v, tab_new_v, state.sigma, soil,
+                                    cfg)
     new_x = x + dt * new_v
     for p in cfg.mirrors:  # a particle that crosses a plane comes back as its mirror image
         crossed = new_x[:, 1] < p if p == 0.0 else (new_x[:, 1] - p) * p > 0.0
         new_x = new_x.at[:, 1].set(jnp.where(crossed, 2.0 * p - new_x[:, 1], new_x[:, 1]))
         new_v = new_v.at[:, 1].set(jnp.where(crossed, -new_v[:, 1], new_v[:, 1]))
-    walls = slice(ns, cfg.n)
+    walls = slice(ns, n)
     return _flagged(state, cfg, jnp.concatenate([new_x, state.x[walls]]),
                     jnp.concatenate([new_v, jnp.zeros_like(state.v[walls])]),
                     jnp.concatenate([new_sigma, wall_sigma]),
