@@ -685,6 +685,41 @@ def test_wall_rows_list_their_soil_neighbours_only_and_step_the_same():
     assert bool(sph.build_neighbours(half.state.x, small)[1])
 
 
+def test_row_blocks_step_as_all_rows_at_once_and_carry_the_tangent():
+    """`Config.row_block` (the 3D passes over the neighbour lists in blocks of rows, the last
+    block padded, the wall rows after the soil's): a wheel pressed in and spun for 200 steps
+    in blocks that divide neither the soil nor the wall rows moves as with all rows at once,
+    to rounding, and the forward-mode tangent of the positions w.r.t. Young's modulus
+    through 40 blocked steps is the unblocked one."""
+    _, half, _ = _twins(radius=0.1, width=0.06, load=60.0, spacing=0.02, travel=0.0,
+                        depth=0.06, breadth=0.14, settle=0.0, ramp=0.005)
+    block = 64
+    whole = dataclasses.replace(half.cfg, row_block=0)
+    blocked = dataclasses.replace(half.cfg, row_block=block)
+    ns, nw = whole.n_soil, whole.n_wall
+    assert ns > 2 * block and ns % block and nw > 2 * block and nw % block
+    body = dataclasses.replace(half.state.body,
+                               centre=half.state.body.centre - jnp.array([0.0, 0.0, 0.0102]))
+    state = dataclasses.replace(half.state, body=body)
+    a = _solver.advance(state, half.soil, blocked, 200)
+    b = _solver.advance(state, half.soil, whole, 200)
+    assert int(a.flags) == 0 and float(jnp.abs(b.body.force[2])) > 10.0   # in contact
+    np.testing.assert_allclose(np.asarray(a.x), np.asarray(b.x), rtol=0, atol=1e-10)
+    np.testing.assert_allclose(np.asarray(a.sigma), np.asarray(b.sigma), rtol=0,
+                               atol=1e-9 * float(jnp.abs(b.sigma).max()))
+    np.testing.assert_allclose(np.asarray(a.body.force), np.asarray(b.body.force), rtol=1e-9)
+
+    def final_x(young, cfg):
+        return _solver.advance(state, half.soil.replace(E=young), cfg, 40).x
+
+    e0 = jnp.asarray(float(half.soil.E))
+    _, ta = jax.jvp(lambda e: final_x(e, blocked), (e0,), (jnp.asarray(1.0),))
+    _, tb = jax.jvp(lambda e: final_x(e, whole), (e0,), (jnp.asarray(1.0),))
+    assert float(jnp.abs(tb).max()) > 0.0
+    np.testing.assert_allclose(np.asarray(ta), np.asarray(tb), rtol=0,
+                               atol=1e-9 * float(jnp.abs(tb).max()))
+
+
 def test_3d_steady_window_sees_through_the_sinkage_swing_but_not_a_creep():
     """`steady_means(dim=3)` smooths the sinkage over `STEADY_SMOOTH_TRAVEL[3]` and needs
     windows of `STEADY_MIN_TRAVEL[3]`: a synthetic 3D series (frames every 25 mm, a transient
