@@ -17,6 +17,8 @@ settling and ω ramp (0.05 s each), then timed over 4 × `--steps` steps of the 
 each neighbour schedule (rebuilt every N steps, or `Config.adaptive_rebuild` checked every
 N): what a rebuild costs
 depends on how far the particles move, so these rows are the ones to read for the schedule.
+The "wheel 3D grid" rows are the same run in the grid's whole bin (1.5 m of travel: 19k
+particles), the scene whose per-particle speed the 3D step's row blocks are sized for.
 A baseline checkout without `adaptive_rebuild` skips those rows.
 """
 
