@@ -99,11 +99,14 @@ def main(argv=None):
                     help="keep the rows of the CSV beside --out that have these settings and "
                          "this solver version, and run only the other conditions (a grid "
                          "goes on from its committed summaries on a fresh machine)")
+    ap.add_argument("--max-runs", type=int, default=None,
+                    help="run at most this many conditions (with --resume: a chain of calls "
+                         "goes on one run at a time, each with the current code)")
     args = ap.parse_args(argv)
     conditions = parse_conditions({"paper": PAPER_GRID, "heldout": HELDOUT_GRID}.get(
         args.conditions, args.conditions))
     done = _resumable(args) if args.resume else {}
-    rows = []
+    rows, ran = [], 0
     for i, (soil, load, slip) in enumerate(conditions):
         material = sph.SPH_SOILS[soil]
         if args.flow_stress_ratio is not None:   # a custom soil (its own cache key)
@@ -113,6 +116,11 @@ def main(argv=None):
             rows.append(done[key])
             print(f"[{i + 1}/{len(conditions)}] {key}: kept from the CSV", flush=True)
             continue
+        if args.max_runs is not None and ran >= args.max_runs:
+            print(f"[{i + 1}/{len(conditions)}] {key}: left for a later call (--max-runs)",
+                  flush=True)
+            continue
+        ran += 1
         run = sph.wheel_run(soil if args.flow_stress_ratio is None else material, load=load,
                             slip=slip, spacing=args.spacing, speed=args.speed,
                             breadth=args.breadth, depth=args.depth,

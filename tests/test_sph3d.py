@@ -420,15 +420,18 @@ def test_rut_cross_section_reads_a_known_rut_and_berm():
 
 
 @pytest.mark.parametrize("side_walls", list(sph.SideWalls))
-def test_3d_neighbour_list_with_mirror_images_matches_brute_force(side_walls):
+@pytest.mark.parametrize("block", [0, 37])
+def test_3d_neighbour_list_with_mirror_images_matches_brute_force(side_walls, block):
     """The 3D cell list against the brute-force distances, with the symmetry plane (and
     free-slip side wall y = B): each particle's neighbours are the particles and the mirror
     images (x, −y, z) (indices N + j; across the wall (x, 2B − y, z), indices 2N + j) within
     the cutoff, each once, compacted; images far beyond a plane are no candidates; a too
-    small run capacity is flagged."""
+    small run capacity is flagged. The same with the search in blocks of query particles
+    (`Config.neighbour_block`, here 37: blocks that divide no count)."""
     sc = sph.geostatic_bin_3d(sph.SPH_SOILS["clay-w20"], length=0.08, breadth=0.1, depth=0.06,
                               spacing=0.01, symmetry=True, side_walls=side_walls)
-    cfg = sc.cfg
+    cfg = dataclasses.replace(sc.cfg, neighbour_block=block)
+    assert block == 0 or (cfg.n > 4 * block and cfg.n % block)
     rng = np.random.default_rng(4)
     x = np.asarray(sc.state.x) + rng.uniform(-0.3, 0.3, size=sc.state.x.shape) * cfg.spacing
     x[:, 1] = np.abs(x[:, 1])
@@ -652,12 +655,14 @@ def test_wall_rows_list_their_soil_neighbours_only_and_step_the_same():
     exactly the soil entries (particles and images) of the full list, in its order, in the
     first `wall_capacity` columns; the soil rows are unchanged; a wheel pressed in and spun
     for 200 steps moves as with full wall lists, to rounding (the walls' stress reads the soil
-    only). Too small a wall capacity is flagged."""
+    only). Too small a wall capacity is flagged. The soil-only lists are searched in blocks
+    of query particles (`Config.neighbour_block` 29), the full ones all at once."""
     _, half, _ = _twins(radius=0.1, width=0.06, load=60.0, spacing=0.02, travel=0.0,
                         depth=0.06, breadth=0.14, settle=0.0, ramp=0.005)
-    full_cfg = half.cfg
+    full_cfg = dataclasses.replace(half.cfg, neighbour_block=0)
     assert full_cfg.wall_capacity == 0
-    cfg = dataclasses.replace(full_cfg, wall_capacity=sph.wall_capacity())
+    cfg = dataclasses.replace(full_cfg, wall_capacity=sph.wall_capacity(), neighbour_block=29)
+    assert cfg.n > 4 * 29 and cfg.n % 29
     assert cfg.wall_capacity < cfg.capacity
     ns, n = cfg.n_soil, cfg.n
     nbr, overflow = map(np.asarray, sph.build_neighbours(half.state.x, cfg))

@@ -121,6 +121,9 @@ class Config:
     skin: float = 0.3                  # Verlet skin / dx
     rebuild_every: int = 10            # steps between neighbour rebuilds (with
                                        # `adaptive_rebuild`: between checks)
+    neighbour_block: int = 384         # 3D: query particles per block of the neighbour search
+                                       # (`build_neighbours`; 0: all at once; the same lists,
+                                       # 2x faster on the grid's scene, sph3d_blocks.md)
     row_block: int = 512               # 3D: rows per block of the passes over the neighbour
                                        # lists (`_map_rows`; 0: all rows at once; 512 ran
                                        # the grid's scene 1.6-1.9x faster than 0 here,
@@ -339,46 +342,60 @@ def build_neighbours(x, cfg: Config):
     ids = jnp.arange(math.prod(dims))
     start = jnp.searchsorted(sorted_cell, ids, side="left")
     end = jnp.searchsorted(sorted_cell, ids, side="right")
+    rank = jnp.zeros(n, jnp.int32).at[order].set(jnp.arange(n, dtype=jnp.int32))
+    x_sorted = [x[order, a] for a in range(len(dims))]
+    walls_soil_only = cfg.dim == 3 and cfg.wall_capacity > 0
+    soil_sorted = (order % nq) < cfg.n_soil        # the sorted candidates that are soil
     # runs: for each offset of the leading axes, the cells z − 1 … z + 1 (clipped to the grid)
     lead = np.array(list(itertools.product(range(-1, 2), repeat=len(dims) - 1)))  # (R, d−1)
     top = dims[-1] - 1
-    zq = ci[-1][:nq]
-    idx = [ci[a][None, :nq] + lead[:, a][:, None] for a in range(len(dims) - 1)]   # (R, N)
-    inside = functools.reduce(jnp.logical_and,
-                              [(i >= 0) & (i < m) for i, m in zip(idx, dims[:-1])])
-    column = jnp.where(inside, flat(idx + [jnp.zeros_like(idx[0])]), 0)
-    run_start = start[column + jnp.clip(zq - 1, 0, top)[None]]
-    run_len = jnp.where(inside, end[column + jnp.clip(zq + 1, 0, top)[None]] - run_start, 0)
-    # candidates as positions in the sorted order (C = R·cell_capacity, N): the distances
-    # read the sorted coordinates (contiguous runs), the indices are looked up at the end
     width = cfg.cell_capacity
     slot = jnp.arange(width)[None, :, None]
-    pos = jnp.clip(run_start[:, None] + slot, 0, n - 1).reshape(-1, nq)
-    ok = (slot < run_len[:, None]).reshape(-1, nq)
-    rank = jnp.zeros(n, jnp.int32).at[order].set(jnp.arange(n, dtype=jnp.int32))
-    d2 = None
-    for a in range(len(dims)):
-        ca = x[order, a][pos] - x[None, :nq, a]
-        d2 = ca * ca if d2 is None else d2 + ca * ca
-    ok = ok & (pos != rank[None, :nq]) & (d2 <= c * c)
-    walls_soil_only = cfg.dim == 3 and cfg.wall_capacity > 0
+
+    def rows(q):
+        """The lists of the query particles `q` (a slice or indices): (B, K), their valid
+        candidate counts (B,) and their longest run (B,)."""
+        zq = ci[-1][q]
+        b = zq.shape[0]
+        idx = [ci[a][q][None] + lead[:, a][:, None] for a in range(len(dims) - 1)]  # (R, B)
+        inside = functools.reduce(jnp.logical_and,
+                                  [(i >= 0) & (i < m) for i, m in zip(idx, dims[:-1])])
+        column = jnp.where(inside, flat(idx + [jnp.zeros_like(idx[0])]), 0)
+        run_start = start[column + jnp.clip(zq - 1, 0, top)[None]]
+        run_len = jnp.where(inside, end[column + jnp.clip(zq + 1, 0, top)[None]] - run_start,
+                            0)
+        # candidates as positions in the sorted order (C = R·cell_capacity, B): the
+        # distances read the sorted coordinates (contiguous runs), the indices are looked up
+        # at the end
+        pos = jnp.clip(run_start[:, None] + slot, 0, n - 1).reshape(-1, b)
+        ok = (slot < run_len[:, None]).reshape(-1, b)
+        d2 = None
+        for a in range(len(dims)):
+            ca = x_sorted[a][pos] - x[q, a][None]
+            d2 = ca * ca if d2 is None else d2 + ca * ca
+        ok = ok & (pos != rank[q][None]) & (d2 <= c * c)
+        if walls_soil_only:
+            query = jnp.arange(nq)[q]
+            ok = ok & ((query < cfg.n_soil)[None] | soil_sorted[pos])
+        # compact each row: entry k takes the candidate where the running count of valid
+        # ones reaches k + 1. The count is a scan over the candidates and the position is
+        # found by binary search, both in the (candidates, B) layout: `jnp.cumsum` along a
+        # row (XLA: a window reduction, quadratic in the row length) and a scatter cost
+        # twice as much (benchmarks/studies/bench_neighbours.py).
+        count = _running_count(ok)                                     # (C, B)
+        col = _first_reaching(count, cfg.capacity)                     # (K, B); C: none
+        found = col < pos.shape[0]
+        col = jnp.where(found, col, 0)
+        chosen = jnp.take_along_axis(run_start, col // width, axis=0) + col % width
+        nbr = jnp.where(found, order[jnp.clip(chosen, 0, n - 1)], n).T
+        return nbr, count[-1], run_len.max(axis=0)
+
+    # 3D: in blocks of query particles (`Config.neighbour_block`), whose (candidates, B)
+    # arrays stay in cache; the lists are the same bit for bit
+    nbr, counts, longest = _map_rows(rows, nq, cfg.neighbour_block if cfg.dim == 3 else 0)
+    overflow = (counts.max() > cfg.capacity) | (longest.max() > cfg.cell_capacity)
     if walls_soil_only:
-        soil_sorted = (order % nq) < cfg.n_soil        # the sorted candidates that are soil
-        ok = ok & ((jnp.arange(nq) < cfg.n_soil)[None] | soil_sorted[pos])
-    # compact each row: entry k takes the candidate where the running count of valid ones
-    # reaches k + 1. The count is a scan over the candidates and the position is found by
-    # binary search, both in the (candidates, N) layout: `jnp.cumsum` along a row (XLA: a
-    # window reduction, quadratic in the row length) and a scatter cost twice as much
-    # (benchmarks/studies/bench_neighbours.py).
-    count = _running_count(ok)                                         # (C, N)
-    col = _first_reaching(count, cfg.capacity)                         # (K, N); C: none
-    found = col < pos.shape[0]
-    col = jnp.where(found, col, 0)
-    chosen = jnp.take_along_axis(run_start, col // width, axis=0) + col % width
-    nbr = jnp.where(found, order[jnp.clip(chosen, 0, n - 1)], n).T
-    overflow = (count[-1].max() > cfg.capacity) | (run_len.max() > cfg.cell_capacity)
-    if walls_soil_only:
-        overflow = overflow | (count[-1, cfg.n_soil:].max(initial=0) > cfg.wall_capacity)
+        overflow = overflow | (counts[cfg.n_soil:].max(initial=0) > cfg.wall_capacity)
     return nbr.astype(jnp.int32), overflow
 
 
