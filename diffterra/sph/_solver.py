@@ -123,10 +123,11 @@ class Config:
                                        # `adaptive_rebuild`: between checks)
     neighbour_block: int = 384         # 3D: query particles per block of the neighbour search
                                        # (`build_neighbours`; 0: all at once; the same lists,
-                                       # 2x faster on the grid's scene, sph3d_blocks.md)
+                                       # the grid scene's step 1.19x faster,
+                                       # benchmarks/results/sph3d_blocks_nbr.md)
     row_block: int = 512               # 3D: rows per block of the passes over the neighbour
                                        # lists (`_map_rows`; 0: all rows at once; 512 ran
-                                       # the grid's scene 1.6-1.9x faster than 0 here,
+                                       # the grid's scene 1.73x faster than 0,
                                        # benchmarks/results/sph3d_blocks.md)
     adaptive_rebuild: bool = False     # rebuild at a check only when the list could go stale
                                        # before the next (`_rebuild_if_stale`); `run_batch`
