@@ -174,6 +174,11 @@ def _write(args, rows):
     def mm(v):
         return "—" if not math.isfinite(v) else f"{1e3 * v:.1f}"
 
+    def pm(text, se, scale=1.0, digits=0):
+        """`text` ± the standard error `se` (a row written before the column: `text`)."""
+        ok = isinstance(se, (int, float)) and math.isfinite(se)
+        return f"{text} ± {scale * se:.{digits}f}" if ok else text
+
     cmd = (f"python benchmarks/bench_wheel3d.py --conditions {args.conditions} --travel "
            f"{args.travel} --spacing {args.spacing}" + (" --float32" if args.float32 else "")
            + (f" --flow-stress-ratio {args.flow_stress_ratio:g}"
@@ -225,7 +230,9 @@ def _write(args, rows):
              "per metre, and the heap ahead over the last snapshots gathering at most "
              f"{100 * sph.HEAP_GROWTH_LIMIT:g} % of the swept section per metre. Forces are "
              "means over the steady window of each frame's mean (solver "
-             "2026-12-18a on; earlier reports sampled each frame's last step).", "",
+             "2026-12-18a on; earlier reports sampled each frame's last step); ± the steady "
+             "means' standard errors (`WheelRun.uncertainty`: the frames' scatter with its "
+             "serial correlation; angles over the snapshots).", "",
              "| condition | steady (sinkage rule / pull trend ± its standard error [% W/m] / "
              "heap growth ± its standard error [%/m]) | "
              "sinkage [mm] | rut (mid-plane) [mm] | berm [mm] | pull [N] | torque [N·m] | "
@@ -238,10 +245,14 @@ def _write(args, rows):
             f"{100 * r['pull_trend_W_per_m']:+.1f} ± {100 * r['pull_trend_se_W_per_m']:.1f} / "
             f"{100 * r['heap_growth_ratio']:+.1f} ± "
             f"{100 * r.get('heap_growth_se', math.nan):.1f}) | "
-            f"{mm(r['sinkage_m'])} | {mm(r['rut_depth_m'])} | {mm(r['berm_height_m'])} | "
-            f"{r['drawbar_pull_N']:.0f} | {r['torque_Nm']:.0f} | "
-            f"{r['vertical_force_N'] / r['load_N']:.3f} | {r['theta_f_deg']:.1f} / "
-            f"{r['theta_m_deg']:.1f} / {r['theta_r_deg']:.1f} | {r['particles']} "
+            f"{pm(mm(r['sinkage_m']), r.get('sinkage_se_m'), 1e3, 1)} | "
+            f"{mm(r['rut_depth_m'])} | {mm(r['berm_height_m'])} | "
+            f"{pm(format(r['drawbar_pull_N'], '.0f'), r.get('drawbar_pull_se_N'))} | "
+            f"{pm(format(r['torque_Nm'], '.0f'), r.get('torque_se_Nm'))} | "
+            f"{r['vertical_force_N'] / r['load_N']:.3f} | "
+            + " / ".join(pm(format(r[f'theta_{a}_deg'], '.1f'), r.get(f'theta_{a}_se_deg'),
+                            digits=1) for a in "fmr")
+            + f" | {r['particles']} "
             f"({r['wall_particles']}) | {r['wall_s']:.0f} |")
     lines += ["", "Against the paper (3D FEM–SPH; a rigid wheel of the tire's outer contour, "
               "hard normal contact, friction 0.4, SPH particles of ~18 mm) and the 2D rig "

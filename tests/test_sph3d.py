@@ -507,6 +507,31 @@ def test_pull_trend_standard_error_is_the_least_squares_one():
     assert res["heap_growth_se"] == pytest.approx(se, rel=1e-9) and se > 0.01
 
 
+def test_mean_standard_error_matches_the_scatter_of_means_of_ar1_series():
+    """`mean_standard_error` against the scatter it estimates: over 4000 independent AR(1)
+    series (ρ = 0, 0.5, 0.8; 40 samples, the length of a steady window of the 3D plan), the
+    mean estimate is within 10 % of the standard deviation of the series' means, which for
+    ρ = 0.8 is 2.8× the naive s/√n (that naive figure would fail the check, and so would the
+    AR(1) factor with the uncorrected sample ρ: 21 % low); a constant series has 0, fewer
+    than 3 samples NaN."""
+    rng = np.random.default_rng(7)
+    n, m = 40, 4000
+    for rho in (0.0, 0.5, 0.8):
+        e = rng.normal(size=(m, n + 200))
+        y = np.zeros_like(e)
+        for k in range(1, e.shape[1]):
+            y[:, k] = rho * y[:, k - 1] + e[:, k]
+        y = 3.0 + y[:, 200:]                           # stationary: burn-in dropped
+        truth = y.mean(axis=1).std()
+        est = np.array([sph.mean_standard_error(row) for row in y])
+        assert est.mean() == pytest.approx(truth, rel=0.1), rho
+        naive = (y.std(axis=1, ddof=1) / np.sqrt(n)).mean()
+        if rho == 0.8:
+            assert truth > 2.0 * naive
+    assert sph.mean_standard_error(np.full(10, 2.0)) == 0.0
+    assert np.isnan(sph.mean_standard_error([1.0, 2.0, np.nan]))
+
+
 def test_wheel_run_fits_the_pull_trend_over_the_averaging_window():
     """`WheelRun.steadiness`: the pull trend is fitted over the frames the steady means
     average (from `steady_from_s` on), not over the whole run nor only the kept snapshots: a
@@ -538,6 +563,12 @@ def test_wheel_run_fits_the_pull_trend_over_the_averaging_window():
     assert abs(np.polyfit(x, pull, 1)[0] / load) > 0.1                       # the whole run
     assert abs(np.polyfit(x[-3:], pull[-3:], 1)[0] / load) > 0.02            # the snapshots
     assert res["heap_growth_ratio"] == pytest.approx(0.0, abs=1e-12)
+    # the steady means' standard errors come from the same window (the spin-up's fall would
+    # read as a scatter of hundreds of N): the ripple's 30 N amplitude over 25 frames
+    se = run.uncertainty()
+    assert se["drawbar_pull_se_N"] == pytest.approx(sph.mean_standard_error(pull[window]))
+    assert 0.5 < se["drawbar_pull_se_N"] < 30.0 < sph.mean_standard_error(pull)
+    assert se["sinkage_se_m"] < 1e-12 and se["torque_se_Nm"] < 1e-9
 
 
 @pytest.mark.slow  # ~2 min on 2 cores: 3D, 5 rollouts of ~1300 steps (one in forward mode)

@@ -24,7 +24,8 @@ COLUMNS = ("soil", "load_N", "slip", "steady", "steady_sinkage", "pull_trend_W_p
            "pull_trend_se_W_per_m", "steady_from_s", "snapshots", "image_theta_f_deg",
            "image_theta_m_deg", "image_theta_r_deg", "image_frames", "field_theta_m_deg",
            "end_wall_displacement_m", "dim", "cfl", "frames", "heap_growth_se", "mass_scale",
-           "h_ratio", "bin_ahead_m")
+           "h_ratio", "bin_ahead_m", "sinkage_se_m", "drawbar_pull_se_N", "torque_se_Nm",
+           "theta_f_se_deg", "theta_m_se_deg", "theta_r_se_deg")
 
 def _default_ahead() -> float:
     """The bin's soil ahead of the wheel's last position [m] of the paper's wheel by default."""

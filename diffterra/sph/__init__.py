@@ -19,6 +19,7 @@ from ._results import PULL_TREND_LIMIT as PULL_TREND_LIMIT
 from ._results import WheelResult as WheelResult
 from ._results import contact_forces as contact_forces
 from ._results import mean_profile as mean_profile
+from ._results import mean_standard_error as mean_standard_error
 from ._results import rim_contact_profile as rim_contact_profile
 from ._results import rim_profile_from_forces as rim_profile_from_forces
 from ._results import rut_and_bow_wave as rut_and_bow_wave
@@ -75,6 +76,7 @@ __all__ = [
     "WheelResult",
     "contact_forces",
     "mean_profile",
+    "mean_standard_error",
     "rim_contact_profile",
     "rim_profile_from_forces",
     "rut_and_bow_wave",

@@ -12,7 +12,8 @@ from .._angles import DegreeAngles
 from ._rim import RimProfile, contact_angles_from_rim
 from ._solver import _contact, _stress_forces, _stress_forces_3d
 
-__all__ = ["WheelResult", "contact_forces", "frame_mean_angles", "mean_profile",
+__all__ = ["WheelResult", "contact_forces", "frame_angles", "frame_mean_angles",
+           "mean_profile", "mean_standard_error",
            "rim_contact_profile", "rim_profile_from_forces", "rut_and_bow_wave",
            "rut_cross_section", "savgol", "wheel_plane_contact",
            "soil_surface", "steady_means", "steady_window", "wheel_result"]
@@ -241,14 +242,49 @@ def wheel_series(series, meta):
     }
 
 
+def frame_angles(profiles, *, threshold: float = 0.02) -> np.ndarray:
+    """(frames, 3) array of (θf, θm, θr) [deg]: `contact_angles_from_rim` of each frame's rim
+    profile (NaN where a frame has none)."""
+    return np.array([contact_angles_from_rim(p, threshold=threshold) for p in profiles],
+                    float).reshape(-1, 3)
+
+
 def frame_mean_angles(profiles, *, threshold: float = 0.02):
-    """(θf, θm, θr) [deg]: `contact_angles_from_rim` of each frame's rim profile, averaged over
-    the frames (as the paper averages its per-frame angles over the steady window; the
-    extreme particle of a pooled profile would be the extreme over all frames instead)."""
-    per = np.array([contact_angles_from_rim(p, threshold=threshold) for p in profiles], float)
+    """(θf, θm, θr) [deg]: `frame_angles` averaged over the frames (as the paper averages its
+    per-frame angles over the steady window; the extreme particle of a pooled profile would
+    be the extreme over all frames instead)."""
+    per = frame_angles(profiles, threshold=threshold)
     ok = np.isfinite(per)
     return tuple(float(per[ok[:, k], k].mean()) if ok[:, k].any() else math.nan
                  for k in range(3))
+
+
+#: the largest lag-1 autocorrelation `mean_standard_error` takes from a series (a window of
+#: a slowly drifting series reads ρ near 1: the factor √((1+ρ)/(1−ρ)) then stops at √19)
+MAX_LAG1_CORRELATION = 0.9
+
+
+def mean_standard_error(y) -> float:
+    """Standard error of the mean of the serially correlated samples `y` (units of y; NaN
+    values dropped; NaN with fewer than 3 left): s/√n · √((1 + ρ)/(1 − ρ)), s the sample
+    standard deviation and ρ the lag-1 autocorrelation (the variance of the mean of an AR(1)
+    process for n ≫ 1/(1 − ρ): the effective sample size n (1 − ρ)/(1 + ρ)). ρ is the sample
+    estimate r plus Kendall's bias correction (1 + 4r)/n (r reads low on a short series with
+    its mean removed: without it the error of a 40-sample series of ρ = 0.8 reads 21 % low),
+    clipped to [0, MAX_LAG1_CORRELATION]. What the scatter of a steady window's frames lets
+    its mean resolve, the uncertainty of one virtual measurement."""
+    y = np.asarray(y, float)
+    y = y[np.isfinite(y)]
+    n = len(y)
+    if n < 3:
+        return math.nan
+    d = y - y.mean()
+    var = float(d @ d)
+    if var == 0.0:
+        return 0.0
+    r = float(d[1:] @ d[:-1]) / var
+    rho = min(max(r + (1.0 + 4.0 * r) / n, 0.0), MAX_LAG1_CORRELATION)
+    return math.sqrt(var / (n - 1) / n * (1.0 + rho) / (1.0 - rho))
 
 
 STEADY_KEYS = ("sinkage", "drawbar_pull", "torque", "vertical_force")

@@ -58,7 +58,8 @@ class WheelRun:
     berm, 3D; NaN in plane strain) of the last snapshot (`rut`); `steady_sinkage` (the
     paper's sinkage rule), `pull_trend_W_per_m` (over the averaging window),
     `heap_growth_ratio` (over the kept snapshots) and `steady` (all three within their limits,
-    `steady_state`).
+    `steady_state`). `sinkage_se_m`, `drawbar_pull_se_N`, `torque_se_Nm`, `theta_f_se_deg`,
+    `theta_m_se_deg`, `theta_r_se_deg`: the steady means' standard errors (`uncertainty`).
     `series`: per-frame arrays (`wheel_series`).
     `snapshots`: the last frames, each a dict with `positions` (N, 2) [m], `stress` (N, 4)
     [Pa] (σxx, σzz, σxz, σyy), `contact_force` (N, 2) [N/m] on the soil, `wheel_centre` (2,)
@@ -102,14 +103,38 @@ class WheelRun:
         return (x[mid][:, [0, 2]], s[mid][:, [0, 2, 4, 1]],
                 np.asarray(snap["wheel_centre"])[[0, 2]])
 
+    def _profiles(self):
+        from ._results import rim_profile_from_forces
+
+        return [rim_profile_from_forces(*self._contact_plane(s), self.radius, self.spacing)
+                for s in self.snapshots]
+
     def angles(self, *, threshold: float = 0.02):
         """(θf, θm, θr) [deg] of the snapshots, per frame and averaged (`frame_mean_angles`;
         3D: from the contact stresses averaged across the tread)."""
-        from ._results import frame_mean_angles, rim_profile_from_forces
+        from ._results import frame_mean_angles
 
-        return frame_mean_angles([rim_profile_from_forces(*self._contact_plane(s), self.radius,
-                                                          self.spacing)
-                                  for s in self.snapshots], threshold=threshold)
+        return frame_mean_angles(self._profiles(), threshold=threshold)
+
+    def uncertainty(self, *, threshold: float = 0.02) -> dict:
+        """Standard errors of the steady means (`mean_standard_error`: the frames' scatter,
+        serial correlation included): `sinkage_se_m`, `drawbar_pull_se_N`, `torque_se_Nm`
+        over the frames the steady means average (from `steady_from_s` on), and
+        `theta_f_se_deg`, `theta_m_se_deg`, `theta_r_se_deg` over the snapshots' per-frame
+        angles (`frame_angles`). The uncertainty of this run as one virtual measurement;
+        what another run of the same condition would differ by is of the same order
+        (benchmarks/results/wheel3d_grid.md)."""
+        from ._results import frame_angles, mean_standard_error
+
+        t = np.asarray(self.series["t"])
+        i0 = int(np.searchsorted(t, self.summary["steady_from_s"] - 1e-9))
+        out = {f"{k}_se_{unit}": mean_standard_error(np.asarray(self.series[k])[i0:])
+               for k, unit in (("sinkage", "m"), ("drawbar_pull", "N"), ("torque", "Nm"))}
+        per = (frame_angles(self._profiles(), threshold=threshold) if self.snapshots
+               else np.full((0, 3), math.nan))
+        out.update({f"theta_{a}_se_deg": mean_standard_error(per[:, i])
+                    for i, a in enumerate("fmr")})
+        return out
 
     def image(self, k: int, settings=None):
         """Stress-contour image (RGBA uint8) of snapshot `k` in the paper's visual language:
@@ -523,14 +548,16 @@ def _load(path, params) -> WheelRun:
 
 
 def _read_outs(run: WheelRun) -> None:
-    """Add the rut read-outs of the last snapshot (`WheelRun.rut`) and the steady verdict
+    """Add the rut read-outs of the last snapshot (`WheelRun.rut`), the steady verdict
     (`WheelRun.steadiness`: `steady_sinkage` the paper's sinkage rule, `steady` with the pull
-    and heap trends as well) to the run's summary."""
+    and heap trends as well) and the steady means' standard errors (`WheelRun.uncertainty`)
+    to the run's summary."""
     if run.snapshots:
         rut = run.rut()
         run.summary.update(rut_depth_m=rut["rut_depth_m"], berm_height_m=rut["berm_height_m"])
         sinkage_rule = bool(run.summary["steady"])
         run.summary.update(run.steadiness(sinkage_rule), steady_sinkage=sinkage_rule)
+    run.summary.update(run.uncertainty())
 
 
 @dataclasses.dataclass(frozen=True)
