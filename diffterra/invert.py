@@ -69,6 +69,14 @@ def _parser():
                    help="robust loss for outliers (default: plain least squares)")
     p.add_argument("--f-scale", type=float, default=3.0,
                    help="robust-loss threshold in residual-scale units (default 3)")
+    p.add_argument("--scales", metavar="JSON",
+                   help="residual scales, the uncertainty of one observation, as JSON (inline "
+                        "or a file) keyed by column: sinkage_m, drawbar_pull_N, torque_Nm, "
+                        "theta_f_deg, theta_m_deg, theta_r_deg, pressure_Pa; a number in the "
+                        "column's unit or a percentage, e.g. '{\"drawbar_pull_N\": 15, "
+                        "\"theta_m_deg\": 1.5}'. Default: the embedded dataset's stated "
+                        "scales, else 1 %% of each value (floored at 5 %% of the largest) and "
+                        "0.5 deg")
     p.add_argument("--out", metavar="DIR",
                    help="write results.json, fit.png and residuals.csv to DIR")
     p.add_argument("--json", action="store_true",
@@ -84,6 +92,43 @@ def _default_dataset():
     base = resources.files("diffterra") / "data"
     meta = json.loads((base / "default_dataset.json").read_text())
     return (str(base / "default_observations.csv"), str(base / "default_plates.csv"), meta)
+
+
+def _scales(text, dataset):
+    """The residual scales keyed by column (`inverse.SCALE_COLUMNS`; numbers in the column's
+    unit or percentages): the defaults, over them the embedded dataset's stated scales, over
+    those `--scales` (JSON inline or a file)."""
+    import inverse as inv
+
+    out = {inv.SCALE_COLUMNS[q]: (v if isinstance(v, str) else
+                                  math.degrees(v) if q.startswith("theta") else v)
+           for q, v in inv.DEFAULT_SCALES.items()}
+    if dataset is not None:
+        out.update(dataset.get("scales", {}))
+    if text is None:
+        return out
+    raw = text.strip()
+    if not raw.startswith(("{", "[")):
+        if not os.path.exists(raw):
+            raise InputError(f"--scales {text!r}: neither JSON nor an existing file")
+        try:
+            with open(raw) as f:
+                raw = f.read()
+        except OSError as err:
+            raise InputError(f"{text}: cannot read file: {err.strerror}") from None
+    try:
+        given = json.loads(raw)
+    except json.JSONDecodeError as err:
+        raise InputError(f"--scales: not valid JSON ({err.msg} at character {err.pos})") \
+            from None
+    if not isinstance(given, dict):
+        raise InputError("--scales: expected a JSON object such as '{\"drawbar_pull_N\": 15}'")
+    try:
+        inv.scales_from_columns(given)
+    except ValueError as err:
+        raise InputError(f"--scales: {err}") from None
+    out.update(given)
+    return out
 
 
 def _start_values(init, default):
@@ -331,6 +376,7 @@ def _run(args):
         raise InputError(f"{obs_path}: {n_obs} observed values cannot determine {len(free)} "
                          f"free parameters ({', '.join(free)})")
     soil0, angles0 = as_pytrees(values0)
+    scales = _scales(args.scales, dataset)
     quiet = args.json
     if not quiet:
         if dataset is not None:
@@ -342,7 +388,11 @@ def _run(args):
                  "; no plate curves"))
         fixed = [p for p in values0 if p not in free]
         print(f"free: {', '.join(free)}; fixed: " + ", ".join(
-            f"{p} = {values0[p]:.6g}" for p in fixed) + "\n")
+            f"{p} = {values0[p]:.6g}" for p in fixed))
+        print("residual scales: " + ", ".join(f"{k} {v:.4g}" if not isinstance(v, str)
+                                              else f"{k} {v}" for k, v in scales.items())
+              + (" (the dataset's)" if dataset is not None and args.scales is None
+                 and dataset.get("scales") else "") + "\n")
     timings = {}
     joint = linear = None
     extra_warnings = []
@@ -356,7 +406,8 @@ def _run(args):
         t0 = time.perf_counter()
         try:
             joint = inv.fit(obs, plates, free=free, soil=soil0, angles=angles0, loss=args.loss,
-                            f_scale=args.f_scale, solver=args.solver)
+                            f_scale=args.f_scale, solver=args.solver,
+                            scales=inv.scales_from_columns(scales))
         except ValueError as err:
             raise InputError(f"{obs_path}: {err}") from None
         timings["joint"] = time.perf_counter() - t0
@@ -375,6 +426,7 @@ def _run(args):
             result["r2"] = lin["r2"]
         result["linear"] = lin
     result["method"] = args.method
+    result["scales"] = scales
     result["start"] = values0
     if truth is not None:
         result["truth"] = truth

@@ -20,8 +20,10 @@ from ._data import write_observations as write_observations
 from ._data import write_plates as write_plates
 from ._fit import DEFAULT_SCALES as DEFAULT_SCALES
 from ._fit import LOSSES as LOSSES
+from ._fit import SCALE_COLUMNS as SCALE_COLUMNS
 from ._fit import FitResult as FitResult
 from ._fit import fit as fit
+from ._fit import scales_from_columns as scales_from_columns
 from ._linear import LinearFit as LinearFit
 from ._linear import linear_fit as linear_fit
 from ._linear import plate_regression as plate_regression
@@ -42,6 +44,8 @@ __all__ = [
     "write_observations",
     "write_plates",
     "DEFAULT_SCALES",
+    "SCALE_COLUMNS",
+    "scales_from_columns",
     "LOSSES",
     "FitResult",
     "fit",

@@ -24,7 +24,7 @@ import diffterra as dt
 from diffterra import _compilation_cache
 
 from . import _solvers
-from ._data import QUANTITIES, Observations, PlateCurves
+from ._data import OBS_COLUMNS, QUANTITIES, Observations, PlateCurves
 from ._params import DEFAULT_FREE, Transform, as_pytrees, canonical, typical_scale
 from ._params import UNITS as PARAM_UNITS
 
@@ -37,6 +37,36 @@ DEFAULT_SCALES = {"sinkage": "1%", "drawbar_pull": "1%", "torque": "1%",
                   "theta_f": math.radians(0.5), "theta_m": math.radians(0.5),
                   "theta_r": math.radians(0.5), "pressure": "1%"}
 _RELATIVE_FLOOR = 0.05
+
+#: the key of each quantity's scale in the column form (`scales_from_columns`): the data's
+#: CSV column names, so a scale is stated in the unit of its column (angles in degrees)
+SCALE_COLUMNS = {**OBS_COLUMNS, "pressure": "pressure_Pa"}
+
+
+def scales_from_columns(spec: dict) -> dict:
+    """Residual scales keyed as `DEFAULT_SCALES` from scales keyed by column name
+    (`SCALE_COLUMNS`: sinkage_m, drawbar_pull_N, torque_Nm, theta_f_deg, theta_m_deg,
+    theta_r_deg, pressure_Pa): a number in the column's unit (degrees for angles, converted
+    to rad) or a percentage string such as "2%" (relative, as in `DEFAULT_SCALES`). Unknown
+    keys and non-positive numbers raise ValueError; quantities not given are left out (the
+    defaults stand)."""
+    by_column = {c: q for q, c in SCALE_COLUMNS.items()}
+    out = {}
+    for key, value in spec.items():
+        if key not in by_column:
+            raise ValueError(f"unknown scale {key!r}; known: {', '.join(SCALE_COLUMNS.values())}")
+        q = by_column[key]
+        if isinstance(value, str):
+            if not value.strip().endswith("%"):
+                raise ValueError(f"scale {key}: a number in the column's unit or a percentage "
+                                 f"such as '2%', got {value!r}")
+            out[q] = value.strip()
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not math.isfinite(value) or value <= 0:
+            raise ValueError(f"scale {key}: must be a positive number, got {value!r}")
+        out[q] = math.radians(value) if key.endswith("_deg") else float(value)
+    return out
 
 
 class _Data(NamedTuple):

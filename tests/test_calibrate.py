@@ -140,6 +140,34 @@ def test_quick_exports_the_invert_default_dataset(quick, tmp_path):
     assert meta["command"].startswith("python scripts/export_default_dataset.py --soil ")
 
 
+def test_quick_joint_fit_is_scaled_by_the_runs_standard_errors(quick, tmp_path):
+    """The joint fit's residual scales are the root mean square of the wheel runs' own
+    standard errors (recomputed here from the rows), the exported dataset states them, and
+    the reported reduced χ² is relative to them: a fit restarted at the reported parameters
+    with those scales ends where it started with the same χ², one with the default scales
+    reads a different χ²."""
+    import inverse
+    from diffterra.calibrate import _pipeline
+    from diffterra.calibrate._export import write_default_dataset
+
+    result, _, _, _ = quick
+    for col, se in _pipeline.SE_COLUMNS.items():
+        v = np.array([r[se] for r in result.wheel], float)
+        assert np.all(v > 0) and result.scales[col] == pytest.approx(np.sqrt(np.mean(v**2)))
+    write_default_dataset(result, str(tmp_path))
+    meta = json.loads((tmp_path / "default_dataset.json").read_text())
+    assert meta["scales"] == {**result.scales, "pressure_Pa": "1%"}
+    soil, angles = result.models["direct"]["joint"]
+    free = list(result.fits["direct"]["joint"]["params"])
+    obs, plates = result.observations["direct"], result.plates
+    again = inverse.fit(obs, plates, free=free, soil=soil, angles=angles,
+                        scales=inverse.scales_from_columns(result.scales))
+    chi2 = result.fits["direct"]["joint"]["reduced_chi2"]
+    assert again.reduced_chi2 == pytest.approx(chi2, rel=1e-4)
+    default = inverse.fit(obs, plates, free=free, soil=soil, angles=angles)
+    assert abs(default.reduced_chi2 / chi2 - 1.0) > 0.1
+
+
 def test_quick_free_set_reaches_the_fit_report_and_export(quick, tmp_path):
     """`Plan.free` (`--free`): a calibration with K free as well loads every SPH run from the
     cache, fits K (it leaves the paper's Table 3 value it starts from), and says so in the

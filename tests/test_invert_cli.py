@@ -113,6 +113,46 @@ def test_user_data_table_and_options(tmp_path, capsys):
     assert float(a0_row.split()[-1]) == pytest.approx(truth["a0"], rel=1e-6)
 
 
+def test_scales_reach_the_fit(capsys):
+    """`--scales` (keyed by column, in the column's units): doubling every default scale (2 %,
+    1°) leaves the fitted parameters and their (rescaled) standard errors and quarters the
+    reduced χ²; a tight pull scale alone moves the fit; the scales used are in the JSON.
+    Synthetic data with 1 % noise."""
+    data = os.path.join(ROOT, "diffterra", "data")
+    base = ["--data", os.path.join(data, "synthetic_observations.csv"), "--plates",
+            os.path.join(data, "synthetic_plates.csv"), "--method", "joint", "--json"]
+
+    def run(*extra):
+        assert invert.main([*base, *extra]) == 0
+        return json.loads(capsys.readouterr().out)
+
+    one = run()
+    double = {"sinkage_m": "2%", "drawbar_pull_N": "2%", "torque_Nm": "2%",
+              "theta_f_deg": 1.0, "theta_m_deg": 1.0, "theta_r_deg": 1.0, "pressure_Pa": "2%"}
+    two = run("--scales", json.dumps(double))
+    assert one["scales"]["theta_m_deg"] == pytest.approx(0.5) and two["scales"] == double
+    assert two["reduced_chi2"] == pytest.approx(one["reduced_chi2"] / 4.0, rel=1e-6)
+    for p in ("a0", "a1", "b0", "kc", "kphi", "n"):
+        assert two["params"][p] == pytest.approx(one["params"][p], rel=1e-6, abs=1e-9), p
+        assert two["stderr"][p] == pytest.approx(one["stderr"][p], rel=1e-4), p
+    tight = run("--scales", '{"drawbar_pull_N": 0.01}')
+    assert max(abs(tight["params"][p] - one["params"][p]) / one["stderr"][p]
+               for p in ("a0", "a1", "b0", "kc", "kphi", "n")) > 0.1
+
+
+@pytest.mark.parametrize("scales, message", [
+    ('{"drawbar_pull": 15}', "unknown scale 'drawbar_pull'"),
+    ('{"torque_Nm": 0}', "must be a positive number"),
+    ('{"theta_m_deg": "1 deg"}', "or a percentage"),
+    ("[1, 2]", "expected a JSON object"),
+    ("nofile.json", "neither JSON nor an existing file"),
+])
+def test_bad_scales_one_line_exit_2(scales, message, capsys):
+    rc = invert.main(["--scales", scales, "--method", "joint", "--json"])
+    err = capsys.readouterr().err
+    assert rc == 2 and message in err and len(err.strip().splitlines()) == 1, err
+
+
 BAD = {
     "missing column": ("load,slip,drawbar_pull_N\n5000,0.1,700\n", "line 1, column 'load_N'"),
     "non-numeric": ("load_N,slip,drawbar_pull_N\n5000,0.1,700\n5000,abc,800\n",

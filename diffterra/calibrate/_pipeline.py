@@ -31,7 +31,8 @@ class Calibration:
     - `image_vs_direct`: the image path's mean |image − direct| angles [deg] and frames
       rejected (None without the image path); `timing_s`: wall time per stage [s];
     - `observations` ({"direct", "image"} → `inverse.Observations`), `plates`
-      (`inverse.PlateCurves`): the fits' inputs.
+      (`inverse.PlateCurves`): the fits' inputs; `scales`: the joint fits' residual scales
+      (`measured_scales`: the runs' standard errors, column-keyed; None: the defaults).
 
     `to_dict()` is the JSON record (`results.json`)."""
 
@@ -51,6 +52,7 @@ class Calibration:
     observations: dict
     plates: object
     models: dict
+    scales: dict | None = None
 
     def to_dict(self) -> dict:
         """The JSON-ready record: every field but `observations`, `plates` and `models`
@@ -158,7 +160,12 @@ def _field_theta_m(run):
 #: the row keys a calibration takes from a run (or a summaries CSV)
 _ROW_KEYS = ("sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
              "theta_m_deg", "theta_r_deg", "steady", "particles", "steps", "wall_s",
-             "end_wall_displacement_m")
+             "end_wall_displacement_m", "sinkage_se_m", "drawbar_pull_se_N", "torque_se_Nm",
+             "theta_f_se_deg", "theta_m_se_deg", "theta_r_se_deg")
+#: {the observation's column: its standard error's column} (`sph.WheelRun.uncertainty`)
+SE_COLUMNS = {"sinkage_m": "sinkage_se_m", "drawbar_pull_N": "drawbar_pull_se_N",
+              "torque_Nm": "torque_se_Nm", "theta_f_deg": "theta_f_se_deg",
+              "theta_m_deg": "theta_m_se_deg", "theta_r_deg": "theta_r_se_deg"}
 _IMAGE_KEYS = ("image_theta_f_deg", "image_theta_m_deg", "image_theta_r_deg", "image_frames",
                "field_theta_m_deg")
 
@@ -209,6 +216,21 @@ def _wheel_rows(plan, conditions, cache, bar, image, progress=False, summaries=N
         rows.append(row)
         bar()
     return rows
+
+
+def measured_scales(rows) -> dict | None:
+    """The joint fit's residual scales from the runs' own uncertainty: per quantity the root
+    mean square over `rows` of the steady means' standard errors (`sph.WheelRun.uncertainty`),
+    keyed by column as `inverse.scales_from_columns` takes them (m, N, N·m, degrees); the
+    plates keep the default 1 %. None where a row lacks one (a run summarised before the
+    standard errors existed): the fit then takes `inverse.DEFAULT_SCALES`."""
+    out = {}
+    for q, col in SE_COLUMNS.items():
+        v = np.array([r.get(col, math.nan) for r in rows], float)
+        if not len(v) or not np.all(np.isfinite(v) & (v > 0)):
+            return None
+        out[q] = float(np.sqrt(np.mean(v**2)))
+    return out
 
 
 def _observations(rows, angles="direct"):
@@ -268,12 +290,16 @@ SINKAGE_LAW = ("kc", "kphi", "n")
 TABLE3 = "joint-table3"
 
 
-def _fits(obs, plates, soil_name, free="a0,a1,b0,kc,kphi,n"):
+def _fits(obs, plates, soil_name, free="a0,a1,b0,kc,kphi,n", scales=None):
     """{method: fit}: "linear" (the paper's regression), "joint" (least squares on angles,
-    traction, sinkage and plates, free `free`) and, where `free` holds any of kc, kφ, n and
-    something else, TABLE3 (the joint fit with the paper's Table 3 kc, kφ, n fixed)."""
+    traction, sinkage and plates, free `free`, residuals over `scales`: column-keyed as
+    `measured_scales` gives them, None for `inverse.DEFAULT_SCALES`) and, where `free` holds
+    any of kc, kφ, n and something else, TABLE3 (the joint fit with the paper's Table 3 kc,
+    kφ, n fixed)."""
     import inverse
     from inverse._params import canonical
+
+    fit_scales = inverse.scales_from_columns(scales) if scales else None
 
     out = {}
     lin = inverse.linear_fit(obs, plates)
@@ -283,7 +309,8 @@ def _fits(obs, plates, soil_name, free="a0,a1,b0,kc,kphi,n"):
     soil0, angles0 = _start(soil_name, lin)
 
     def joint(soil, names):
-        res = inverse.fit(obs, plates, soil=soil, angles=angles0, free=names)
+        res = inverse.fit(obs, plates, soil=soil, angles=angles0, free=names,
+                          scales=fit_scales)
         return {"model": (res.soil, res.angles),
                 "params": {k: res.params[k] for k in res.free},
                 "stderr": {k: res.stderr[k] for k in res.free},
@@ -413,7 +440,8 @@ def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True
     obs = {"direct": _observations(rows, "direct")}
     if plan.image:
         obs["image"] = _observations(rows, "image")
-    fits = {angles: _fits(o, plates, plan.soil, plan.free) for angles, o in obs.items()}
+    scales = measured_scales(rows)
+    fits = {angles: _fits(o, plates, plan.soil, plan.free, scales) for angles, o in obs.items()}
     timing["inversion"] = time.perf_counter() - t
     t = time.perf_counter()
     predictions, errors, fit_errors = {}, {}, {}
@@ -444,5 +472,5 @@ def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True
         fits={a: {m: clean(f) for m, f in by.items()} for a, by in fits.items()},
         predictions=predictions, errors=errors, summary=_means(errors), fit_errors=fit_errors,
         fit_summary=_means(fit_errors), image_vs_direct=angle_error, timing_s=timing,
-        observations=obs, plates=plates,
+        observations=obs, plates=plates, scales=scales,
         models={a: {m: f["model"] for m, f in by.items()} for a, by in fits.items()})

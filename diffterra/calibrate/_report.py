@@ -193,7 +193,14 @@ def _report(result, plots):
                   ("c", "c (lab)"), ("phi", "φ (lab)"), ("K", "K (the paper's Table 3)"))
                   if p not in plan["free"].split(",")) + f". {TABLE3}: the joint fit with "
               "the paper's Table 3 kc, kφ, n held fixed (the real clay's plate tests) and "
-              "the rest of its free set fitted.", "",
+              "the rest of its free set fitted. Residual scales (one observation's "
+              "uncertainty): "
+              + (", ".join(f"{k} {v:.3g}" for k, v in result.scales.items())
+                 + " (the root mean square of the runs' standard errors, "
+                 "`sph.WheelRun.uncertainty`), the plates 1 %" if result.scales else
+                 "the defaults (1 % of each value, 0.5° for angles: the runs carry no "
+                 "standard errors)")
+              + "; reduced χ² relative to them in the notes.", "",
               "| angles | method | " + " | ".join(cols) + " | notes |",
               "|---|---|" + "---:|" * len(cols) + "---|"]
     for angles, by in result.fits.items():
@@ -201,7 +208,8 @@ def _report(result, plots):
             p = f["params"]
             se = f.get("stderr", {})
             cell = lambda k: _fmt(p.get(k)) + (f" ± {_fmt(se[k], 2)}" if k in se else "")  # noqa
-            note = "; ".join(f.get("warnings", []))[:200]
+            note = "; ".join(([f"reduced χ² {f['reduced_chi2']:.3g}"]
+                              if "reduced_chi2" in f else []) + f.get("warnings", []))[:240]
             lines.append(f"| {angles} | {method} | " + " | ".join(cell(k) for k in cols)
                          + f" | {note} |")
     lines += ["", "## 5. Held-out prediction (Bekker–Wong with each parameter set vs fresh SPH "
