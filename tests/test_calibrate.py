@@ -4,6 +4,7 @@ fit's held-out error no worse than the linear fit's, outputs readable by the inv
 
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -287,6 +288,12 @@ def test_quick_calibration_reruns_from_summaries_without_sph(quick, tmp_path, mo
     for angles, by in result.fits.items():
         for key, value in by["joint"]["params"].items():
             assert again.fits[angles]["joint"]["params"][key] == pytest.approx(value, rel=1e-6)
+    assert again.scales == pytest.approx(result.scales, rel=1e-12)   # the *_se_* columns
+    from diffterra.calibrate._export import write_default_dataset
+
+    write_default_dataset(again, str(tmp_path / "data"), summaries=[str(path)])
+    meta = json.loads((tmp_path / "data" / "default_dataset.json").read_text())
+    assert meta["command"].endswith(f" --summaries {os.path.relpath(path)}")
     stale = _summaries.read_summaries(path)
     for row in stale:
         row["solver_version"] = "2000-01-01a"
