@@ -6,7 +6,14 @@ The variants (each one parameter more, zero for the paper's form):
 
 - `exponent`: the sinkage exponent growing with slip, n(s) = n + n1 s (the slip-sinkage form
   of Ding et al. 2011, J. Terramechanics 48);
-- `modulus`: the pressure–sinkage moduli softening with slip, (kc, kφ) e^(−m s).
+- `modulus`: the pressure–sinkage moduli softening with slip, (kc, kφ) e^(−m s);
+- `front rise`: the soil pushed up the wheel's front meets the rim h above the undisturbed
+  surface (the 3D runs read 29–33 mm: `wheel3d_grid.md`'s entry-geometry table), so the rim
+  stresses are those of a wheel sunk z + h (θf = arccos(1 − (z + h)/r), eqs. 5, 9) while the
+  wheel's bottom sits z below the surface: the model solved as the paper's, its sinkage
+  reported less h;
+- and, not a new term, the paper's form with the shear deformation modulus K free (fixed
+  elsewhere at the paper's Table 3 value: no lab test of the SPH soil gives it).
 
 Free: a0, a1, b0, kc, kφ, n (and the variant's term); fixed: c, φ of the SPH soil (lab) and the
 paper's K (Table 3), b1 = 0, as `diffterra.calibrate`'s joint fit. Data: the grid's sinkage,
@@ -19,7 +26,8 @@ not fitted.
     python benchmarks/studies/bench_model_form.py
         [--grid benchmarks/results/wheel3d_grid.csv]
         [--heldout benchmarks/results/wheel3d_heldout.csv]
-        [--plates calibration/plates.csv] [--cache DIR] [--out benchmarks/results/model_form.md]
+        [--plates diffterra/data/default_plates.csv] [--cache DIR]
+        [--out benchmarks/results/model_form.md]
 """
 
 from __future__ import annotations
@@ -51,6 +59,8 @@ class Variant(enum.Enum):
     PAPER = "paper form"
     EXPONENT = "n(s) = n + n1 s"
     MODULUS = "(kc, kφ) e^(−m s)"
+    FRONT_RISE = "front rise h"
+    SHEAR_K = "paper form, K free"
 
 
 NAMES = ("a0", "a1", "b0", "kc", "kphi", "n", "extra")
@@ -58,7 +68,7 @@ QUANTITIES = ("sinkage_m", "drawbar_pull_N", "torque_Nm", "theta_f_deg", "theta_
               "theta_r_deg")
 LOWER = np.array([0.0, 0.0, -0.9, -np.inf, -np.inf, 1e-3, -5.0])
 UPPER = np.array([1.0, 1.0, 0.9, np.inf, np.inf, 2.0, 5.0])
-X_SCALE = np.array([0.1, 0.1, 0.1, 1e3, 1e4, 0.05, 0.1])
+X_SCALE = np.array([0.1, 0.1, 0.1, 1e3, 1e4, 0.05, 0.01])
 
 
 def predict(p, load, slip, variant: Variant, soil0):
@@ -71,10 +81,12 @@ def predict(p, load, slip, variant: Variant, soil0):
         g = jnp.exp(-extra * slip)
         soil = dt.Soil(kc=kc * g, kphi=kphi * g, n=n, c=soil0.c, phi=soil0.phi, K=soil0.K)
     else:
-        soil = dt.Soil(kc=kc, kphi=kphi, n=n, c=soil0.c, phi=soil0.phi, K=soil0.K)
+        soil = dt.Soil(kc=kc, kphi=kphi, n=n, c=soil0.c, phi=soil0.phi,
+                       K=extra if variant is Variant.SHEAR_K else soil0.K)
     angles = dt.ContactAngles(a0=a0, a1=a1, b0=b0, b1=0.0)
     sol = dt.solve(PAPER_WHEEL, soil, angles, load, slip, throw=False)
-    return jnp.stack([sol.sinkage, sol.drawbar_pull, sol.torque, sol.theta_f, sol.theta_m,
+    sinkage = sol.sinkage - (extra if variant is Variant.FRONT_RISE else 0.0)
+    return jnp.stack([sinkage, sol.drawbar_pull, sol.torque, sol.theta_f, sol.theta_m,
                       sol.theta_r])
 
 
@@ -85,6 +97,7 @@ def _observed(rows):
 
 
 def fit(variant, rows, plates, scales, soil0, start):
+    """The variant's least-squares fit to `rows` and `plates` over `scales`."""
     load = jnp.asarray([float(r["load_N"]) for r in rows])
     slip = jnp.asarray([float(r["slip"]) for r in rows])
     obs = _observed(rows)
@@ -98,8 +111,13 @@ def fit(variant, rows, plates, scales, soil0, start):
         return jnp.concatenate([wheel.reshape(-1), plate])
 
     free = [0, 1, 2, 3, 4, 5] + ([6] if variant is not Variant.PAPER else [])
-    r_fn, j_fn = jax.jit(residuals), jax.jit(jax.jacfwd(residuals))
+    lower, upper = LOWER.copy(), UPPER.copy()
+    if variant is Variant.FRONT_RISE:
+        lower[6], upper[6] = 0.0, 0.15       # [m]
     x0 = np.array(start, float)
+    if variant is Variant.SHEAR_K:
+        lower[6], upper[6], x0[6] = 1e-4, 0.2, soil0.K   # [m]
+    r_fn, j_fn = jax.jit(residuals), jax.jit(jax.jacfwd(residuals))
 
     def full(q):
         p = x0.copy()
@@ -111,7 +129,7 @@ def fit(variant, rows, plates, scales, soil0, start):
     t0 = time.perf_counter()
     res = least_squares(lambda q: np.asarray(r_fn(full(q))),
                         x0[free], jac=lambda q: np.asarray(j_fn(full(q)))[:, free],
-                        bounds=(LOWER[free], UPPER[free]), x_scale=X_SCALE[free],
+                        bounds=(lower[free], upper[free]), x_scale=X_SCALE[free],
                         max_nfev=500)
     p = np.asarray(full(res.x))
     wheel_r = res.fun[:obs.size].reshape(obs.shape)
@@ -120,7 +138,7 @@ def fit(variant, rows, plates, scales, soil0, start):
             "rms": np.sqrt((wheel_r**2).mean(axis=1)),
             "plate_rms": float(np.sqrt((res.fun[obs.size:]**2).mean())),
             "on_bound": [NAMES[i] for i, v in zip(free, res.x)
-                         if min(v - LOWER[i], UPPER[i] - v) < 1e-6 * max(1.0, abs(v))],
+                         if min(v - lower[i], upper[i] - v) < 1e-6 * max(1.0, abs(v))],
             "wall_s": time.perf_counter() - t0}
 
 
@@ -175,7 +193,7 @@ def main(argv=None):
     lab = SPH_SOILS[args.soil]
     soil0 = dt.Soil(kc=paper.kc, kphi=paper.kphi, n=paper.n, c=float(lab.c),
                     phi=float(lab.phi), K=paper.K)
-    start = [0.4, 0.1, 0.1, -3000.0, 1.5e5, 0.1, 0.0]
+    start = [0.4, 0.1, 0.1, -3000.0, 1.5e5, 0.1, 0.0]   # extra: n1, m, h [m] start at 0
     results = {}
     for v in Variant:
         f = fit(v, grid, plates, scales, soil0, start)
@@ -187,7 +205,10 @@ def main(argv=None):
     pct = lambda x: f"{100 * x:.1f} %"  # noqa: E731
     lines = ["# The paper's Bekker–Wong form against the 3D SPH wheel, and two slip-sinkage "
              "terms", "",
-             f"Generated by `python benchmarks/studies/bench_model_form.py` (commit "
+             "Generated by `python benchmarks/studies/bench_model_form.py"
+             + (f" --plates {os.path.relpath(args.plates)}" if args.plates else "")
+             + (f" --out {os.path.relpath(args.out)}" if args.out != ap.get_default("out")
+                else "") + "` (commit "
              f"{commit_of(os.path.dirname(RESULTS))}) on {platform.machine()}, "
              f"{time.strftime('%Y-%m-%d')}. Data: {len(grid)} grid rows of "
              f"`{os.path.relpath(args.grid)}`"
@@ -208,7 +229,9 @@ def main(argv=None):
         if f["out"] is not None:
             (zo, do, to), wo, _ = f["out"]
             out = f"{pct(zo)} / {pct(do)} / {pct(to)} / {pct(wo)}"
-        extra = {Variant.EXPONENT: f", n1 {p[6]:.3g}", Variant.MODULUS: f", m {p[6]:.3g}"}
+        extra = {Variant.EXPONENT: f", n1 {p[6]:.3g}", Variant.MODULUS: f", m {p[6]:.3g}",
+                 Variant.FRONT_RISE: f", h {1e3 * p[6]:.1f} mm",
+                 Variant.SHEAR_K: f", K {1e3 * p[6]:.1f} mm (paper {1e3 * soil0.K:g})"}
         lines.append(
             f"| {v.value} | {f['chi2'] / f['dof']:.1f} | "
             + " / ".join(f"{x:.1f}" for x in f["rms"]) + f" / {f['plate_rms']:.1f} | "

@@ -32,7 +32,8 @@ class Calibration:
       rejected (None without the image path); `timing_s`: wall time per stage [s];
     - `observations` ({"direct", "image"} → `inverse.Observations`), `plates`
       (`inverse.PlateCurves`): the fits' inputs; `scales`: the joint fits' residual scales
-      (`measured_scales`: the runs' standard errors, column-keyed; None: the defaults).
+      (`measured_scales`: the runs' standard errors, column-keyed; None: the defaults);
+      `summaries`: the summaries CSVs the wheel rows were read from (as given).
 
     `to_dict()` is the JSON record (`results.json`)."""
 
@@ -53,6 +54,7 @@ class Calibration:
     plates: object
     models: dict
     scales: dict | None = None
+    summaries: tuple = ()
 
     def to_dict(self) -> dict:
         """The JSON-ready record: every field but `observations`, `plates` and `models`
@@ -418,7 +420,7 @@ def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True
     plates, bev = _bevameter(plan, cache, bar)
     timing["bevameter"] = time.perf_counter() - t
     t = time.perf_counter()
-    known = {}
+    known, paths = {}, []
     if summaries is not None:
         from ._summaries import matching, plan_settings, read_summaries
 
@@ -473,4 +475,5 @@ def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True
         predictions=predictions, errors=errors, summary=_means(errors), fit_errors=fit_errors,
         fit_summary=_means(fit_errors), image_vs_direct=angle_error, timing_s=timing,
         observations=obs, plates=plates, scales=scales,
+        summaries=tuple(os.fspath(p) for p in paths),
         models={a: {m: f["model"] for m, f in by.items()} for a, by in fits.items()})
