@@ -40,7 +40,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dim", type=int, choices=(2, 3), default=2,
                     help="the wheel runs in 2D plane strain or in 3D (half the paper's bin "
                          "against a symmetry plane, dx 30 mm, float32, 0.222 m/s, 1.5 m: "
-                         "14-50 minutes a run on 2 cores, benchmarks/results/wheel3d_grid.md)")
+                         "10-16 minutes a run on 2 cores, benchmarks/results/wheel3d_grid.md)")
     ap.add_argument("--summaries", nargs="+", metavar="CSV",
                     help="wheel-run summaries (benchmarks/results/wheel3d_grid_*.csv): the "
                          "conditions they hold with this plan's settings are not re-run")
