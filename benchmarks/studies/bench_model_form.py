@@ -13,7 +13,11 @@ The variants (each one parameter more, zero for the paper's form):
   wheel's bottom sits z below the surface: the model solved as the paper's, its sinkage
   reported less h;
 - and, not a new term, the paper's form with the shear deformation modulus K free (fixed
-  elsewhere at the paper's Table 3 value: no lab test of the SPH soil gives it).
+  elsewhere at the paper's Table 3 value: no lab test of the SPH soil gives it);
+- the rim's interface as the shear law: the SPH wheel shears the soil through Coulomb
+  friction 0.4 without adhesion (`sph.Config.friction`), weaker than the soil (c + σ tan φ >
+  0.4 σ below σ = c/(0.4 − tan φ) ≈ 160 kPa), so eq. 3 with c = 0 and tan φ = 0.4, with K
+  at the paper's value and free.
 
 Free: a0, a1, b0, kc, kφ, n (and the variant's term); fixed: c, φ of the SPH soil (lab) and the
 paper's K (Table 3), b1 = 0, as `diffterra.calibrate`'s joint fit. Data: the grid's sinkage,
@@ -61,6 +65,8 @@ class Variant(enum.Enum):
     MODULUS = "(kc, kφ) e^(−m s)"
     FRONT_RISE = "front rise h"
     SHEAR_K = "paper form, K free"
+    INTERFACE = "rim friction as the shear law (c = 0, tan φ = 0.4)"
+    INTERFACE_K = "rim friction as the shear law, K free"
 
 
 NAMES = ("a0", "a1", "b0", "kc", "kphi", "n", "extra")
@@ -68,6 +74,8 @@ QUANTITIES = ("sinkage_m", "drawbar_pull_N", "torque_Nm", "theta_f_deg", "theta_
               "theta_r_deg")
 LOWER = np.array([0.0, 0.0, -0.9, -np.inf, -np.inf, 1e-3, -5.0])
 UPPER = np.array([1.0, 1.0, 0.9, np.inf, np.inf, 2.0, 5.0])
+#: the SPH wheel's rim–soil Coulomb friction (`sph.Config.friction`, the paper's 0.4)
+RIM_FRICTION = 0.4
 X_SCALE = np.array([0.1, 0.1, 0.1, 1e3, 1e4, 0.05, 0.01])
 
 
@@ -80,6 +88,9 @@ def predict(p, load, slip, variant: Variant, soil0):
     elif variant is Variant.MODULUS:
         g = jnp.exp(-extra * slip)
         soil = dt.Soil(kc=kc * g, kphi=kphi * g, n=n, c=soil0.c, phi=soil0.phi, K=soil0.K)
+    elif variant in (Variant.INTERFACE, Variant.INTERFACE_K):
+        soil = dt.Soil(kc=kc, kphi=kphi, n=n, c=0.0, phi=math.atan(RIM_FRICTION),
+                       K=extra if variant is Variant.INTERFACE_K else soil0.K)
     else:
         soil = dt.Soil(kc=kc, kphi=kphi, n=n, c=soil0.c, phi=soil0.phi,
                        K=extra if variant is Variant.SHEAR_K else soil0.K)
@@ -110,12 +121,13 @@ def fit(variant, rows, plates, scales, soil0, start):
         plate = ((p[3] / pw + p[4]) * jnp.exp(p[5] * jnp.log(pz)) - pp) / (0.01 * pp)
         return jnp.concatenate([wheel.reshape(-1), plate])
 
-    free = [0, 1, 2, 3, 4, 5] + ([6] if variant is not Variant.PAPER else [])
+    free = [0, 1, 2, 3, 4, 5] + ([6] if variant not in (Variant.PAPER, Variant.INTERFACE)
+                                 else [])
     lower, upper = LOWER.copy(), UPPER.copy()
     if variant is Variant.FRONT_RISE:
         lower[6], upper[6] = 0.0, 0.15       # [m]
     x0 = np.array(start, float)
-    if variant is Variant.SHEAR_K:
+    if variant in (Variant.SHEAR_K, Variant.INTERFACE_K):
         lower[6], upper[6], x0[6] = 1e-4, 0.2, soil0.K   # [m]
     r_fn, j_fn = jax.jit(residuals), jax.jit(jax.jacfwd(residuals))
 
@@ -231,7 +243,8 @@ def main(argv=None):
             out = f"{pct(zo)} / {pct(do)} / {pct(to)} / {pct(wo)}"
         extra = {Variant.EXPONENT: f", n1 {p[6]:.3g}", Variant.MODULUS: f", m {p[6]:.3g}",
                  Variant.FRONT_RISE: f", h {1e3 * p[6]:.1f} mm",
-                 Variant.SHEAR_K: f", K {1e3 * p[6]:.1f} mm (paper {1e3 * soil0.K:g})"}
+                 Variant.SHEAR_K: f", K {1e3 * p[6]:.1f} mm (paper {1e3 * soil0.K:g})",
+                 Variant.INTERFACE_K: f", K {1e3 * p[6]:.1f} mm"}
         lines.append(
             f"| {v.value} | {f['chi2'] / f['dof']:.1f} | "
             + " / ".join(f"{x:.1f}" for x in f["rms"]) + f" / {f['plate_rms']:.1f} | "
