@@ -94,6 +94,25 @@ def _default_dataset():
     return (str(base / "default_observations.csv"), str(base / "default_plates.csv"), meta)
 
 
+def _json_option(flag, text, missing):
+    """The JSON value of option `flag`: `text` itself when it starts with { or [, else the
+    file it names (`missing`: the error when there is no such file)."""
+    raw = text.strip()
+    if not raw.startswith(("{", "[")):
+        if not os.path.exists(raw):
+            raise InputError(missing)
+        try:
+            with open(raw) as f:
+                raw = f.read()
+        except OSError as err:
+            raise InputError(f"{text}: cannot read file: {err.strerror}") from None
+    try:
+        return json.loads(raw)
+    except json.JSONDecodeError as err:
+        raise InputError(f"{flag}: invalid JSON at line {err.lineno} column {err.colno}: "
+                         f"{err.msg}") from None
+
+
 def _scales(text, dataset):
     """The residual scales keyed by column (`inverse.SCALE_COLUMNS`; numbers in the column's
     unit or percentages): the defaults, over them the embedded dataset's stated scales, over
@@ -107,20 +126,8 @@ def _scales(text, dataset):
         out.update(dataset.get("scales", {}))
     if text is None:
         return out
-    raw = text.strip()
-    if not raw.startswith(("{", "[")):
-        if not os.path.exists(raw):
-            raise InputError(f"--scales {text!r}: neither JSON nor an existing file")
-        try:
-            with open(raw) as f:
-                raw = f.read()
-        except OSError as err:
-            raise InputError(f"{text}: cannot read file: {err.strerror}") from None
-    try:
-        given = json.loads(raw)
-    except json.JSONDecodeError as err:
-        raise InputError(f"--scales: not valid JSON ({err.msg} at character {err.pos})") \
-            from None
+    given = _json_option("--scales", text, f"--scales {text!r}: neither JSON nor an existing "
+                                           "file")
     if not isinstance(given, dict):
         raise InputError("--scales: expected a JSON object such as '{\"drawbar_pull_N\": 15}'")
     try:
@@ -144,20 +151,9 @@ def _start_values(init, default):
         angles = (presets.paper_angles(text, 5000.0) if ("clay" in text and "thailand" not in text)
                   else ContactAngles())
         return as_dict(presets.soil(text), angles), text
-    if not text.startswith("{"):
-        if not os.path.exists(text):
-            raise InputError(f"--init {init!r}: not a preset name ({', '.join(presets.SOILS)}), "
-                             "JSON, or an existing JSON file")
-        try:
-            with open(text) as f:
-                text = f.read()
-        except OSError as err:
-            raise InputError(f"{init}: cannot read file: {err.strerror}") from None
-    try:
-        given = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise InputError(f"--init: invalid JSON at line {err.lineno} column {err.colno}: "
-                         f"{err.msg}") from None
+    given = _json_option("--init", text, f"--init {init!r}: not a preset name "
+                                         f"({', '.join(presets.SOILS)}), JSON, or an existing "
+                                         "JSON file")
     if not isinstance(given, dict):
         raise InputError("--init: JSON must be an object of parameter values")
     base = given.pop("preset", "clay-w20")
