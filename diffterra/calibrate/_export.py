@@ -65,7 +65,7 @@ def write_default_dataset(result, out_dir, summaries=None):
         "free": plan["free"].split(","),
     }
     if result.scales:   # the runs' measured uncertainty (`measured_scales`), column-keyed
-        meta["scales"] = {**result.scales, "pressure_Pa": "1%"}
+        meta["scales"] = {**result.scales, "pressure_Pa": inverse.DEFAULT_SCALES["pressure"]}
     with open(os.path.join(out_dir, "default_dataset.json"), "w") as f:
         json.dump(meta, f, indent=1)
         f.write("\n")

@@ -159,15 +159,14 @@ def _field_theta_m(run):
     return float(np.nanmean(got)) if got else math.nan
 
 
-#: the row keys a calibration takes from a run (or a summaries CSV)
-_ROW_KEYS = ("sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
-             "theta_m_deg", "theta_r_deg", "steady", "particles", "steps", "wall_s",
-             "end_wall_displacement_m", "sinkage_se_m", "drawbar_pull_se_N", "torque_se_Nm",
-             "theta_f_se_deg", "theta_m_se_deg", "theta_r_se_deg")
 #: {the observation's column: its standard error's column} (`sph.WheelRun.uncertainty`)
 SE_COLUMNS = {"sinkage_m": "sinkage_se_m", "drawbar_pull_N": "drawbar_pull_se_N",
               "torque_Nm": "torque_se_Nm", "theta_f_deg": "theta_f_se_deg",
               "theta_m_deg": "theta_m_se_deg", "theta_r_deg": "theta_r_se_deg"}
+#: the row keys a calibration takes from a run (or a summaries CSV)
+_ROW_KEYS = ("sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
+             "theta_m_deg", "theta_r_deg", "steady", "particles", "steps", "wall_s",
+             "end_wall_displacement_m", *SE_COLUMNS.values())
 _IMAGE_KEYS = ("image_theta_f_deg", "image_theta_m_deg", "image_theta_r_deg", "image_frames",
                "field_theta_m_deg")
 
