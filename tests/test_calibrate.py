@@ -169,6 +169,50 @@ def test_quick_joint_fit_is_scaled_by_the_runs_standard_errors(quick, tmp_path):
     assert abs(default.reduced_chi2 / chi2 - 1.0) > 0.1
 
 
+def test_noise_floor_is_the_mean_error_of_the_true_means_against_noisy_runs():
+    """`calibrate.noise_floor`: the mean relative error of the true values against runs
+    drawn with the stated standard errors (Monte Carlo, 20 000 draws per row) matches the
+    formula within 3 %; a doubled standard error doubles it; a row without one gives None."""
+    from diffterra.calibrate import _pipeline, noise_floor
+
+    rng = np.random.default_rng(7)
+    true = [dict(load_N=6000.0, slip=0.08, drawbar_pull_N=-149.0, torque_Nm=594.0,
+                 sinkage_m=0.0423, drawbar_pull_se_N=13.0, torque_se_Nm=2.5,
+                 sinkage_se_m=0.0011),
+            dict(load_N=5000.0, slip=0.25, drawbar_pull_N=373.0, torque_Nm=661.0,
+                 sinkage_m=0.0421, drawbar_pull_se_N=11.0, torque_se_Nm=2.0,
+                 sinkage_se_m=0.0006)]
+    floor = noise_floor(true)
+    draws = 20000
+    for q in ("drawbar_pull_N", "torque_Nm", "sinkage_m"):
+        se_col = _pipeline.SE_COLUMNS[q]
+        errs = []
+        for r in true:   # the model at the true mean, the run at the true mean plus noise
+            run = r[q] + r[se_col] * rng.standard_normal(draws)
+            errs.append(np.mean(np.abs(r[q] - run) / np.abs(run)))
+        assert floor[q] == pytest.approx(np.mean(errs), rel=0.03)
+    per_load = np.mean([np.mean(np.abs(r["drawbar_pull_se_N"] * rng.standard_normal(draws)))
+                        / r["load_N"] for r in true])
+    assert floor["drawbar_pull_per_load"] == pytest.approx(per_load, rel=0.03)
+    doubled = noise_floor([dict(r, drawbar_pull_se_N=2 * r["drawbar_pull_se_N"])
+                           for r in true])
+    assert doubled["drawbar_pull_N"] == pytest.approx(2 * floor["drawbar_pull_N"])
+    assert noise_floor([{k: v for k, v in true[0].items() if k != "torque_se_Nm"}]) is None
+
+
+def test_quick_report_states_the_runs_noise_floor(quick):
+    """The quick calibration carries the noise floor of its own rows and prints it as the
+    last row of the held-out table."""
+    from diffterra.calibrate import noise_floor
+
+    result, out, _, _ = quick
+    assert result.noise_floor["fit"] == pytest.approx(noise_floor(result.wheel))
+    report = (out / "report.md").read_text()
+    line = next(ln for ln in report.splitlines() if ln.startswith("| the runs' own noise"))
+    cells = [c.strip() for c in line.strip("|").split("|")[1:]]
+    assert cells[4] == f"{100 * result.noise_floor['fit']['drawbar_pull_N']:.1f} %"
+
+
 def test_quick_free_set_reaches_the_fit_report_and_export(quick, tmp_path):
     """`Plan.free` (`--free`): a calibration with K free as well loads every SPH run from the
     cache, fits K (it leaves the paper's Table 3 value it starts from), and says so in the

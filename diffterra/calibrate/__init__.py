@@ -27,9 +27,10 @@ from ._pipeline import Calibration as Calibration
 from ._pipeline import calibrate as calibrate
 from ._pipeline import image_angles as image_angles
 from ._pipeline import measured_scales as measured_scales
+from ._pipeline import noise_floor as noise_floor
 from ._plan import Plan as Plan
 from ._plan import plan_for as plan_for
 from ._report import write_outputs as write_outputs
 
 __all__ = ["Calibration", "Plan", "calibrate", "image_angles", "main",
-           "measured_scales", "plan_for", "write_outputs"]
+           "measured_scales", "noise_floor", "plan_for", "write_outputs"]

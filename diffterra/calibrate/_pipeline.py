@@ -33,7 +33,9 @@ class Calibration:
     - `observations` ({"direct", "image"} → `inverse.Observations`), `plates`
       (`inverse.PlateCurves`): the fits' inputs; `scales`: the joint fits' residual scales
       (`measured_scales`: the runs' standard errors, column-keyed; None: the defaults);
-      `summaries`: the summaries CSVs the wheel rows were read from (as given).
+      `summaries`: the summaries CSVs the wheel rows were read from (as given);
+      `noise_floor`: {"heldout", "fit"}: the errors the runs' own standard errors alone give a
+      perfect model (`noise_floor`; None without standard errors).
 
     `to_dict()` is the JSON record (`results.json`)."""
 
@@ -55,6 +57,7 @@ class Calibration:
     models: dict
     scales: dict | None = None
     summaries: tuple = ()
+    noise_floor: dict | None = None
 
     def to_dict(self) -> dict:
         """The JSON-ready record: every field but `observations`, `plates` and `models`
@@ -231,6 +234,26 @@ def measured_scales(rows) -> dict | None:
         if not len(v) or not np.all(np.isfinite(v) & (v > 0)):
             return None
         out[q] = float(np.sqrt(np.mean(v**2)))
+    return out
+
+
+def noise_floor(rows) -> dict | None:
+    """The mean errors a perfect model would show against `rows` (the means' own noise):
+    per quantity the mean over the rows of √(2/π)·SE/|value|, E|e|/|value| for a Gaussian
+    error e of standard deviation SE (the runs' standard errors, `sph.WheelRun.uncertainty`),
+    and "drawbar_pull_per_load": √(2/π)·SE/W, keyed as `Calibration.summary`. A held-out
+    error at this level is the runs' scatter, not the model's; None where a row lacks a
+    standard error."""
+    out = {}
+    for q in ("drawbar_pull_N", "torque_Nm", "sinkage_m"):
+        se = np.array([r.get(SE_COLUMNS[q], math.nan) for r in rows], float)
+        v = np.array([r[q] for r in rows], float)
+        if not len(rows) or not np.all(np.isfinite(se)):
+            return None
+        out[q] = float(np.mean(math.sqrt(2 / math.pi) * se / np.abs(v)))
+    se = np.array([r[SE_COLUMNS["drawbar_pull_N"]] for r in rows], float)
+    out["drawbar_pull_per_load"] = float(np.mean(
+        math.sqrt(2 / math.pi) * se / np.array([r["load_N"] for r in rows], float)))
     return out
 
 
@@ -475,4 +498,5 @@ def calibrate(plan: Plan, *, cache_dir: str | None = None, progress: bool = True
         fit_summary=_means(fit_errors), image_vs_direct=angle_error, timing_s=timing,
         observations=obs, plates=plates, scales=scales,
         summaries=tuple(os.fspath(p) for p in paths),
+        noise_floor={"heldout": noise_floor(heldout), "fit": noise_floor(rows)},
         models={a: {m: f["model"] for m, f in by.items()} for a, by in fits.items()})

@@ -231,6 +231,15 @@ def _report(result, plots):
         fit = result.fit_summary.get(k, {})
         lines.append(f"| {k} | " + " | ".join(pct(s[q]) for q in quantities) + " | "
                      + " | ".join(pct(fit.get(q, math.nan)) for q in quantities) + " |")
+    floor = result.noise_floor or {}
+    if floor.get("heldout") and floor.get("fit"):
+        lines.append("| the runs' own noise (a perfect model's expected error) | "
+                     + " | ".join(pct(floor["heldout"][q]) for q in quantities) + " | "
+                     + " | ".join(pct(floor["fit"][q]) for q in quantities) + " |")
+        lines += ["", "The last row: √(2/π)·SE/|value| averaged over the rows, the mean "
+                  "error a model equal to the runs' true means would show given the steady "
+                  "means' standard errors (`calibrate.noise_floor`); no parameter set can be "
+                  "expected to beat it."]
     lines += ["", "## Timing [s]", "", "| stage | wall |", "|---|---:|"]
     lines += [f"| {k} | {v:.1f} |" for k, v in result.timing_s.items()]
     lines += ["", "(The stage rows are this call's wall time, where cached SPH runs only load; "
