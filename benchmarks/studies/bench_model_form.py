@@ -1,6 +1,6 @@
 """Which physics the paper's Bekker–Wong form misses against the 3D SPH wheel: the joint
-least-squares fit of the paper's form and of two one-term slip-sinkage variants to the
-committed 3D run summaries, residuals over the runs' own standard errors.
+least-squares fit of the paper's form and of one-term variants (slip-sinkage, the rim's
+shear law) to the committed 3D run summaries, residuals over the runs' own standard errors.
 
 The variants (each one parameter more, zero for the paper's form):
 
@@ -17,7 +17,16 @@ The variants (each one parameter more, zero for the paper's form):
 - the rim's interface as the shear law: the SPH wheel shears the soil through Coulomb
   friction 0.4 without adhesion (`sph.Config.friction`), weaker than the soil (c + σ tan φ >
   0.4 σ below σ = c/(0.4 − tan φ) ≈ 160 kPa), so eq. 3 with c = 0 and tan φ = 0.4, with K
-  at the paper's value and free.
+  at the paper's value and free;
+- the rim's interface mobilised with slip: eq. 3 with c = 0 and tan φ = 0.4 (1 − e^(−s/s0)),
+  s0 free: the share of the rim's Coulomb limit the 3D runs mobilise grows with slip, not
+  with the shear displacement j (median τ/(0.4 σ) 0.67/0.81/0.93/0.98 at s = 0.1–0.4,
+  `rim_shear.md`), and the SPH torque grows by the same 1.45× from s = 0.1 to 0.4.
+
+`--plate-scale F`: the plates' residual scale as a fraction of the pressure (default 0.01);
+a large one (1e3) leaves kc, kφ, n to the wheel rows alone: whether the plane-strain strip
+plates (the calibration's virtual bevameter) are what keeps the form off the 3D wheel's
+sinkage. `--angle-factor F` multiplies the angles' scales (1: the runs' standard errors).
 
 Free: a0, a1, b0, kc, kφ, n (and the variant's term); fixed: c, φ of the SPH soil (lab) and the
 paper's K (Table 3), b1 = 0, as `diffterra.calibrate`'s joint fit. Data: the grid's sinkage,
@@ -67,6 +76,7 @@ class Variant(enum.Enum):
     SHEAR_K = "paper form, K free"
     INTERFACE = "rim friction as the shear law (c = 0, tan φ = 0.4)"
     INTERFACE_K = "rim friction as the shear law, K free"
+    INTERFACE_SLIP = "rim friction mobilised with slip, 0.4 (1 − e^(−s/s0))"
 
 
 NAMES = ("a0", "a1", "b0", "kc", "kphi", "n", "extra")
@@ -88,6 +98,9 @@ def predict(p, load, slip, variant: Variant, soil0):
     elif variant is Variant.MODULUS:
         g = jnp.exp(-extra * slip)
         soil = dt.Soil(kc=kc * g, kphi=kphi * g, n=n, c=soil0.c, phi=soil0.phi, K=soil0.K)
+    elif variant is Variant.INTERFACE_SLIP:
+        mobilised = RIM_FRICTION * (1.0 - jnp.exp(-slip / extra))
+        soil = dt.Soil(kc=kc, kphi=kphi, n=n, c=0.0, phi=jnp.arctan(mobilised), K=soil0.K)
     elif variant in (Variant.INTERFACE, Variant.INTERFACE_K):
         soil = dt.Soil(kc=kc, kphi=kphi, n=n, c=0.0, phi=math.atan(RIM_FRICTION),
                        K=extra if variant is Variant.INTERFACE_K else soil0.K)
@@ -107,8 +120,9 @@ def _observed(rows):
     return out
 
 
-def fit(variant, rows, plates, scales, soil0, start):
-    """The variant's least-squares fit to `rows` and `plates` over `scales`."""
+def fit(variant, rows, plates, scales, soil0, start, plate_scale=0.01):
+    """The variant's least-squares fit to `rows` and `plates` over `scales` (the plates over
+    `plate_scale` of their pressure)."""
     load = jnp.asarray([float(r["load_N"]) for r in rows])
     slip = jnp.asarray([float(r["slip"]) for r in rows])
     obs = _observed(rows)
@@ -118,7 +132,7 @@ def fit(variant, rows, plates, scales, soil0, start):
 
     def residuals(p):
         wheel = (predict(p, load, slip, variant, soil0) - obs) / scale
-        plate = ((p[3] / pw + p[4]) * jnp.exp(p[5] * jnp.log(pz)) - pp) / (0.01 * pp)
+        plate = ((p[3] / pw + p[4]) * jnp.exp(p[5] * jnp.log(pz)) - pp) / (plate_scale * pp)
         return jnp.concatenate([wheel.reshape(-1), plate])
 
     free = [0, 1, 2, 3, 4, 5] + ([6] if variant not in (Variant.PAPER, Variant.INTERFACE)
@@ -129,6 +143,8 @@ def fit(variant, rows, plates, scales, soil0, start):
     x0 = np.array(start, float)
     if variant in (Variant.SHEAR_K, Variant.INTERFACE_K):
         lower[6], upper[6], x0[6] = 1e-4, 0.2, soil0.K   # [m]
+    if variant is Variant.INTERFACE_SLIP:
+        lower[6], upper[6], x0[6] = 1e-3, 2.0, 0.1       # s0 [-]
     r_fn, j_fn = jax.jit(residuals), jax.jit(jax.jacfwd(residuals))
 
     def full(q):
@@ -158,7 +174,8 @@ def errors(p, rows, variant, soil0):
     """Mean relative error of sinkage, pull, torque and mean |ΔDP|/W over `rows` [-]."""
     load = jnp.asarray([float(r["load_N"]) for r in rows])
     slip = jnp.asarray([float(r["slip"]) for r in rows])
-    pred = np.asarray(predict(jnp.asarray(p), load, slip, variant, soil0))
+    # under jit: the eager input checks refuse a fit that put θr on θm at one slip
+    pred = np.asarray(jax.jit(lambda q: predict(q, load, slip, variant, soil0))(jnp.asarray(p)))
     obs = _observed(rows)
     rel = np.abs(pred[:3] - obs[:3]) / np.abs(obs[:3])
     return rel.mean(axis=1), float(np.mean(np.abs(pred[1] - obs[1]) / np.asarray(load))), pred
@@ -185,6 +202,10 @@ def main(argv=None):
     ap.add_argument("--plates", help="plate points CSV (a calibration's plates.csv)")
     ap.add_argument("--cache", help="SPH run cache for the plate runs (without --plates)")
     ap.add_argument("--soil", default="clay-w20")
+    ap.add_argument("--plate-scale", type=float, default=0.01,
+                    help="the plates' residual scale, a fraction of the pressure")
+    ap.add_argument("--angle-factor", type=float, default=1.0,
+                    help="multiplies the angles' residual scales")
     ap.add_argument("--out", default=os.path.join(RESULTS, "model_form.md"))
     args = ap.parse_args(argv)
     plan = plan_for(args.soil, dim=3)
@@ -198,6 +219,10 @@ def main(argv=None):
     scales = measured_scales(grid)
     if scales is None:
         sys.exit(f"{args.grid}: rows without standard errors (*_se_* columns)")
+    if args.plate_scale <= 0 or args.angle_factor <= 0:
+        sys.exit("--plate-scale and --angle-factor must be positive")
+    scales = {q: v * (args.angle_factor if q.endswith("_deg") else 1.0)
+              for q, v in scales.items()}
     plates, plate_source = _plates(args, plan)
     paper = presets.soil("clay-w20" if "w20" in args.soil else "clay-w15")
     from diffterra.sph import SPH_SOILS
@@ -208,17 +233,19 @@ def main(argv=None):
     start = [0.4, 0.1, 0.1, -3000.0, 1.5e5, 0.1, 0.0]   # extra: n1, m, h [m] start at 0
     results = {}
     for v in Variant:
-        f = fit(v, grid, plates, scales, soil0, start)
+        f = fit(v, grid, plates, scales, soil0, start, args.plate_scale)
         f["in"] = errors(f["params"], grid, v, soil0)
         f["out"] = errors(f["params"], held, v, soil0) if held else None
         results[v] = f
         print(f"{v.value}: reduced χ² {f['chi2'] / f['dof']:.1f}", flush=True)
 
     pct = lambda x: f"{100 * x:.1f} %"  # noqa: E731
-    lines = ["# The paper's Bekker–Wong form against the 3D SPH wheel, and two slip-sinkage "
-             "terms", "",
+    lines = ["# The paper's Bekker–Wong form against the 3D SPH wheel, and one-term variants",
+             "",
              "Generated by `python benchmarks/studies/bench_model_form.py"
              + (f" --plates {os.path.relpath(args.plates)}" if args.plates else "")
+             + (f" --plate-scale {args.plate_scale:g}" if args.plate_scale != 0.01 else "")
+             + (f" --angle-factor {args.angle_factor:g}" if args.angle_factor != 1 else "")
              + (f" --out {os.path.relpath(args.out)}" if args.out != ap.get_default("out")
                 else "") + "` (commit "
              f"{commit_of(os.path.dirname(RESULTS))}) on {platform.machine()}, "
@@ -229,7 +256,9 @@ def main(argv=None):
              + f", {len(plates['width'])} plate points ({plate_source}), the 3D plan's "
              "settings and this solver version. Residual scales (the root mean square of the "
              "runs' standard errors): " + ", ".join(f"{k} {v:.3g}" for k, v in scales.items())
-             + "; plates 1 %. Fixed: c, φ of the SPH soil, the paper's K, b1 = 0.", "",
+             + (f" (the angles' × {args.angle_factor:g})" if args.angle_factor != 1 else "")
+             + f"; plates {100 * args.plate_scale:g} %. Fixed: c, φ of the SPH soil, the "
+             "paper's K, b1 = 0.", "",
              "| form | reduced χ² | RMS scaled residual: sinkage / pull / torque / θf / θm / "
              "θr / plates | in-sample error: sinkage / pull / torque / \\|ΔDP\\|/W | held-out "
              "error: sinkage / pull / torque / \\|ΔDP\\|/W | parameters (on a bound) |",
@@ -244,7 +273,8 @@ def main(argv=None):
         extra = {Variant.EXPONENT: f", n1 {p[6]:.3g}", Variant.MODULUS: f", m {p[6]:.3g}",
                  Variant.FRONT_RISE: f", h {1e3 * p[6]:.1f} mm",
                  Variant.SHEAR_K: f", K {1e3 * p[6]:.1f} mm (paper {1e3 * soil0.K:g})",
-                 Variant.INTERFACE_K: f", K {1e3 * p[6]:.1f} mm"}
+                 Variant.INTERFACE_K: f", K {1e3 * p[6]:.1f} mm",
+                 Variant.INTERFACE_SLIP: f", s0 {p[6]:.3g}"}
         lines.append(
             f"| {v.value} | {f['chi2'] / f['dof']:.1f} | "
             + " / ".join(f"{x:.1f}" for x in f["rms"]) + f" / {f['plate_rms']:.1f} | "
@@ -252,19 +282,23 @@ def main(argv=None):
             f"a0 {p[0]:.3g}, a1 {p[1]:.3g}, b0 {p[2]:.3g}, kc {p[3]:.4g}, kφ {p[4]:.4g}, "
             f"n {p[5]:.3g}{extra.get(v, '')}"
             + (f" ({', '.join(f['on_bound'])})" if f["on_bound"] else "") + " |")
-    f = results[Variant.PAPER]
-    _, _, pred = f["in"]
+    best = min(results, key=lambda v: results[v]["chi2"] / results[v]["dof"])
     obs = _observed(grid)
-    lines += ["", "The paper's form, per condition (SPH → fitted Bekker–Wong):", "",
-              "| condition | sinkage [mm] | drawbar pull [N] | torque [N·m] | θf [°] | θm [°] "
-              "| θr [°] |", "|---|---|---|---|---|---|---|"]
-    for i, r in enumerate(grid):
-        cells = [f"{1e3 * obs[0, i]:.1f} → {1e3 * pred[0, i]:.1f}",
-                 f"{obs[1, i]:.0f} → {pred[1, i]:.0f}", f"{obs[2, i]:.0f} → {pred[2, i]:.0f}"]
-        cells += [f"{math.degrees(obs[k, i]):.1f} → {math.degrees(pred[k, i]):.1f}"
-                  for k in (3, 4, 5)]
-        lines.append(f"| {float(r['load_N']):g} N / {float(r['slip']):g} | "
-                     + " | ".join(cells) + " |")
+    for v in dict.fromkeys((Variant.PAPER, best)):
+        _, _, pred = results[v]["in"]
+        lines += ["", f"{'The paper' if v is Variant.PAPER else 'The lowest χ²'}'s form"
+                  + ("" if v is Variant.PAPER else f" ({v.value})")
+                  + ", per condition (SPH → fitted Bekker–Wong):", "",
+                  "| condition | sinkage [mm] | drawbar pull [N] | torque [N·m] | θf [°] | θm [°] "
+                  "| θr [°] |", "|---|---|---|---|---|---|---|"]
+        for i, r in enumerate(grid):
+            cells = [f"{1e3 * obs[0, i]:.1f} → {1e3 * pred[0, i]:.1f}",
+                     f"{obs[1, i]:.0f} → {pred[1, i]:.0f}",
+                     f"{obs[2, i]:.0f} → {pred[2, i]:.0f}"]
+            cells += [f"{math.degrees(obs[k, i]):.1f} → {math.degrees(pred[k, i]):.1f}"
+                      for k in (3, 4, 5)]
+            lines.append(f"| {float(r['load_N']):g} N / {float(r['slip']):g} | "
+                         + " | ".join(cells) + " |")
     write_report(lines, args.out)
 
 
