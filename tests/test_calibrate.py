@@ -352,8 +352,9 @@ def test_committed_3d_summaries_carry_the_3d_plans_settings():
     held-out ones where committed) are what `calibrate --dim 3 --summaries` reads: their rows
     of the current solver version must match the 3D plan's settings (spacing, speed, travel,
     frames, snapshots, precision, bin, mass scaling), so that a calibration on a fresh machine
-    finds them instead of asking for hours of SPH. A change of `PLAN_3D` without a grid run
-    at the new settings fails here; rows of an older solver are left to the next grid run."""
+    finds them instead of asking for hours of SPH. A change of the 3D defaults
+    (`sph.WHEEL_RUN_DEFAULTS[3]`) without a grid run at the new settings fails here; rows of
+    an older solver are left to the next grid run."""
     import pathlib
 
     from diffterra import calibrate, sph

@@ -507,6 +507,46 @@ def test_batched_sweep_equals_one_at_a_time(tmp_path):
                          **kw).cached
 
 
+def test_wheel_runs_take_the_dimensions_defaults_and_the_cli_passes_them_on(monkeypatch):
+    """Settings left out take `WHEEL_RUN_DEFAULTS` of the run's dimension: `--dim 3` on the
+    command line, with no other setting, asks `wheel_run` for what the committed 3D grid ran
+    (spacing, speed, travel, frames, snapshots, mass scaling of its CSV rows), `--dim 2` for
+    the 2D rig's; a given setting wins; a bad dimension or setting name is refused."""
+    import csv
+    import pathlib
+
+    from diffterra import _compilation_cache
+    from diffterra.sph import __main__ as cli
+    from diffterra.sph import _runs
+
+    seen = []
+
+    def record(soil, **kw):   # stands in for the run: the CLI's arguments, then a clean exit
+        seen.append(kw)
+        raise ValueError("recorded")
+
+    monkeypatch.setattr(_runs, "wheel_run", record)
+    # main() switches JAX's persistent cache on: not in this test process
+    monkeypatch.setattr(_compilation_cache, "enable_compilation_cache", lambda: None)
+    keys = ("spacing", "speed", "travel", "frames", "snapshots", "mass_scale")
+    # --float32: main() would otherwise switch this test process to float64
+    assert cli.main(["wheel", "--dim", "3", "--quiet", "--float32"]) == 2
+    asked = sph.wheel_run_settings(seen[-1]["dim"], **{k: seen[-1].get(k) for k in keys})
+    grid = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+    row = next(csv.DictReader(open(grid / "wheel3d_grid.csv")))
+    assert asked == {"spacing": float(row["spacing_m"]), "speed": float(row["speed_m_s"]),
+                     "travel": float(row["travel_m"]), "frames": int(row["frames"]),
+                     "snapshots": int(row["snapshots"]),
+                     "mass_scale": float(row["mass_scale"])}
+    assert cli.main(["wheel", "--quiet", "--float32", "--travel", "0.3"]) == 2
+    two = sph.wheel_run_settings(seen[-1]["dim"], **{k: seen[-1].get(k) for k in keys})
+    assert two["travel"] == 0.3 and two["mass_scale"] == 1.0 and two["spacing"] == 0.02
+    with pytest.raises(ValueError, match="dim"):
+        sph.wheel_run_settings(4)
+    with pytest.raises(TypeError, match="radius"):
+        sph.wheel_run_settings(3, radius=0.3)
+
+
 JSON_KEYS = ("sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
              "theta_m_deg", "theta_r_deg", "steady", "particles", "steps", "wall_s")
 

@@ -52,28 +52,29 @@ class Plan:
 
 
 #: the 3D plan's wheel runs (`plan_for(dim=3)`): half the paper's 570 × 300 mm bin against
-#: the symmetry plane, dx 30 mm in float32, the paper's test speed 0.8 km/h (0.222 m/s: at
-#: 0.5 m/s the 3D wheel overshoots its sinkage after the ω ramp, benchmarks/results/
-#: wheel3d_grid_dx30.md), 1.5 m of travel (at 7000 N / 0.4 the sinkage creeps to its plateau
-#: over the first 0.5–0.6 m and 1.0 m left the pull trend undecided:
-#: benchmarks/results/wheel3d_mass_scale.md) in 60 frames (27 mm of travel each), angles and
-#: heap over the last 16 (0.42 m), mass scaling × 4 (half the steps; sinkage −3 %, pull
-#: +0.5 % of W, torque +0.5 % against M = 1 on that condition: the same report); the
-#: settings of benchmarks/results/wheel3d_grid.md and wheel3d_heldout.md, so the calibration
-#: and those grids share their cached runs and `--summaries` reads their CSVs
-PLAN_3D = dict(dim=3, float32=True, wheel_spacing=0.03, wheel_speed=0.222, wheel_travel=1.5,
-               wheel_frames=60, wheel_snapshots=16, wheel_mass_scale=4.0)
+#: the symmetry plane at the 3D wheel test's default settings (`sph.WHEEL_RUN_DEFAULTS[3]`:
+#: dx 30 mm, 0.222 m/s, 1.5 m in 60 frames, angles and heap over the last 16, mass scaling
+#: × 4; the reasons stated there) in float32: the settings of benchmarks/results/
+#: wheel3d_grid.md and wheel3d_heldout.md, so the calibration and those grids share their
+#: cached runs and `--summaries` reads their CSVs
+def _plan_3d():
+    from ..sph._scenes import WHEEL_RUN_DEFAULTS
+
+    d = WHEEL_RUN_DEFAULTS[3]
+    return dict(dim=3, float32=True, wheel_spacing=d.spacing, wheel_speed=d.speed,
+                wheel_travel=d.travel, wheel_frames=d.frames, wheel_snapshots=d.snapshots,
+                wheel_mass_scale=d.mass_scale)
 
 
 def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True,
              dim: int = 2) -> Plan:
     """The default plan, or the coarse `quick` one (dx 40 mm wheels, 20 mm plates, 0.3 m of
     travel, CFL 0.3, two held-out runs): about 2.5 minutes on 2 cores, for CI. `dim=3`: the
-    wheel runs in 3D (`PLAN_3D`; the quick form stays 2D)."""
+    wheel runs in 3D (`sph.WHEEL_RUN_DEFAULTS[3]` in float32; the quick form stays 2D)."""
     if dim not in (2, 3):
         raise ValueError(f"dim={dim!r}: the wheel runs are 2D (plane strain) or 3D")
     if not quick:
-        return Plan(soil=soil, image=image, **(PLAN_3D if dim == 3 else {}))
+        return Plan(soil=soil, image=image, **(_plan_3d() if dim == 3 else {}))
     if dim == 3:
         raise ValueError("the quick plan is 2D (a 3D wheel run takes minutes, not seconds)")
     return Plan(soil=soil, wheel_spacing=0.04, wheel_speed=0.5, wheel_travel=0.3, cfl=0.3,

@@ -43,8 +43,10 @@ from ._runs import default_cache_dir as default_cache_dir
 from ._runs import plate_run as plate_run
 from ._runs import wheel_run as wheel_run
 from ._runs import wheel_runs as wheel_runs
+from ._scenes import WHEEL_RUN_DEFAULTS as WHEEL_RUN_DEFAULTS
 from ._scenes import Scene as Scene
 from ._scenes import SideWalls as SideWalls
+from ._scenes import WheelRunDefaults as WheelRunDefaults
 from ._scenes import capacities as capacities
 from ._scenes import column_collapse as column_collapse
 from ._scenes import geostatic_bin as geostatic_bin
@@ -54,6 +56,7 @@ from ._scenes import plate_test as plate_test
 from ._scenes import time_step as time_step
 from ._scenes import wall_capacity as wall_capacity
 from ._scenes import wheel_bin_length as wheel_bin_length
+from ._scenes import wheel_run_settings as wheel_run_settings
 from ._scenes import wheel_test as wheel_test
 from ._scenes import wheel_test_3d as wheel_test_3d
 from ._solver import FLAGS as FLAGS
@@ -104,6 +107,8 @@ __all__ = [
     "wheel_runs",
     "Scene",
     "SideWalls",
+    "WHEEL_RUN_DEFAULTS",
+    "WheelRunDefaults",
     "column_collapse",
     "geostatic_bin",
     "mass_scaled",
@@ -112,6 +117,7 @@ __all__ = [
     "time_step",
     "wall_capacity",
     "wheel_bin_length",
+    "wheel_run_settings",
     "wheel_test",
     "wheel_test_3d",
     "Body",

@@ -2,6 +2,9 @@
 
     python -m diffterra.sph wheel --soil clay-w20 --load 5000 --slip 0.2 [--dim 2|3]
                                   [--spacing M] [--out DIR] [--json]
+        (spacing, speed, travel, frames and mass scaling default to the dimension's
+        `sph.WHEEL_RUN_DEFAULTS`: --dim 3 --float32 is a run of the 3D grid,
+        benchmarks/results/wheel3d_grid.md)
     python -m diffterra.sph plate --soil clay-w20 [--plate-width M] [--max-sinkage M]
                                   [--out DIR] [--json]
     python -m diffterra.sph column [--spacing M] [--out DIR] [--json]
@@ -35,31 +38,41 @@ def _side_wall_names():
 
 
 def _parser():
-    from ._scenes import WHEEL_RADIUS, WHEEL_WIDTH
+    from ._scenes import WHEEL_RADIUS, WHEEL_RUN_DEFAULTS, WHEEL_WIDTH
 
     ap = argparse.ArgumentParser(prog="python -m diffterra.sph",
                                  description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="scene", required=True)
 
-    def common(p, spacing):
+    def common(p, spacing, frames=40):
         p.add_argument("--soil", default="clay-w20", choices=_soil_names(),
                        help="soil preset (paper Table 2/3 clays, or the collapse sand)")
-        p.add_argument("--spacing", type=float, default=spacing, help="particle spacing dx [m]")
+        p.add_argument("--spacing", type=float, default=spacing,
+                       help="particle spacing dx [m]" + (f" (default {spacing})" if spacing
+                                                         else defaults("spacing")))
         p.add_argument("--out", help="directory for time series (CSV), profiles, snapshots")
         p.add_argument("--json", action="store_true", help="print only a JSON summary")
         p.add_argument("--float32", action="store_true", help="run in float32 (default float64)")
-        p.add_argument("--frames", type=int, default=40, help="output frames")
+        p.add_argument("--frames", type=int, default=frames,
+                       help="output frames" + (f" (default {frames})" if frames
+                                               else defaults("frames")))
         p.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    def defaults(name):
+        return (" (default: " + ", ".join(f"{getattr(d, name):g} in {dim}D"
+                                          for dim, d in WHEEL_RUN_DEFAULTS.items()) + ")")
+
     w = sub.add_parser("wheel", help="single-wheel test: sinkage, traction, torque, angles")
-    common(w, 0.02)
+    common(w, None, None)
     w.add_argument("--load", type=float, default=5000.0, help="vertical load W [N]")
     w.add_argument("--slip", type=float, default=0.2, help="slip ratio s (eq. 2) [-]")
     w.add_argument("--radius", type=float, default=WHEEL_RADIUS,
                    help="wheel radius [m] (paper tire)")
     w.add_argument("--width", type=float, default=WHEEL_WIDTH, help="wheel width [m] (paper tire)")
-    w.add_argument("--speed", type=float, default=0.5, help="steady forward speed [m/s]")
-    w.add_argument("--travel", type=float, default=0.8, help="travel at speed [m]")
+    w.add_argument("--speed", type=float, default=None,
+                   help="steady forward speed [m/s]" + defaults("speed"))
+    w.add_argument("--travel", type=float, default=None,
+                   help="travel at speed [m]" + defaults("travel"))
     w.add_argument("--dim", type=int, choices=(2, 3), default=2,
                    help="2: plane strain; 3: half the bin against a symmetry plane at the "
                         "wheel's mid-plane (forces of the whole wheel)")
@@ -70,9 +83,9 @@ def _parser():
     w.add_argument("--side-walls", choices=_side_wall_names(), default=None,
                    help="3D: the bin's side walls, rough dummy particles (default) or free "
                         "slip")
-    w.add_argument("--mass-scale", type=float, default=1.0,
+    w.add_argument("--mass-scale", type=float, default=None,
                    help="3D: the soil's and the wheel's inertia × this, their weights kept "
-                        "(sph.mass_scaled: √ fewer steps; the 3D grid runs 4)")
+                        "(sph.mass_scaled: √ fewer steps)" + defaults("mass_scale"))
     w.add_argument("--cfl", type=float, default=0.2, help="time-step safety factor [-]")
     w.add_argument("--cache", metavar="DIR",
                    help="cache finished runs in DIR by their parameters (a re-run loads them)")
@@ -117,7 +130,7 @@ def main(argv=None) -> int:
 
     dtype = jnp.float32 if args.float32 else jnp.float64
     soil = SPH_SOILS[args.soil]
-    if not args.spacing > 0:
+    if args.spacing is not None and not args.spacing > 0:
         return _fail(f"--spacing must be positive [m], got {args.spacing}")
     if args.out:
         os.makedirs(args.out, exist_ok=True)
@@ -133,7 +146,7 @@ def main(argv=None) -> int:
                                   breadth=args.breadth, side_walls=args.side_walls,
                                   mass_scale=args.mass_scale)
             out = dict(run.summary)
-            out.update(wall_s=time.perf_counter() - t0, spacing_m=args.spacing,
+            out.update(wall_s=time.perf_counter() - t0, spacing_m=run.spacing,
                        soil=args.soil, load_N=args.load, slip=args.slip, dim=args.dim,
                        cached=run.cached)
             if args.out:

@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from ._material import SPH_SOILS, SPHSoil
-from ._scenes import WHEEL_RADIUS, WHEEL_WIDTH
+from ._scenes import WHEEL_RADIUS, WHEEL_WIDTH, wheel_run_settings
 from ._solver import H_RATIO
 
 __all__ = ["SOLVER_VERSION", "PlateRun", "WheelRun", "default_cache_dir", "plate_run",
@@ -401,12 +401,13 @@ def _finish_wheel(scene, state, series, params, wall_s, path, batch=1) -> WheelR
 
 
 def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
-              spacing: float = 0.02, speed: float = 0.5, travel: float = 0.8,
-              depth: float | None = None, cfl: float = 0.2, radius: float = WHEEL_RADIUS,
-              width: float = WHEEL_WIDTH, frames: int = 40, snapshots: int = 8,
+              spacing: float | None = None, speed: float | None = None,
+              travel: float | None = None, depth: float | None = None, cfl: float = 0.2,
+              radius: float = WHEEL_RADIUS, width: float = WHEEL_WIDTH,
+              frames: int | None = None, snapshots: int | None = None,
               float32: bool = False, ramp: float | None = None, cache_dir: str | None = None,
               progress: bool = False, dim: int = 2, breadth: float | None = None,
-              side_walls=None, wheel=None, mass_scale: float = 1.0,
+              side_walls=None, wheel=None, mass_scale: float | None = None,
               h_ratio: float = H_RATIO, ahead: float | None = None) -> WheelRun:
     """Run (or load from `cache_dir`) one single-wheel test; see `wheel_test` (2D) and
     `wheel_test_3d` (3D) for the scene.
@@ -414,10 +415,13 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     `soil`: a preset name of `SPH_SOILS` or an `SPHSoil`; `load` [N], `slip` [-] (eq. 2),
     `spacing` dx [m], `speed` [m/s], `travel` [m], `depth` [m] (default `WHEEL_BIN_DEPTH`:
     0.4 in 2D, the paper's 0.3 in 3D), `cfl` [-], `radius`, `width` [m]; `frames` output
-    frames, of which the last `snapshots` are kept (and averaged for the contact angles).
-    float64 unless `float32`. `ramp` [s]: the time over which ω (and with it the forward
-    speed) rises from 0 to its target after settling (None: the scene default
-    `WHEEL_RAMP_S`, 0.15 s; the paper ramps ω "over a designated period" it does not state).
+    frames, of which the last `snapshots` are kept (and averaged for the contact angles);
+    spacing, speed, travel, frames, snapshots and mass_scale left None take the dimension's
+    `WHEEL_RUN_DEFAULTS` (2D: dx 20 mm, 0.5 m/s, 0.8 m, 40 frames, 8 kept; 3D: the 3D grid's
+    dx 30 mm, 0.222 m/s, 1.5 m, 60 frames, 16 kept, mass scale 4). float64 unless
+    `float32`. `ramp` [s]: the time over which ω (and with it the forward speed) rises
+    from 0 to its target after settling (None: the scene default `WHEEL_RAMP_S`, 0.15 s;
+    the paper ramps ω "over a designated period" it does not state).
     `dim`: 2 (plane strain) or 3 (half the bin, `breadth` [m] across in all, default the
     paper's 0.57, against a symmetry plane at the wheel's mid-plane; forces of the whole
     wheel); `side_walls`: the 3D bin's (`SideWalls`, default `SideWalls.DUMMY`);
@@ -430,6 +434,9 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     """
     radius, width = _wheel_size(wheel, radius, width)
     name, sp = _soil_of(soil)
+    spacing, speed, travel, frames, snapshots, mass_scale = wheel_run_settings(
+        dim, spacing=spacing, speed=speed, travel=travel, frames=frames, snapshots=snapshots,
+        mass_scale=mass_scale).values()
     if ramp is not None and not ramp > 0:
         raise ValueError(f"ramp must be positive [s], got {ramp}")
     params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius,
@@ -448,14 +455,15 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     return _finish_wheel(scene, state, series, params, time.perf_counter() - t0, path)
 
 
-def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float = 0.02,
-               speed: float = 0.5, travel: float = 0.8, depth: float | None = None,
+def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *,
+               spacing: float | None = None, speed: float | None = None,
+               travel: float | None = None, depth: float | None = None,
                cfl: float = 0.2, radius: float = WHEEL_RADIUS, width: float = WHEEL_WIDTH,
-               frames: int = 40, snapshots: int = 8, float32: bool = False,
+               frames: int | None = None, snapshots: int | None = None, float32: bool = False,
                ramp: float | None = None, cache_dir: str | None = None,
                progress: bool = False, batch: bool | None = None, dim: int = 2,
                breadth: float | None = None, side_walls=None, wheel=None,
-               mass_scale: float = 1.0, h_ratio: float = H_RATIO,
+               mass_scale: float | None = None, h_ratio: float = H_RATIO,
                ahead: float | None = None) -> list:
     """Several single-wheel tests, `conditions` a sequence of (load [N], slip [-]); the other
     arguments as `wheel_run`. Returns the `WheelRun`s in the order of `conditions`.
@@ -474,6 +482,9 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *, spacing: float =
 
     radius, width = _wheel_size(wheel, radius, width)
     name, sp = _soil_of(soil)
+    spacing, speed, travel, frames, snapshots, mass_scale = wheel_run_settings(
+        dim, spacing=spacing, speed=speed, travel=travel, frames=frames, snapshots=snapshots,
+        mass_scale=mass_scale).values()
     conditions = [(float(w), float(s)) for w, s in conditions]
     runs, todo = [None] * len(conditions), []
     for i, (load, slip) in enumerate(conditions):

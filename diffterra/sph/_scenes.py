@@ -341,6 +341,49 @@ WHEEL_SETTLE_S = 0.15   # wheel test: settling before the drive [s]
 WHEEL_RAMP_S = 0.15     # ω ramp [s]
 WHEEL_BIN_BREADTH = 0.57  # 3D wheel test: the soil bin's breadth [m] (the paper's 570 mm box)
 WHEEL_BIN_DEPTH = {2: 0.4, 3: 0.3}  # soil bin depth [m]: 2D; 3D the paper's 300 mm box
+
+
+@dataclasses.dataclass(frozen=True)
+class WheelRunDefaults:
+    """A wheel test's run settings where the caller gives none: particle spacing dx [m],
+    forward speed [m/s], travel at speed [m], output frames, kept snapshots (the last
+    frames, averaged for the angles) and the 3D mass scaling (`sph.mass_scaled`, 1 in 2D)."""
+
+    spacing: float
+    speed: float
+    travel: float
+    frames: int
+    snapshots: int
+    mass_scale: float
+
+
+#: `WheelRunDefaults` by dimension. 2D: the plane-strain rig's. 3D: the settings of the 3D
+#: grid and the calibration's 3D plan (benchmarks/results/wheel3d_grid.md): dx 30 mm, the
+#: paper's test speed 0.8 km/h (0.222 m/s: at 0.5 m/s the 3D wheel overshoots its sinkage
+#: after the ω ramp, wheel3d_grid_dx30.md), 1.5 m of travel (the sinkage creeps to its
+#: plateau over the first 0.5–0.6 m; 1.0 m left the pull trend undecided,
+#: wheel3d_mass_scale.md) in 60 frames (27 mm each), angles over the last 16 (0.42 m), mass
+#: scaling × 4 (half the steps; sinkage −3 %, pull +0.5 % of W, torque +0.5 % against × 1
+#: at 7000 N / 0.4, the same report)
+WHEEL_RUN_DEFAULTS = {2: WheelRunDefaults(spacing=0.02, speed=0.5, travel=0.8, frames=40,
+                                          snapshots=8, mass_scale=1.0),
+                      3: WheelRunDefaults(spacing=0.03, speed=0.222, travel=1.5, frames=60,
+                                          snapshots=16, mass_scale=4.0)}
+
+
+def wheel_run_settings(dim: int, **given) -> dict:
+    """The run settings of a `dim`-D wheel test: `given` (spacing, speed, travel, frames,
+    snapshots, mass_scale; None: not given) over `WHEEL_RUN_DEFAULTS[dim]`."""
+    if dim not in WHEEL_RUN_DEFAULTS:
+        raise ValueError(f"dim must be 2 (plane strain) or 3, got {dim}")
+    unknown = set(given) - {f.name for f in dataclasses.fields(WheelRunDefaults)}
+    if unknown:
+        raise TypeError(f"not a wheel run setting: {', '.join(sorted(unknown))}")
+    out = dataclasses.asdict(WHEEL_RUN_DEFAULTS[dim])
+    out.update({k: v for k, v in given.items() if v is not None})
+    return out
+
+
 # soil ahead of the wheel centre's last position [radii]: with plane-strain sinkage of
 # 60–170 mm the heap reaches about 1.5 r ahead of the centre; 0.3 m past the rim let it
 # touch the end wall
