@@ -8,7 +8,10 @@ snapshots (`WheelRun`'s rim profiles from the contact forces), integrated bin by
 check the same profile's DP, torque T = r² b ∫ τ dθ and Fz = r b ∫ (σ cos θ + τ sin θ) dθ
 beside the run's own means. The model: the paper's form fitted as in `bench_model_form.py`
 (joint fit to the grid rows and the plates over the runs' standard errors), its σ(θ), τ(θ)
-(`diffterra.contact_stresses`) integrated by the trapezoidal rule on 2001 points.
+(`diffterra.contact_stresses`) integrated by the trapezoidal rule on 2001 points. The held-out
+runs (the plan's `heldout`, not fitted) are taken apart too, with the pull a model would
+predict if its thrust were the SPH wheel's and its resistance the fitted form's: how far a
+perfect thrust term alone could bring the held-out pull error.
 
     python benchmarks/studies/bench_rim_budget.py [--cache DIR]
         [--plates diffterra/data/default_plates.csv] [--out benchmarks/results/rim_budget.md]
@@ -94,17 +97,21 @@ def main(argv=None):
     soil = dt.Soil(kc=kc, kphi=kphi, n=n, c=soil0.c, phi=soil0.phi, K=soil0.K)
     angles = dt.ContactAngles(a0=a0, a1=a1, b0=b0, b1=0.0)
 
-    rows = []
-    for load in plan.loads[::-1]:
-        for slip in plan.slips[::-1]:
+    def taken_apart(conditions):
+        out = []
+        for load, slip in conditions:
             run = sph.wheel_run(args.soil, load=load, slip=slip, cache_dir=args.cache,
                                 **plan.wheel_settings())
             if not run.cached:
-                sys.exit("a grid run was missing from the cache and has been run; re-run "
-                         "this study")
-            s = run.summary
-            rows.append((load, slip, s, sph_budget(run), model_budget(soil, angles, load, slip)))
-            print(load, slip, rows[-1][3], rows[-1][4], flush=True)
+                sys.exit("a run was missing from the cache and has been run; re-run this "
+                         "study")
+            out.append((load, slip, run.summary, sph_budget(run),
+                        model_budget(soil, angles, load, slip)))
+            print(load, slip, out[-1][3], out[-1][4], flush=True)
+        return out
+
+    rows = taken_apart([(w, s) for w in plan.loads[::-1] for s in plan.slips[::-1]])
+    held = taken_apart(plan.heldout)
 
     lines = ["# The drawbar pull taken apart: thrust and resistance along the rim, 3D SPH "
              "against Bekker–Wong", "",
@@ -137,6 +144,22 @@ def main(argv=None):
                      f"{pct(hi[3][1], lo[3][1])} | {pct(hi[4][1], lo[4][1])} | "
                      f"{pct(hi[2]['sinkage_m'], lo[2]['sinkage_m'])} | "
                      f"{pct(hi[4][4], lo[4][4])} |")
+    lines += ["", "Held-out runs (not fitted), and the pull of SPH thrust − model resistance:", "",
+              "| condition | SPH thrust [N] | model thrust [N] | SPH resistance [N] | model "
+              "resistance [N] | SPH DP (run) [N] | model DP [N] | SPH thrust − model "
+              "resistance [N] |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    model_err, hybrid_err = [], []
+    for load, slip, s, (th, rs, dp, _, _), (mth, mrs, mdp, _, _) in held:
+        run_dp = s["drawbar_pull_N"]
+        model_err.append(abs(mdp - run_dp) / abs(run_dp))
+        hybrid_err.append(abs(th - mrs - run_dp) / abs(run_dp))
+        lines.append(f"| {load:g} N / {slip:g} | {th:.0f} | {mth:.0f} | {rs:.0f} | {mrs:.0f} | "
+                     f"{dp:.0f} ({run_dp:.0f}) | {mdp:.0f} ({100 * model_err[-1]:.0f} %) | "
+                     f"{th - mrs:.0f} ({100 * hybrid_err[-1]:.0f} %) |")
+    lines += ["", "Mean relative held-out pull error: the fitted form "
+              f"{100 * np.mean(model_err):.0f} %, with the SPH wheel's own thrust in place "
+              "of the form's "
+              f"{100 * np.mean(hybrid_err):.0f} %."]
     write_report(lines, args.out)
     return rows
 
