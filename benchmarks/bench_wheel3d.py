@@ -3,8 +3,13 @@ the symmetry plane at the wheel's mid-plane) against the paper and the 2D rig: s
 and its parts, sinkage, rut depth on the mid-plane, side-berm height, drawbar pull, torque,
 vertical force, contact angles, wall time. Runs load from the cache when they are there.
 
-    python benchmarks/bench_wheel3d.py [--conditions clay-w20:7000:0.4,...|paper] [--travel 0.6]
-        [--float32] [--cache DIR] [--out benchmarks/results/wheel3d.md] [--resume]
+    python benchmarks/bench_wheel3d.py [--conditions clay-w20:7000:0.4,...|paper|heldout]
+        [--travel M] [--spacing M] [--float32] [--cache DIR]
+        [--out benchmarks/results/wheel3d.md] [--resume]
+
+Settings without a flag are the 3D wheel test's defaults (`sph.WHEEL_RUN_DEFAULTS[3]`, the
+3D grid's: dx 30 mm, 0.222 m/s, 1.5 m, 60 frames with 16 kept, mass scaling × 4), so
+`--conditions paper --float32` runs the grid.
 
 Writes the markdown report and, beside it, a CSV of the summaries with their provenance
 (`wheel3d.csv`: solver version, settings, wall time), small enough to commit.
@@ -43,6 +48,8 @@ PLANE_STRAIN = {("clay-w20", 7000.0, 0.4): {"sinkage_mm": 105.5, "pull_N": -756.
 
 COLUMNS = _summaries.COLUMNS
 WHEEL_BIN_BREADTH, WHEEL_BIN_DEPTH = sph._scenes.WHEEL_BIN_BREADTH, sph._scenes.WHEEL_BIN_DEPTH
+#: the settings a run takes where no flag is given: the 3D wheel test's defaults (the grid's)
+D3 = sph.WHEEL_RUN_DEFAULTS[3]
 
 
 def entry_geometry(sinkage, theta_f_deg, radius=sph._scenes.WHEEL_RADIUS):
@@ -68,11 +75,14 @@ def main(argv=None):
                     help="soil:load:slip triples, comma separated (load [N]), 'paper' for "
                          "the paper's 16 conditions or 'heldout' for the calibration's "
                          "held-out ones")
-    ap.add_argument("--travel", type=float, default=0.6, help="travel at speed [m]")
-    ap.add_argument("--spacing", type=float, default=0.02, help="particle spacing dx [m]")
+    ap.add_argument("--travel", type=float, default=D3.travel,
+                    help=f"travel at speed [m] (default {D3.travel:g})")
+    ap.add_argument("--spacing", type=float, default=D3.spacing,
+                    help=f"particle spacing dx [m] (default {D3.spacing:g})")
     ap.add_argument("--float32", action="store_true", help="run in float32")
-    ap.add_argument("--speed", type=float, default=0.5,
-                    help="forward speed [m/s] (the paper's test: 0.8 km/h = 0.222 m/s)")
+    ap.add_argument("--speed", type=float, default=D3.speed,
+                    help=f"forward speed [m/s] (default {D3.speed:g}: the paper's test, "
+                         "0.8 km/h)")
     ap.add_argument("--breadth", type=float, default=None,
                     help="bin breadth across [m] (default the paper's 0.57; half simulated)")
     ap.add_argument("--depth", type=float, default=None,
@@ -82,17 +92,19 @@ def main(argv=None):
                     help="the bin's side walls: rough dummy particles or free slip")
     ap.add_argument("--flow-stress-ratio", type=float, default=None,
                     help="the 3D cone's Kt instead of the preset's (1: circular cone)")
-    ap.add_argument("--mass-scale", type=float, default=1.0,
+    ap.add_argument("--mass-scale", type=float, default=D3.mass_scale,
                     help="mass scaling: the soil's and wheel's inertia times this, weights "
-                         "kept (sph.mass_scaled; √ fewer steps)")
+                         f"kept (sph.mass_scaled; √ fewer steps; default {D3.mass_scale:g})")
     ap.add_argument("--h-ratio", type=float, default=1.3,
                     help="kernel smoothing length h / dx (the time step stays h = 1.3 dx's)")
     ap.add_argument("--ahead", type=float, default=None,
                     help="the bin's soil ahead of the wheel's last position [m] (default "
                          f"{sph._scenes.WHEEL_BIN_AHEAD_RADII:g} radii: sph.wheel_bin_length)")
-    ap.add_argument("--frames", type=int, default=40, help="output frames of a run")
-    ap.add_argument("--snapshots", type=int, default=8,
-                    help="particle states kept of the last frames (angles, rut, heap growth)")
+    ap.add_argument("--frames", type=int, default=D3.frames,
+                    help=f"output frames of a run (default {D3.frames})")
+    ap.add_argument("--snapshots", type=int, default=D3.snapshots,
+                    help="particle states kept of the last frames (angles, rut, heap growth; "
+                         f"default {D3.snapshots})")
     ap.add_argument("--cache", default=sph.default_cache_dir(), help="run cache directory")
     ap.add_argument("--out", default=os.path.join(HERE, "results", "wheel3d.md"))
     ap.add_argument("--resume", action="store_true",
@@ -179,17 +191,19 @@ def _write(args, rows):
         ok = isinstance(se, (int, float)) and math.isfinite(se)
         return f"{text} ± {scale * se:.{digits}f}" if ok else text
 
-    cmd = (f"python benchmarks/bench_wheel3d.py --conditions {args.conditions} --travel "
-           f"{args.travel} --spacing {args.spacing}" + (" --float32" if args.float32 else "")
+    cmd = (f"python benchmarks/bench_wheel3d.py --conditions {args.conditions}"
+           + (f" --travel {args.travel:g}" if args.travel != D3.travel else "")
+           + (f" --spacing {args.spacing:g}" if args.spacing != D3.spacing else "")
+           + (" --float32" if args.float32 else "")
            + (f" --flow-stress-ratio {args.flow_stress_ratio:g}"
               if args.flow_stress_ratio is not None else "")
-           + (f" --speed {args.speed:g}" if args.speed != 0.5 else "")
+           + (f" --speed {args.speed:g}" if args.speed != D3.speed else "")
            + (f" --breadth {args.breadth:g}" if args.breadth is not None else "")
            + (f" --depth {args.depth:g}" if args.depth is not None else "")
            + (f" --side-walls {args.side_walls}" if args.side_walls != "dummy" else "")
-           + (f" --frames {args.frames}" if args.frames != 40 else "")
-           + (f" --snapshots {args.snapshots}" if args.snapshots != 8 else "")
-           + (f" --mass-scale {args.mass_scale:g}" if args.mass_scale != 1.0 else "")
+           + (f" --frames {args.frames}" if args.frames != D3.frames else "")
+           + (f" --snapshots {args.snapshots}" if args.snapshots != D3.snapshots else "")
+           + (f" --mass-scale {args.mass_scale:g}" if args.mass_scale != D3.mass_scale else "")
            + (f" --h-ratio {args.h_ratio:g}" if args.h_ratio != 1.3 else "")
            + (f" --ahead {args.ahead:g}" if args.ahead is not None else "")
            + f" --out {args.out}")
