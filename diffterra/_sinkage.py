@@ -81,11 +81,24 @@ def static_sinkage(wheel: Wheel, soil: Soil, load) -> jax.Array:
 _NO_ANGLES = ContactAngles(0.0, 0.0, 0.0, 0.0)
 
 
-def _bracketed_secant(evaluate, z0, z_max, load, p, rtol, max_steps):
+#: a step whose entries left to evaluate are at most this many evaluates only those (gathered),
+#: in batches of more than twice as many; 0 (the default): every step evaluates every entry.
+#: An entry that needs one step more than the rest of its chunk (0.2 % of
+#: `benchmarks/bench_bekker_wong.py`'s sample, at high load and slip, where 79 of 97 chunks of
+#: its 1e5 batch take that step) costs the whole chunk a pass; with 32 a batched solve's
+#: compile time rose by ~40 % in a first measurement (7 → 10 s; its Jacobian 14–18 → 21–23 s,
+#: a busy machine) and its throughput is not yet measured on a quiet one: off until it is
+STRAGGLERS = 0
+
+
+def _bracketed_secant(evaluate, z0, z_max, load, p, rtol, max_steps, evaluate_at=None):
     """Safeguarded root of residual(z) = Fz(z) − W on [0, z_max], elementwise over a batch.
 
     `evaluate(z)` returns (residual, aux): aux (a pytree of arrays shaped like z, here Fx and T
     from the same quadrature pass) is carried along and returned at the final z.
+    `evaluate_at(z, index)`, where given, does the same for the entries `index` (flat
+    indices) alone: a step with at most `STRAGGLERS` entries still to evaluate evaluates only
+    those (the others keep their values; the same arithmetic per entry).
 
     Fz grows roughly like z^(n+1/2), so h(z) = Fz^p − W^p with p = 1/(n + 1/2) is nearly linear
     in z. The first step is the power-law Newton step z·(W/Fz)^p (exact for Fz ∝ z^(n+1/2)),
@@ -147,7 +160,23 @@ def _bracketed_secant(evaluate, z0, z_max, load, p, rtol, max_steps):
             (dz == 0) | (jnp.abs(dh) <= tiny)
             | (valid & (jnp.abs(z_try - z) <= 8 * jnp.finfo(dtype).eps * jnp.abs(z))))
         z_new = jnp.where(st["done"] | stalled, z, z_new)
-        f_new, aux_new = evaluate(z_new)
+        if evaluate_at is None:
+            f_new, aux_new = evaluate(z_new)
+        else:
+            need = (~st["done"] & ~stalled).reshape(-1)
+
+            def few(_):
+                # the entries to evaluate, padded with copies of the first of them
+                index = jnp.nonzero(need, size=STRAGGLERS, fill_value=jnp.argmax(need))[0]
+                f_at, aux_at = evaluate_at(z_new.reshape(-1)[index], index)
+
+                def put(full, part):
+                    return full.reshape(-1).at[index].set(part).reshape(full.shape)
+
+                return put(st["f"], f_at), jax.tree.map(put, st["aux"], aux_at)
+
+            f_new, aux_new = jax.lax.cond(jnp.sum(need) <= STRAGGLERS, few,
+                                          lambda _: evaluate(z_new), None)
         h_new, ok_new = transformed(f_new)
         below = f_new < 0
         lo_new = jnp.where(below, z_new, lo)
@@ -260,8 +289,15 @@ def _iterate(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps):
         f = _forces(wheel, soil, angles, z, s, quadrature)
         return f.vertical_force - w, (f.drawbar_pull, f.torque)
 
-    z, res, lo, it, forces, stalled = _bracketed_secant(evaluate, z_init, r, nondiff(w), p,
-                                                        rtol, max_steps)
+    def evaluate_at(z, index):   # the entries `index` alone (flat indices)
+        take = functools.partial(lambda x, i: x.reshape(-1)[i], i=index)
+        wh, so, an, ss, ww = jax.tree.map(take, (wheel, soil, angles, s, w))
+        f = _forces(wh, so, an, z, ss, quadrature)
+        return f.vertical_force - ww, (f.drawbar_pull, f.torque)
+
+    z, res, lo, it, forces, stalled = _bracketed_secant(
+        evaluate, z_init, r, nondiff(w), p, rtol, max_steps,
+        evaluate_at if fused and STRAGGLERS > 0 and w.size > 2 * STRAGGLERS else None)
     if fused:
         fx, torque = forces
     else:

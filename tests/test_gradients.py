@@ -203,6 +203,46 @@ def test_batched_solve_takes_the_fused_path_and_agrees_with_single_solves(quadra
     assert g == pytest.approx(fd, rel=1e-6)
 
 
+def test_a_few_entries_left_evaluate_alone_and_agree_with_whole_batch_steps(monkeypatch):
+    """With `_sinkage.STRAGGLERS` set, a step that leaves at most that many entries of a
+    batch to evaluate evaluates only those, gathered (`_bracketed_secant`'s `evaluate_at`).
+    On the benchmark's sample (loads 2–9 kN, slips 0–0.6, the paper's 20 % clay) entries at
+    high load and slip need one step more than the rest (0.2 % of a large sample; eight
+    placed there), so the path is taken; the batch must converge everywhere and equal, to
+    rounding, the same batch solved with every step evaluating every entry, in the sinkage,
+    the forces and their derivative in c."""
+    import diffterra.presets as P
+    from diffterra import _sinkage
+
+    wheel, angles = P.PAPER_WHEEL, P.paper_angles("clay-w20", 5000.0)
+    rng = np.random.default_rng(0)
+    # the sample, and eight entries in its corner, where one more step is needed
+    loads = jnp.asarray(np.r_[rng.uniform(2000.0, 9000.0, 992), np.linspace(8800, 8990, 8)])
+    slips = jnp.asarray(np.r_[rng.uniform(0.0, 0.6, 992), np.linspace(0.58, 0.6, 8)])
+
+    def outputs(c):
+        soil = dt.Soil(P.CLAY_W20.kc, P.CLAY_W20.kphi, P.CLAY_W20.n, c, P.CLAY_W20.phi,
+                       P.CLAY_W20.K)
+        sol = _solve(wheel, soil, angles, loads, slips, dt.FAST_QUADRATURE, None, 50)
+        return jnp.stack([sol.sinkage, sol.drawbar_pull, sol.torque]), sol
+
+    c = jnp.asarray(P.CLAY_W20.c)
+    monkeypatch.setattr(_sinkage, "STRAGGLERS", 32)   # on (the default is off)
+    solve = jax.jit(outputs)
+    (gathered, sol) = solve(c)
+    d_gathered = jax.jit(jax.jacfwd(lambda c: outputs(c)[0]))(c)
+    it = np.asarray(sol.iterations)
+    assert bool(np.all(np.asarray(sol.converged)))
+    assert 0 < int(np.sum(it == it.max())) <= _sinkage.STRAGGLERS < 0.1 * it.size
+    monkeypatch.setattr(_sinkage, "STRAGGLERS", 0)   # every step evaluates every entry
+    (whole, sol_whole) = jax.jit(lambda c: outputs(c))(c)   # a fresh trace
+    d_whole = jax.jit(jax.jacfwd(lambda c: outputs(c)[0]))(c)
+    np.testing.assert_array_equal(np.asarray(sol_whole.iterations), it)
+    np.testing.assert_allclose(np.asarray(gathered), np.asarray(whole), rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(d_gathered), np.asarray(d_whole), rtol=1e-11,
+                               atol=1e-12)
+
+
 def test_batch_jacobian_over_tangent_groups_matches_single_wheels():
     """Past `_TANGENT_NODES` node values the implicit derivative's tangent pass runs over
     groups of wheels (the last group padded): the batch's Jacobian in nine parameters must
