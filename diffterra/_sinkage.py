@@ -290,8 +290,8 @@ def _iterate(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps):
         return f.vertical_force - w, (f.drawbar_pull, f.torque)
 
     def evaluate_at(z, index):   # the entries `index` alone (flat indices)
-        take = functools.partial(lambda x, i: x.reshape(-1)[i], i=index)
-        wh, so, an, ss, ww = jax.tree.map(take, (wheel, soil, angles, s, w))
+        wh, so, an, ss, ww = jax.tree.map(lambda x: x.reshape(-1)[index],
+                                          (wheel, soil, angles, s, w))
         f = _forces(wh, so, an, z, ss, quadrature)
         return f.vertical_force - ww, (f.drawbar_pull, f.torque)
 
