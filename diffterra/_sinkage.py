@@ -85,9 +85,9 @@ _NO_ANGLES = ContactAngles(0.0, 0.0, 0.0, 0.0)
 #: in batches of more than twice as many; 0 (the default): every step evaluates every entry.
 #: An entry that needs one step more than the rest of its chunk (0.2 % of
 #: `benchmarks/bench_bekker_wong.py`'s sample, at high load and slip, where 79 of 97 chunks of
-#: its 1e5 batch take that step) costs the whole chunk a pass; with 32 a batched solve's
-#: compile time rose by ~40 % in a first measurement (7 → 10 s; its Jacobian 14–18 → 21–23 s,
-#: a busy machine) and its throughput is not yet measured on a quiet one: off until it is
+#: its 1e5 batch take that step: benchmarks/results/solve_iterations.md) costs the whole chunk
+#: a pass. Off until its throughput and its compile time (a second copy of the evaluation in
+#: the loop; an ad hoc look saw it compile slower) are measured against 0 on a quiet machine
 STRAGGLERS = 0
 
 

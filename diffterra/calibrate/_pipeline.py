@@ -244,17 +244,16 @@ def noise_floor(rows) -> dict | None:
     and "drawbar_pull_per_load": √(2/π)·SE/W, keyed as `Calibration.summary`. A held-out
     error at this level is the runs' scatter, not the model's; None where a row lacks a
     standard error."""
-    out = {}
-    for q in ("drawbar_pull_N", "torque_Nm", "sinkage_m"):
-        se = np.array([r.get(SE_COLUMNS[q], math.nan) for r in rows], float)
-        v = np.array([r[q] for r in rows], float)
-        if not len(rows) or not np.all(np.isfinite(se)):
-            return None
-        out[q] = float(np.mean(math.sqrt(2 / math.pi) * se / np.abs(v)))
-    se = np.array([r[SE_COLUMNS["drawbar_pull_N"]] for r in rows], float)
-    out["drawbar_pull_per_load"] = float(np.mean(
-        math.sqrt(2 / math.pi) * se / np.array([r["load_N"] for r in rows], float)))
-    return out
+    if not rows or not all(math.isfinite(r.get(SE_COLUMNS[q], math.nan))
+                           for r in rows for q in ("drawbar_pull_N", "torque_Nm", "sinkage_m")):
+        return None
+    mean_abs = math.sqrt(2 / math.pi)   # E|e| / SE for a Gaussian e
+
+    def mean(q, scale):
+        return float(np.mean([mean_abs * r[SE_COLUMNS[q]] / abs(r[scale]) for r in rows]))
+
+    return {**{q: mean(q, q) for q in ("drawbar_pull_N", "torque_Nm", "sinkage_m")},
+            "drawbar_pull_per_load": mean("drawbar_pull_N", "load_N")}
 
 
 def _observations(rows, angles="direct"):
