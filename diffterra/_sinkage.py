@@ -19,6 +19,9 @@ from ._wheel_soil import (
     Soil,
     Wheel,
     _angles,
+    _arc_inputs,
+    _arc_sensitivities,
+    _ArcInputs,
     _forces,
     _params,
     _pytree_dataclass,
@@ -223,8 +226,10 @@ def _tangent_solve(g, y):
 CHUNK = 1024
 
 
-#: node values (wheels × nodes) per group of the implicit derivative's tangent pass
-#: (`_implicit_solve_jvp`): 256 wheels at the default rule, 682 at the fast one
+#: node values (wheels × nodes) per group of the implicit derivative's sensitivity passes
+#: (`_implicit_solve_jvp`): 256 wheels at the default rule, 682 at the fast one; batches
+#: below two groups stay whole. At the default rule in a batch of 1000 grouping made the
+#: Jacobian about 2× faster (ad hoc, beside an SPH run: bekker_wong.md has the clean figures)
 _TANGENT_NODES = 32768
 
 
@@ -321,9 +326,12 @@ def _implicit_solve(wheel, soil, angles, w, s, guess, quadrature, rtol, max_step
 
         dz = (dW − ∂Fz/∂p·dp) / (∂Fz/∂z),   dF = ∂F/∂p·dp + ∂F/∂z·dz,
 
-    from one forward-mode pass over the quadrature in p and one in z at the root. This is what
-    `jax.lax.custom_root` does for z alone; written as a JVP rule it also differentiates the
-    forces that the solve's last pass computed, so no pass follows the solve."""
+    at the root. This is what `jax.lax.custom_root` does for z alone; written as a JVP rule
+    it also differentiates the forces that the solve's last pass computed, so no pass follows
+    the solve. ∂F/∂p·dp and ∂F/∂z come from the arc integrals' partials w.r.t. their nine
+    per-wheel inputs (`_wheel_soil._arc_sensitivities`: one pass with the stress-law partials
+    and three forward-mode passes for the geometry), computed once whatever the number of
+    tangent directions: a Jacobian w.r.t. p parameters adds per-wheel arithmetic only."""
     return _iterate(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps)
 
 
@@ -334,30 +342,40 @@ def _implicit_solve_jvp(quadrature, rtol, max_steps, primals, tangents):
     sol = _iterate(wheel, soil, angles, w, s, guess, quadrature, rtol, max_steps)
     z = sol.sinkage
 
-    def partials(primal, tangent):
-        """(∂F/∂p·dp, ∂F/∂z) at the root, elementwise over the wheels."""
-        wheel, soil, angles, s, z = primal
+    def inputs(wheel, soil, angles, s, z):
+        return _arc_inputs(wheel, soil, angles, z, s)
 
-        def at(wheel, soil, angles, s, z):
-            return _forces(wheel, soil, angles, z, s, quadrature)
+    def assemble(wheel, angles, s, z, integrals):   # `_forces` from the arc integrals
+        ix, iz, it = integrals
+        rb = wheel.radius * wheel.width
+        theta_f, theta_m, theta_r = _angles(wheel, angles, z, s)
+        return Forces(sinkage=z, drawbar_pull=rb * ix, vertical_force=rb * iz,
+                      torque=wheel.radius * rb * it, theta_f=theta_f, theta_m=theta_m,
+                      theta_r=theta_r)
 
-        _, d_p = jax.jvp(lambda *a: at(*a, z), (wheel, soil, angles, s), tangent)
-        _, d_z = jax.jvp(lambda zz: at(wheel, soil, angles, s, zz), (z,), (jnp.ones_like(z),))
-        return d_p, d_z
-
-    primal = (wheel, soil, angles, s, z)
-    tangent = (d_wheel, d_soil, d_angles, d_s)
-    # In a large batch the tangent pass goes over groups of wheels whose node values fit in
-    # cache: a Jacobian carries one tangent per parameter direction (nine in
-    # bench_bekker_wong.py). At the default rule in a batch of 1000 (128 000 node values)
-    # that made the Jacobian 1.5–1.8× faster; at the fast rule (48 000) grouping made it
-    # slower (bekker_wong.md, two runs), so batches below two groups stay whole.
-    group = max(1, _TANGENT_NODES // (4 * quadrature.order))
+    # The arc integrals' partials w.r.t. their nine per-wheel inputs, once (they do not carry
+    # the parameter tangents: a Jacobian's p directions cost per-wheel arithmetic only). In a
+    # large batch they go over groups of wheels whose node values fit in cache.
+    inp, d_inp = jax.jvp(lambda *a: inputs(*a, z), (wheel, soil, angles, s),
+                         (d_wheel, d_soil, d_angles, d_s))
+    _, d_inp_z = jax.jvp(lambda zz: inputs(wheel, soil, angles, s, zz), (z,),
+                         (jnp.ones_like(z),))
     if z.size * 4 * quadrature.order > 2 * _TANGENT_NODES:
+        group = max(1, _TANGENT_NODES // (4 * quadrature.order))
         group = -(-z.size // -(-z.size // group))   # equal groups: little padding
-        d_p, d_z = _map_in_groups(lambda a: partials(*a), (primal, tangent), group, z.shape)
+        integrals, sens = _map_in_groups(lambda a: _arc_sensitivities(a[0], quadrature),
+                                         (inp,), group, z.shape)
     else:
-        d_p, d_z = partials(primal, tangent)
+        integrals, sens = _arc_sensitivities(inp, quadrature)
+
+    def change(d):   # (dIx, dIz, dIt) for a change d of the inputs
+        return tuple(sum(getattr(sens, f)[c] * getattr(d, f) for f in _ArcInputs._fields)
+                     for c in range(3))
+
+    _, d_p = jax.jvp(lambda wh, an, ss, ii: assemble(wh, an, ss, z, ii),
+                     (wheel, angles, s, integrals), (d_wheel, d_angles, d_s, change(d_inp)))
+    _, d_z = jax.jvp(lambda zz, ii: assemble(wheel, angles, s, zz, ii), (z, integrals),
+                     (jnp.ones_like(z), change(d_inp_z)))
     slope = d_z.vertical_force
     ok = slope != 0
     dz = jnp.where(ok, (d_w - d_p.vertical_force) / jnp.where(ok, slope, 1.0), 0.0)

@@ -171,13 +171,6 @@ def _library_half_angle(d):
     return sh, ch
 
 
-def _entry_sin_cos(sinkage, radius):
-    """sin θf and cos θf of eq. 5 by algebra: with x = z/(2r), cos θf = 1 − 2x and
-    sin θf = 2 √(x (1 − x)) (z clipped to [0, 2r] as in `entry_angle`)."""
-    x = jnp.clip(sinkage / (2.0 * radius), 0.0, 1.0)
-    return 2.0 * _safe_sqrt(x * (1.0 - x)), 1.0 - 2.0 * x
-
-
 def _rim_trig(sin_tf, cos_tf, d, half_angle=_half_angle):
     """Trigonometry of the rim point θ = θf − d [rad] from the half angle d/2.
 
@@ -246,6 +239,33 @@ def contact_stresses(wheel: Wheel, soil: Soil, angles: ContactAngles, sinkage, s
     return jnp.where(inside, sigma, 0.0), jnp.where(inside, tau, 0.0)
 
 
+class _ArcInputs(typing.NamedTuple):
+    """The per-wheel values the contact-arc integrals depend on (eqs. 1–9): the geometry
+    (x = z/2r, θm, θr) and the stress law. Everything the quadrature reads comes from these,
+    so the arc integrals' derivatives w.r.t. any parameter follow from their partials w.r.t.
+    these nine (`_arc_sensitivities`)."""
+
+    x: jax.Array           # z/(2r) [-], clipped to [0, 1]: cos θf = 1 − 2x (eq. 5)
+    theta_m: jax.Array     # θm [rad] (eq. 6)
+    theta_r: jax.Array     # θr [rad] (eq. 7)
+    modulus: jax.Array     # r^n (kc/b + kφ) [Pa]
+    n: jax.Array           # sinkage exponent [-]
+    cohesion: jax.Array    # c [Pa]
+    friction: jax.Array    # tan φ [-]
+    shear_scale: jax.Array  # r/K [-]
+    kappa: jax.Array       # v/(rω) [-] (`_slip_velocity_ratio`)
+
+
+def _arc_inputs(wheel, soil, angles, z, s):
+    """`_ArcInputs` at sinkage z [m] and slip s (inputs broadcast to one shape)."""
+    _, theta_m, theta_r = _angles(wheel, angles, z, s)
+    return _ArcInputs(
+        x=jnp.clip(z / (2.0 * wheel.radius), 0.0, 1.0), theta_m=theta_m, theta_r=theta_r,
+        modulus=_stress_modulus(wheel, soil), n=soil.n, cohesion=soil.c,
+        friction=jnp.tan(soil.phi), shear_scale=wheel.radius / soil.K,
+        kappa=_slip_velocity_ratio(s))
+
+
 class _RimConstants(typing.NamedTuple):
     """Per-wheel values that the stresses at each rim point read (eqs. 3, 4, 8, 9),
     computed once per wheel and expanded to the quadrature nodes."""
@@ -263,19 +283,28 @@ class _RimConstants(typing.NamedTuple):
     kappa: jax.Array       # v/(rω) [-] (`_slip_velocity_ratio`)
 
 
+def _entry_angle_of(x):
+    """θf = 2 asin(√x) [rad] from x = z/(2r) ∈ [0, 1] (eq. 5; as `entry_angle`)."""
+    return 2.0 * jnp.arcsin(_safe_sqrt(x))
+
+
+def _constants_of(inp: _ArcInputs) -> _RimConstants:
+    """`_RimConstants` from `_ArcInputs`: sin θf and cos θf from eq. 5 by algebra (with
+    x = z/(2r), cos θf = 1 − 2x and sin θf = 2 √(x (1 − x))), without a library sine."""
+    theta_f = _entry_angle_of(inp.x)
+    span_f, span_r = theta_f - inp.theta_m, inp.theta_m - inp.theta_r
+    rear_ok = span_r > 0
+    return _RimConstants(
+        sin_tf=2.0 * _safe_sqrt(inp.x * (1.0 - inp.x)), cos_tf=1.0 - 2.0 * inp.x,
+        span_f=span_f, span=theta_f - inp.theta_r,
+        rear_scale=jnp.where(rear_ok, span_f / jnp.where(rear_ok, span_r, 1.0), 0.0),
+        modulus=inp.modulus, n=inp.n, cohesion=inp.cohesion, friction=inp.friction,
+        shear_scale=inp.shear_scale, kappa=inp.kappa)
+
+
 def _rim_constants(wheel, soil, angles, z, s):
     """`_RimConstants` at sinkage z [m] and slip s (inputs broadcast to one shape)."""
-    theta_f, theta_m, theta_r = _angles(wheel, angles, z, s)
-    span_f, span_r = theta_f - theta_m, theta_m - theta_r
-    rear_ok = span_r > 0
-    # sin θf, cos θf from eq. 5 by algebra, without a library sine
-    sin_tf, cos_tf = _entry_sin_cos(z, wheel.radius)
-    return _RimConstants(
-        sin_tf=sin_tf, cos_tf=cos_tf, span_f=span_f, span=theta_f - theta_r,
-        rear_scale=jnp.where(rear_ok, span_f / jnp.where(rear_ok, span_r, 1.0), 0.0),
-        modulus=_stress_modulus(wheel, soil), n=soil.n, cohesion=soil.c,
-        friction=jnp.tan(soil.phi), shear_scale=wheel.radius / soil.K,
-        kappa=_slip_velocity_ratio(s))
+    return _constants_of(_arc_inputs(wheel, soil, angles, z, s))
 
 
 def _rim_stresses(d, k: _RimConstants):
@@ -296,6 +325,46 @@ def _rim_stresses(d, k: _RimConstants):
 
 
 _COMPONENTS = ("x", "z", "t")
+
+#: the stress-law fields of `_ArcInputs` whose partials `_rim_stress_partials` gives per node
+#: (none of them moves the quadrature nodes)
+_STRESS_LAW = ("modulus", "n", "cohesion", "friction", "shear_scale", "kappa")
+
+
+def _rim_stress_partials(d, k: _RimConstants):
+    """`_rim_stresses` and the partial derivatives of σ and τ [Pa per unit of each] w.r.t.
+    the stress-law constants `_STRESS_LAW` at fixed nodes d, by hand:
+
+        σ = M g^n (g = cos θe − cos θf),  τ = (c + σ tan φ) m(a),  a = (r/K)(d − κ(sin θf − sin θ)),
+
+    with m(a) = (1 − e^(−|a|)) sign a and m′(a) = e^(−|a|): ∂σ/∂M = g^n, ∂σ/∂n = σ ln g
+    (0 where g = 0), ∂τ/∂σ = m tan φ, ∂τ/∂c = m, ∂τ/∂tan φ = σ m,
+    ∂τ/∂(r/K) = (c + σ tan φ) m′ a/(r/K), ∂τ/∂κ = −(c + σ tan φ) m′ (r/K)(sin θf − sin θ).
+
+    Returns (σ, τ, cos θ, sin θ, {field: (∂σ, ∂τ)}) with ∂σ None where it is zero.
+    """
+    _, sin_gap, cos_t, sin_t = _rim_trig(k.sin_tf, k.cos_tf, d)
+    d_e = jnp.where(d <= k.span_f, d, (k.span - d) * k.rear_scale)
+    gap = _rim_trig(k.sin_tf, k.cos_tf, d_e)[0]
+    positive = gap > 0
+    log_gap = jnp.log(jnp.where(positive, gap, 1.0))
+    power = jnp.where(positive, jnp.exp(k.n * log_gap), 0.0)        # g^n (`_safe_pow`)
+    sigma = k.modulus * power
+    lever = d - k.kappa * sin_gap
+    arg = k.shear_scale * lever
+    pos = arg >= 0
+    m1 = jnp.expm1(jnp.where(pos, -arg, arg))                       # e^(−|a|) − 1
+    mob = jnp.where(pos, -m1, m1)                                   # `_shear_mobilisation`
+    strength = k.cohesion + sigma * k.friction
+    tau = strength * mob
+    slope = strength * (m1 + 1.0)                                   # (c + σ tan φ) m′(a)
+    d_sigma_n = sigma * jnp.where(positive, log_gap, 0.0)
+    partials = {"modulus": (power, k.friction * mob * power),
+                "n": (d_sigma_n, k.friction * mob * d_sigma_n),
+                "cohesion": (None, mob), "friction": (None, sigma * mob),
+                "shear_scale": (None, slope * lever),
+                "kappa": (None, -slope * k.shear_scale * sin_gap)}
+    return sigma, tau, cos_t, sin_t, partials
 
 
 def _shear_sign_changes(sin_tf, cos_tf, kappa, span, steps=10):
@@ -423,31 +492,56 @@ def _materialise_jvp(primals, tangents):
     return _kept(primals[0]), tuple(_kept_linear(t) for t in tangents[0])
 
 
-def _integrands_at(d, k: _RimConstants, components):
+def _integrands_at(d, k: _RimConstants, components, partials=False):
     """The integrands of eqs. (10)–(11) and of the torque at arc distances d = θf − θ,
-    stacked on a leading axis in the order of `components` (`k` shaped like d)."""
-    sigma, tau, cos_t, sin_t = _rim_stresses(d, k)
-    if len(components) > 1 and sigma.size >= _MATERIALISE_FROM:
-        # shared by the components: computed once, not once for each
-        sigma, tau, cos_t, sin_t = _materialise((sigma, tau, cos_t, sin_t))
-    parts = {"x": tau * cos_t - sigma * sin_t, "z": sigma * cos_t + tau * sin_t, "t": tau}
-    return jnp.stack([parts[c] for c in components])
+    stacked on a leading axis in the order of `components` (`k` shaped like d).
+
+    With `partials` (all three components), the rows that follow are the partials of the
+    three integrands w.r.t. each field of `_STRESS_LAW` in turn (`_rim_stress_partials`)."""
+    if not partials:
+        sigma, tau, cos_t, sin_t = _rim_stresses(d, k)
+        if len(components) > 1 and sigma.size >= _MATERIALISE_FROM:
+            # shared by the components: computed once, not once for each
+            sigma, tau, cos_t, sin_t = _materialise((sigma, tau, cos_t, sin_t))
+        parts = {"x": tau * cos_t - sigma * sin_t, "z": sigma * cos_t + tau * sin_t, "t": tau}
+        return jnp.stack([parts[c] for c in components])
+    sigma, tau, cos_t, sin_t, dd = _rim_stress_partials(d, k)
+    if sigma.size >= _MATERIALISE_FROM:
+        sigma, tau, cos_t, sin_t, dd = _materialise((sigma, tau, cos_t, sin_t, dd))
+
+    def rows(ds, dt):   # the three integrands' change for (dσ, dτ)
+        if ds is None:
+            return [dt * cos_t, dt * sin_t, dt]
+        return [dt * cos_t - ds * sin_t, ds * cos_t + dt * sin_t, dt]
+
+    out = rows(sigma, tau)
+    for field in _STRESS_LAW:
+        out += rows(*dd[field])
+    return jnp.stack(out)
 
 
 def _arc_integrals(wheel, soil, angles, z, s, quadrature: Quadrature, components=_COMPONENTS):
     """∫ over [θr, θf] of (τcosθ − σsinθ, σcosθ + τsinθ, τ) dθ, plus the three angles.
 
     `components` (static) picks which of the three ("x", "z", "t") to return, stacked on a
-    leading axis (the load balance needs only "z").
-
-    Inputs are already broadcast to one shape. The arc, measured by d = θf − θ ∈ [0, D], is
-    split at the θm kink and at the shear sign change d* into three sub-pieces, each
-    integrated with the end-clustered rule of `_quadrature`. On the rear part the equivalent
-    angle of eq. (8) is θe = θf − (D − d)/(θm − θr)·(θf − θm), evaluated without dividing by
-    a zero width.
+    leading axis (the load balance needs only "z"). Inputs are already broadcast to one shape.
     """
-    theta_f, theta_m, theta_r = _angles(wheel, angles, z, s)
-    k = _rim_constants(wheel, soil, angles, z, s)
+    inp = _arc_inputs(wheel, soil, angles, z, s)
+    angles_out = (_entry_angle_of(inp.x), inp.theta_m, inp.theta_r)
+    return _integrals(inp, quadrature, components), angles_out
+
+
+def _integrals(inp: _ArcInputs, quadrature: Quadrature, components=_COMPONENTS,
+               partials=False):
+    """The arc integrals of `components` at `inp` (`_arc_integrals`), stacked on a leading
+    axis; with `partials`, followed by their partials w.r.t. `_STRESS_LAW` (`_integrands_at`).
+
+    The arc, measured by d = θf − θ ∈ [0, D], is split at the θm kink and at the shear sign
+    change d* into sub-pieces, each integrated with the end-clustered rule of `_quadrature`.
+    On the rear part the equivalent angle of eq. (8) is θe = θf − (D − d)/(θm − θr)·(θf − θm),
+    evaluated without dividing by a zero width.
+    """
+    k = _constants_of(inp)
     span_f, span = k.span_f, k.span
 
     (d1, ok1), (d2, ok2) = _shear_sign_changes(k.sin_tf, k.cos_tf, k.kappa, span)
@@ -467,29 +561,60 @@ def _arc_integrals(wheel, soil, angles, z, s, quadrature: Quadrature, components
     u_np, w_np = quadrature.nodes()
     rules = np.array([p[2] for p in pieces])
     order = quadrature.order
-    if z.size * 4 * order >= _MATERIALISE_FROM and _flat_layout(order):
+    if inp.x.size * 4 * order >= _MATERIALISE_FROM and _flat_layout(order):
         # large batches at orders that are not a multiple of 8: pieces × nodes as one
         # trailing axis (..., 4N) (`_flat_layout`)
-        u = jnp.asarray(u_np[rules].reshape(-1), z.dtype)  # (4N,)
-        w = jnp.asarray(w_np[rules].reshape(-1), z.dtype)
+        u = jnp.asarray(u_np[rules].reshape(-1), inp.x.dtype)  # (4N,)
+        w = jnp.asarray(w_np[rules].reshape(-1), inp.x.dtype)
 
         def per_node(x):   # (..., 4) -> (..., 4N)
             return jnp.repeat(x, order, axis=-1)
 
         d = per_node(starts) + u * per_node(ends - starts)
         weights = w * per_node(lengths)
-        vals = _integrands_at(d, jax.tree.map(lambda x: x[..., None], k), components)
+        vals = _integrands_at(d, jax.tree.map(lambda x: x[..., None], k), components,
+                              partials)
         integrals = jnp.sum(vals * weights, axis=-1)
     else:
         # Nodes on a trailing axis (..., piece, node). Against unrolling the node loop (one
         # fused kernel per block of nodes) this compiled several times faster with no loss
         # in batch throughput in development measurements on the 2-core CPU.
-        u = jnp.asarray(u_np[rules], z.dtype)  # (4, N)
-        w = jnp.asarray(w_np[rules], z.dtype)
+        u = jnp.asarray(u_np[rules], inp.x.dtype)  # (4, N)
+        w = jnp.asarray(w_np[rules], inp.x.dtype)
         d = starts[..., None] + u * (ends - starts)[..., None]  # (..., 4, N)
-        vals = _integrands_at(d, jax.tree.map(lambda x: x[..., None, None], k), components)
+        vals = _integrands_at(d, jax.tree.map(lambda x: x[..., None, None], k), components,
+                              partials)
         integrals = jnp.sum(vals * (w * lengths[..., None]), axis=(-2, -1))
-    return integrals, (theta_f, theta_m, theta_r)
+    return integrals
+
+
+def _arc_sensitivities(inp: _ArcInputs, quadrature: Quadrature):
+    """The three arc integrals (Ix, Iz, It) at `inp` and their partials w.r.t. each field of
+    `_ArcInputs`, as (integrals, partials): `partials` an `_ArcInputs` whose fields are tuples
+    (∂Ix, ∂Iz, ∂It) per wheel.
+
+    Derivatives w.r.t. any parameter follow by the chain rule through `_arc_inputs`, a cheap
+    per-wheel map: the quadrature's node values are differentiated in three directions only —
+    the geometry (x, θm, θr), which moves the nodes — by forward mode, while the six stress-law
+    partials come by hand from the same node values (`_rim_stress_partials`, one pass). A
+    Jacobian w.r.t. p parameters then costs these passes once, not p tangent passes."""
+    def of_geometry(x, theta_m, theta_r):
+        return _integrals(inp._replace(x=x, theta_m=theta_m, theta_r=theta_r), quadrature)
+
+    values = _integrals(inp, quadrature, _COMPONENTS, partials=True)
+    geometry = (inp.x, inp.theta_m, inp.theta_r)
+    # the three directions as one batched forward-mode pass (one traced copy to compile)
+    unit = jnp.eye(3, dtype=inp.x.dtype)
+
+    def along(e):
+        return jax.jvp(of_geometry, geometry, tuple(jnp.broadcast_to(e[j], inp.x.shape)
+                                                    for j in range(3)))[1]
+
+    by_geometry = jax.vmap(along)(unit)   # (direction, component, ...)
+    law = values[3:].reshape((len(_STRESS_LAW), 3) + values.shape[1:])
+    partials = dict(zip(("x", "theta_m", "theta_r"), (tuple(g) for g in by_geometry)))
+    partials.update({f: tuple(law[i]) for i, f in enumerate(_STRESS_LAW)})
+    return tuple(values[:3]), _ArcInputs(**partials)
 
 
 def _vertical_force(wheel, soil, angles, z, s, quadrature):

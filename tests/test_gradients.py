@@ -301,3 +301,41 @@ def test_batch_past_one_chunk_matches_single_wheels():
         v, d = jax.jvp(lambda c, i=i: outputs(c, loads[i], slips[i]), (c,), (jnp.ones_like(c),))
         np.testing.assert_allclose(values[:, i], np.asarray(v), rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(d_c[:, i], np.asarray(d), rtol=1e-9, atol=1e-15)
+
+
+@pytest.mark.parametrize("size", [1, 400], ids=["single", "materialised"])
+def test_arc_sensitivities_match_forward_mode_of_the_integrals(size):
+    """The implicit derivative reads the arc integrals' partials w.r.t. their nine per-wheel
+    inputs from `_arc_sensitivities`: six stress-law partials by hand (`_rim_stress_partials`)
+    and three geometry ones by forward mode. Each must equal forward mode through the plain
+    integrals (`_integrals`), drive and skid, with and without the kept node values."""
+    import diffterra.presets as P
+    from diffterra._wheel_soil import (
+        _MATERIALISE_FROM,
+        _arc_inputs,
+        _arc_sensitivities,
+        _ArcInputs,
+        _integrals,
+        _params,
+    )
+
+    quadrature = dt.FAST_QUADRATURE
+    assert (size * 4 * quadrature.order >= _MATERIALISE_FROM) == (size > 1)
+    rng = np.random.default_rng(7)
+    z = rng.uniform(0.01, 0.12, size)
+    slip = rng.uniform(-0.4, 0.6, size)
+    wheel, soil, angles, (zz, ss) = _params(P.PAPER_WHEEL, P.CLAY_W20,
+                                            P.paper_angles("clay-w20", 5000.0), z, slip)
+    inp = _arc_inputs(wheel, soil, angles, zz, ss)
+    integrals, sens = jax.jit(lambda i: _arc_sensitivities(i, quadrature))(inp)
+    plain = jax.jit(lambda i: _integrals(i, quadrature))
+    np.testing.assert_allclose(np.stack(integrals), plain(inp), rtol=1e-13, atol=0)
+    for field in _ArcInputs._fields:
+        value = getattr(inp, field)
+        tangent = inp._replace(**{f: jnp.zeros_like(value) for f in _ArcInputs._fields})
+        tangent = tangent._replace(**{field: jnp.ones_like(value)})
+        _, expected = jax.jvp(plain, (inp,), (tangent,))
+        got = np.stack(getattr(sens, field))
+        scale = np.abs(np.asarray(expected)).max(axis=-1, keepdims=True)
+        np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-12 * scale.max(),
+                                   err_msg=field)
