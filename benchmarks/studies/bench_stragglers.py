@@ -1,0 +1,137 @@
+"""Whether `_sinkage.STRAGGLERS` pays: the batched solve with its last few entries evaluated
+alone (gathered) against every step evaluating every entry.
+
+On `benchmarks/bench_bekker_wong.py`'s sample (loads 2–9 kN, slips 0–0.6, the paper's 20 %
+clay; float64), at the fast and the default rule and batches of 1e3 and 1e5: the solve's
+compile time, its throughput (best of `--rounds` rounds, the settings measured in turn within
+each round, so that a slow spell of the machine does not fall on one side only), and the
+largest difference in sinkage and drawbar pull between the settings (they must agree to
+rounding). The counts behind it (a chunk takes as many passes as its slowest entry) are in
+`solve_iterations.md`. Run it on a quiet machine: timing noise here is about ±30 %.
+
+    python benchmarks/studies/bench_stragglers.py [--rounds 3] [--settings 0 32]
+        [--out benchmarks/results/stragglers.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+jax.config.update("jax_enable_compilation_cache", False)   # compile times measured cold
+
+import jax.numpy as jnp  # noqa: E402
+import numpy as np  # noqa: E402
+
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, HERE)
+from _report import RESULTS, commit_of, write_report  # noqa: E402
+
+import diffterra as dt  # noqa: E402
+import diffterra.presets as P  # noqa: E402
+from diffterra import _sinkage  # noqa: E402
+
+WHEEL = P.PAPER_WHEEL
+SOIL = P.CLAY_W20
+ANGLES = P.paper_angles("clay-w20", 5000.0)
+
+
+def operating_points(size, seed=0):
+    """`bench_bekker_wong.operating_points`: the same sample."""
+    rng = np.random.default_rng(seed)
+    return rng.uniform(2000.0, 9000.0, size), rng.uniform(0.0, 0.6, size)
+
+
+def best_time(fn, *args, repeat=5, min_time=0.3):
+    best = np.inf
+    for _ in range(repeat):
+        n, t0 = 0, time.perf_counter()
+        while True:
+            jax.block_until_ready(fn(*args))
+            n += 1
+            if time.perf_counter() - t0 > min_time:
+                break
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best
+
+
+def compiled(setting, quadrature):
+    """A fresh jit of the solve with `STRAGGLERS = setting` (read at trace time)."""
+    _sinkage.STRAGGLERS = setting
+
+    def forward(w, s):
+        sol = _sinkage._solve(WHEEL, SOIL, ANGLES, w, s, quadrature, None, 60)
+        return sol.sinkage, sol.drawbar_pull, sol.iterations
+
+    return jax.jit(forward)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--settings", type=int, nargs="+", default=[0, 32])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 100000])
+    ap.add_argument("--out", default=os.path.join(RESULTS, "stragglers.md"))
+    args = ap.parse_args(argv)
+    default = _sinkage.STRAGGLERS
+    rules = (("fast rule (order 12)", dt.FAST_QUADRATURE),
+             ("default (order 32)", dt.DEFAULT_QUADRATURE))
+    rows = []
+    for rule_name, quadrature in rules:
+        for size in args.sizes:
+            loads, slips = operating_points(size)
+            w, s = jnp.asarray(loads), jnp.asarray(slips)
+            fns, compile_s, out = {}, {}, {}
+            for setting in args.settings:
+                t0 = time.perf_counter()
+                fns[setting] = compiled(setting, quadrature)
+                out[setting] = jax.block_until_ready(fns[setting](w, s))
+                compile_s[setting] = time.perf_counter() - t0
+            times = {k: np.inf for k in args.settings}
+            for _ in range(args.rounds):
+                for setting in args.settings:
+                    times[setting] = min(times[setting], best_time(fns[setting], w, s))
+            base = args.settings[0]
+            z0, fx0, it0 = (np.asarray(a) for a in out[base])
+            for setting in args.settings:
+                z, fx, it = (np.asarray(a) for a in out[setting])
+                rows.append(dict(
+                    rule=rule_name, size=size, setting=setting, compile_s=compile_s[setting],
+                    rate=size / times[setting], ratio=times[base] / times[setting],
+                    dz=float(np.max(np.abs(z - z0) / z0)),
+                    dfx=float(np.max(np.abs(fx - fx0)) / np.max(np.abs(fx0))),
+                    steps=int(it.max()), same_steps=bool(np.array_equal(it, it0))))
+                r = rows[-1]
+                print(f"{rule_name} batch {size} STRAGGLERS={setting}: compile "
+                      f"{r['compile_s']:.1f} s, {r['rate']:.3g} solves/s "
+                      f"({r['ratio']:.2f}× STRAGGLERS={base}), max rel. dz {r['dz']:.1e}",
+                      flush=True)
+    _sinkage.STRAGGLERS = default
+    lines = ["# Gathering a batch's last few entries (`_sinkage.STRAGGLERS`)", "",
+             f"Generated by `python benchmarks/studies/bench_stragglers.py --rounds "
+             f"{args.rounds} --settings {' '.join(map(str, args.settings))}` (commit "
+             f"{commit_of(os.path.dirname(RESULTS))}) on {platform.machine()}, "
+             f"{os.cpu_count()} CPU cores, JAX {jax.__version__}, "
+             f"{time.strftime('%Y-%m-%d')}. `bench_bekker_wong.py`'s sample (loads 2–9 kN, "
+             "slips 0–0.6, 20 % clay), float64, chunks of "
+             f"{_sinkage.CHUNK} entries; each rate the best of {args.rounds} rounds, the "
+             "settings in turn within a round. Compile: the first call of a fresh jit "
+             "(persistent cache off). Timing noise here is about ±30 %.", "",
+             "| rule | batch | STRAGGLERS | compile [s] | solves/s | speed vs "
+             f"{args.settings[0]} | max rel. Δz | max Δ Fx / max |Fx| | most steps | same "
+             "steps |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
+    for r in rows:
+        lines.append(f"| {r['rule']} | {r['size']} | {r['setting']} | {r['compile_s']:.1f} | "
+                     f"{r['rate']:.3g} | {r['ratio']:.2f}× | {r['dz']:.1e} | {r['dfx']:.1e} | "
+                     f"{r['steps']} | {'yes' if r['same_steps'] else 'no'} |")
+    write_report(lines, args.out)
+
+
+if __name__ == "__main__":
+    main()
