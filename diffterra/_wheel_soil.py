@@ -441,15 +441,6 @@ def _flat_layout(order: int) -> bool:
     of 48 does; 8 and 16 do either way)."""
     return order % 8 != 0
 
-#: node values a fused kernel of the stress law keeps at most to run on the calling thread:
-#: XLA's CPU backend splits larger elementwise kernels over its threads, and at one or two
-#: wheels that hand-over costs more than the arithmetic (ad hoc, beside an SPH run: a single
-#: solve at the default rule took 148 µs with its 4 × 32 nodes in one kernel, 56 µs with a
-#: kernel per piece; at 4 wheels and more a kernel per piece was slower, and at orders ≤ 16
-#: one wheel's 4 × 16 nodes stay below it: benchmarks/results/dispatch.md). So `_integrals`
-#: gives each piece its own kernel where that keeps them at or below this and one would not
-_SEQUENTIAL_NODES = 64
-
 #: node values (wheels × nodes) from which `_materialise` pays: below it, recomputing the
 #: stresses costs less than the loop's fixed overhead (a single wheel at the default rule has
 #: 4 × 32 = 128 node values per pass, a batch of 32 wheels 4096)
@@ -584,16 +575,6 @@ def _integrals(inp: _ArcInputs, quadrature: Quadrature, components=_COMPONENTS,
         vals = _integrands_at(d, jax.tree.map(lambda x: x[..., None], k), components,
                               partials)
         integrals = jnp.sum(vals * weights, axis=-1)
-    elif inp.x.size * order <= _SEQUENTIAL_NODES < inp.x.size * 4 * order:
-        # one or two wheels past `_SEQUENTIAL_NODES`: each piece's nodes as a kernel of its own
-        w = jnp.asarray(w_np, inp.x.dtype)
-        integrals = 0.0
-        for i, rule in enumerate(rules):
-            d = starts[..., i, None] + jnp.asarray(u_np[rule], inp.x.dtype) * (
-                ends - starts)[..., i, None]
-            vals = _integrands_at(d, jax.tree.map(lambda x: x[..., None], k), components,
-                                  partials)
-            integrals = integrals + jnp.sum(vals * (w[rule] * lengths[..., i, None]), axis=-1)
     else:
         # Nodes on a trailing axis (..., piece, node). Against unrolling the node loop (one
         # fused kernel per block of nodes) this compiled several times faster with no loss

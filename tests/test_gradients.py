@@ -339,33 +339,3 @@ def test_arc_sensitivities_match_forward_mode_of_the_integrals(size):
         scale = np.abs(np.asarray(expected)).max(axis=-1, keepdims=True)
         np.testing.assert_allclose(got, expected, rtol=1e-10, atol=1e-12 * scale.max(),
                                    err_msg=field)
-
-
-def test_one_or_two_wheels_integrate_piece_by_piece_and_agree_with_a_batch():
-    """At one or two wheels the default rule's four pieces are integrated as a kernel each
-    (`_wheel_soil._SEQUENTIAL_NODES`); a batch of five takes them as one. Values and the
-    Jacobian in (c, n) must agree to rounding."""
-    import diffterra.presets as P
-    from diffterra._wheel_soil import _SEQUENTIAL_NODES
-
-    order = dt.DEFAULT_QUADRATURE.order
-    assert 2 * order <= _SEQUENTIAL_NODES < 4 * order          # one and two wheels: split
-    assert 5 * order > _SEQUENTIAL_NODES                        # five: one kernel
-    wheel, angles = P.PAPER_WHEEL, P.paper_angles("clay-w20", 5000.0)
-    loads = np.array([3000.0, 8500.0, 5000.0, 6000.0, 7000.0])
-    slips = np.array([0.05, 0.55, -0.3, 0.2, 0.35])
-
-    def outputs(x, load, slip):
-        soil = dt.Soil(P.CLAY_W20.kc, P.CLAY_W20.kphi, x[1], x[0], P.CLAY_W20.phi,
-                       P.CLAY_W20.K)
-        sol = dt.solve(wheel, soil, angles, load, slip)
-        return jnp.stack([sol.sinkage, sol.drawbar_pull, sol.torque])
-
-    x = jnp.array([P.CLAY_W20.c, P.CLAY_W20.n])
-    batch, d_batch = outputs(x, loads, slips), jax.jacfwd(outputs)(x, loads, slips)
-    for n in (1, 2):
-        part, d_part = outputs(x, loads[:n], slips[:n]), jax.jacfwd(outputs)(x, loads[:n],
-                                                                             slips[:n])
-        np.testing.assert_allclose(part, batch[:, :n], rtol=1e-12)
-        np.testing.assert_allclose(d_part, d_batch[:, :n], rtol=1e-9,
-                                   atol=1e-12 * float(jnp.abs(d_batch).max()))
