@@ -113,6 +113,27 @@ def bulldozing(run) -> dict:
             "pull_trend_N_per_m": float(np.polyfit(x, pull, 1)[0])}
 
 
+def best_time(fn, *args, repeat: int = 5, min_time: float = 0.2) -> float:
+    """Best of `repeat` timings [s per call] of the jitted `fn(*args)`, each averaging the calls
+    made in at least `min_time` seconds, after one call to compile and warm up."""
+    import time
+
+    import jax
+    import numpy as np
+
+    jax.block_until_ready(fn(*args))
+    best = np.inf
+    for _ in range(repeat):
+        n, t0 = 0, time.perf_counter()
+        while True:
+            jax.block_until_ready(fn(*args))
+            n += 1
+            if time.perf_counter() - t0 > min_time:
+                break
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best
+
+
 def sph_throughput(scene, steps=200, repeat=2):
     """(particle-steps/s, s/step, failure flags) of `sph.advance` over `steps` steps of
     `scene` after a warm-up run, best of `repeat`."""

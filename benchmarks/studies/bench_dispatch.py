@@ -43,18 +43,11 @@ def measure(sync: bool):
 
     wheel, soil, angles = P.PAPER_WHEEL, P.CLAY_W20, P.paper_angles("clay-w20", 5000.0)
 
-    def best(fn, *args, repeat=5, min_time=0.2):
-        jax.block_until_ready(fn(*args))
-        t = np.inf
-        for _ in range(repeat):
-            n, t0 = 0, time.perf_counter()
-            while True:
-                jax.block_until_ready(fn(*args))
-                n += 1
-                if time.perf_counter() - t0 > min_time:
-                    break
-            t = min(t, (time.perf_counter() - t0) / n)
-        return 1e6 * t
+    sys.path.insert(0, HERE)
+    from _report import best_time
+
+    def best(fn, *args):   # µs per call
+        return 1e6 * best_time(fn, *args)
 
     out = {}
     for name, quad in (("fast", dt.FAST_QUADRATURE), ("default", dt.DEFAULT_QUADRATURE)):

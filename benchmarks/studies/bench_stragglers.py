@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, HERE)
-from _report import RESULTS, commit_of, write_report  # noqa: E402
+from _report import RESULTS, best_time, commit_of, write_report  # noqa: E402
 
 import diffterra as dt  # noqa: E402
 import diffterra.presets as P  # noqa: E402
@@ -46,19 +46,6 @@ def operating_points(size, seed=0):
     """`bench_bekker_wong.operating_points`: the same sample."""
     rng = np.random.default_rng(seed)
     return rng.uniform(2000.0, 9000.0, size), rng.uniform(0.0, 0.6, size)
-
-
-def best_time(fn, *args, repeat=5, min_time=0.3):
-    best = np.inf
-    for _ in range(repeat):
-        n, t0 = 0, time.perf_counter()
-        while True:
-            jax.block_until_ready(fn(*args))
-            n += 1
-            if time.perf_counter() - t0 > min_time:
-                break
-        best = min(best, (time.perf_counter() - t0) / n)
-    return best
 
 
 def compiled(setting, quadrature):
@@ -96,7 +83,8 @@ def main(argv=None):
             times = {k: np.inf for k in args.settings}
             for _ in range(args.rounds):
                 for setting in args.settings:
-                    times[setting] = min(times[setting], best_time(fns[setting], w, s))
+                    times[setting] = min(times[setting],
+                                         best_time(fns[setting], w, s, min_time=0.3))
             base = args.settings[0]
             z0, fx0, it0 = (np.asarray(a) for a in out[base])
             for setting in args.settings:
