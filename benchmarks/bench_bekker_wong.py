@@ -42,6 +42,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
+from _report import best_time as timeit  # noqa: E402
 from _report import commit_of, scipy_reference, write_report  # noqa: E402
 
 import diffterra as dt  # noqa: E402
@@ -55,20 +56,6 @@ WHEEL = P.PAPER_WHEEL
 SOIL = P.CLAY_W20
 ANGLES = P.paper_angles("clay-w20", 5000.0)
 N_CHECK = 12  # reference solves per row
-
-
-def timeit(fn, *args, repeat=5, min_time=0.2):
-    jax.block_until_ready(fn(*args))  # compile + warm up
-    best = np.inf
-    for _ in range(repeat):
-        n, t0 = 0, time.perf_counter()
-        while True:
-            jax.block_until_ready(fn(*args))
-            n += 1
-            if time.perf_counter() - t0 > min_time:
-                break
-        best = min(best, (time.perf_counter() - t0) / n)
-    return best
 
 
 def operating_points(size, seed=0):

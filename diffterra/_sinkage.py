@@ -23,6 +23,7 @@ from ._wheel_soil import (
     _arc_sensitivities,
     _ArcInputs,
     _forces,
+    _forces_of,
     _params,
     _pytree_dataclass,
     _safe_pow,
@@ -346,12 +347,7 @@ def _implicit_solve_jvp(quadrature, rtol, max_steps, primals, tangents):
         return _arc_inputs(wheel, soil, angles, z, s)
 
     def assemble(wheel, angles, s, z, integrals):   # `_forces` from the arc integrals
-        ix, iz, it = integrals
-        rb = wheel.radius * wheel.width
-        theta_f, theta_m, theta_r = _angles(wheel, angles, z, s)
-        return Forces(sinkage=z, drawbar_pull=rb * ix, vertical_force=rb * iz,
-                      torque=wheel.radius * rb * it, theta_f=theta_f, theta_m=theta_m,
-                      theta_r=theta_r)
+        return _forces_of(wheel, z, integrals, _angles(wheel, angles, z, s))
 
     # The arc integrals' partials w.r.t. their nine per-wheel inputs, once (they do not carry
     # the parameter tangents: a Jacobian's p directions cost per-wheel arithmetic only). In a

@@ -122,8 +122,7 @@ def entry_angle(sinkage, radius):
     The arcsine form keeps full relative precision at small sinkage. Sinkage is clipped to
     [0, 2r]; at z = 0 the value is 0 with a finite (zero) gradient instead of NaN.
     """
-    x = jnp.clip(sinkage / (2.0 * radius), 0.0, 1.0)
-    return 2.0 * jnp.arcsin(_safe_sqrt(x))
+    return _entry_angle_of(jnp.clip(sinkage / (2.0 * radius), 0.0, 1.0))
 
 
 #: odd polynomial for sin x on |x| <= π/4: sin x ≈ x + x³ (S1 + x² (S2 + … + x² S6)), the
@@ -631,16 +630,20 @@ def _forces(wheel, soil, angles, z, s, quadrature, vertical_force=None):
     else:
         (ix, it), (theta_f, theta_m, theta_r) = _arc_integrals(
             wheel, soil, angles, z, s, quadrature, ("x", "t"))
+        iz = None
+    return _forces_of(wheel, z, (ix, iz, it), (theta_f, theta_m, theta_r), vertical_force)
+
+
+def _forces_of(wheel, z, integrals, angles_out, vertical_force=None):
+    """`Forces` from the arc integrals (Ix, Iz, It) and the angles (θf, θm, θr): Fx = rb Ix,
+    Fz = rb Iz (or `vertical_force`, where known), T = r²b It (eqs. 10–11)."""
+    ix, iz, it = integrals
     rb = wheel.radius * wheel.width
-    return Forces(
-        sinkage=z,
-        drawbar_pull=rb * ix,
-        vertical_force=rb * iz if vertical_force is None else vertical_force,
-        torque=wheel.radius * rb * it,
-        theta_f=theta_f,
-        theta_m=theta_m,
-        theta_r=theta_r,
-    )
+    theta_f, theta_m, theta_r = angles_out
+    return Forces(sinkage=z, drawbar_pull=rb * ix,
+                  vertical_force=rb * iz if vertical_force is None else vertical_force,
+                  torque=wheel.radius * rb * it, theta_f=theta_f, theta_m=theta_m,
+                  theta_r=theta_r)
 
 
 @functools.partial(jax.jit, static_argnames=("quadrature",))
