@@ -88,7 +88,8 @@ def cast(tree, dtype):
 #: default (given as numbers, so that a baseline checkout without the names runs them too)
 RULES = ((8, 4), (12, 4), (16, 4), (32, 4))
 QUICK_RULES = ((12, 4), (32, 4))
-RULE_NAMES = {(12, 4): "order 12 (fast rule)", (32, 4): "order 32 (default)"}
+RULE_NAMES = {(8, 4): "order 8 (float32 rule)", (12, 4): "order 12 (fast rule)",
+              (32, 4): "order 32 (default)"}
 
 
 def diffterra_rows(sizes, rules, checks):

@@ -7,6 +7,7 @@ from ._errors import DiffterraError as DiffterraError
 from ._kinematics import slip_ratio as slip_ratio
 from ._quadrature import DEFAULT_QUADRATURE as DEFAULT_QUADRATURE
 from ._quadrature import FAST_QUADRATURE as FAST_QUADRATURE
+from ._quadrature import FLOAT32_QUADRATURE as FLOAT32_QUADRATURE
 from ._quadrature import Quadrature as Quadrature
 from ._sinkage import SinkageError as SinkageError
 from ._sinkage import Solution as Solution
@@ -36,6 +37,7 @@ __all__ = [
     "slip_ratio",
     "DEFAULT_QUADRATURE",
     "FAST_QUADRATURE",
+    "FLOAT32_QUADRATURE",
     "Quadrature",
     "SinkageError",
     "SlipError",

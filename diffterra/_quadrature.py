@@ -41,7 +41,8 @@ class Quadrature:
     The default (order 32) reaches ≤ 1e-10 relative error in Fx, Fz and T for n in
     [0.2, 1.6], drive and skid; `FAST_QUADRATURE` (order 12: 48 nodes instead of 128) ≤ 1e-8
     there, at about half the cost of a solve (measured in `tests/test_misc.py` and
-    `benchmarks/bench_bekker_wong.py`).
+    `benchmarks/bench_bekker_wong.py`); `FLOAT32_QUADRATURE` (order 8) is float32's rule:
+    no larger error than the others in float32, where rounding dominates.
     """
 
     order: int = 32
@@ -77,3 +78,8 @@ def _nodes(order: int, power: int):
 DEFAULT_QUADRATURE = Quadrature()
 #: the fast rule: ≤ 1e-8 relative error there (the accuracy of most measurements is 1e-2)
 FAST_QUADRATURE = Quadrature(order=12)
+#: the float32 rule (order 8, 32 nodes): in float32 every rule's error is float32's rounding
+#: (1e-6–1e-5 relative in the forces, the same at orders 8–32: tests/test_misc.py), so the
+#: smallest rule whose float64 error stays below that rounding is float32's choice; in float64
+#: it is ~1e-6 off (use the default or the fast rule there)
+FLOAT32_QUADRATURE = Quadrature(order=8)

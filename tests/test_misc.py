@@ -70,6 +70,39 @@ def test_quadrature_converges_and_default_meets_1e10():
     assert max_err(dt.Quadrature(order=24, power=1)) > 100 * errs[2]
 
 
+def test_float32_rule_is_as_accurate_in_float32_as_the_larger_rules():
+    """In float32 the forces' error is rounding, whatever the rule: `FLOAT32_QUADRATURE`
+    (order 8) is within 1e-5 relative of an independent float64 quadrature (the inputs'
+    rounding to float32 included) and no more than 1.5× the error of the fast or the default
+    rule in float32; in float64 it is not (its float64 error is above 1e-8, the fast rule's
+    bound)."""
+    wheel, angles = P.PAPER_WHEEL, P.paper_angles("clay-w20", 7000.0)
+    cases = [(n, z, s) for n in (0.5, 1.0) for z, s in ((0.03, 0.1), (0.06, 0.4), (0.1, 0.8))]
+    refs = np.array([ref.forces(z, s, *ref.params(wheel, P.CLAY_W20, angles)[:4], n,
+                                *ref.params(wheel, P.CLAY_W20, angles)[5:])
+                     for n, z, s in cases])
+    f32 = np.float32
+    n, z, s = (np.array([c[i] for c in cases], f32) for i in range(3))
+    soil = dt.Soil(f32(P.CLAY_W20.kc), f32(P.CLAY_W20.kphi), n, f32(P.CLAY_W20.c),
+                   f32(P.CLAY_W20.phi), f32(P.CLAY_W20.K))
+    wheel32, angles32 = jax.tree.map(f32, (wheel, angles))
+
+    def err(quadrature, dtype=f32):
+        exact = [np.array([c[i] for c in cases]) for i in range(3)]   # not rounded to f32
+        args = (wheel32, soil, angles32, z, s) if dtype is f32 else (
+            wheel, dt.Soil(P.CLAY_W20.kc, P.CLAY_W20.kphi, exact[0], P.CLAY_W20.c,
+                           P.CLAY_W20.phi, P.CLAY_W20.K), angles, exact[1], exact[2])
+        f = dt.forces(*args, quadrature=quadrature)
+        assert f.drawbar_pull.dtype == dtype
+        v = np.stack([f.drawbar_pull, f.vertical_force, f.torque], -1).astype(float)
+        return np.max(np.abs(v - refs) / np.abs(refs))
+
+    e8 = err(dt.FLOAT32_QUADRATURE)
+    assert e8 <= 1e-5
+    assert e8 <= 1.5 * min(err(dt.FAST_QUADRATURE), err(dt.DEFAULT_QUADRATURE))
+    assert err(dt.FLOAT32_QUADRATURE, np.float64) > 1e-8
+
+
 def test_sweep_matches_solve():
     wheel, angles = P.PAPER_WHEEL, P.paper_angles("clay-w20", 5000.0)
     soils = dt.Soil(P.CLAY_W20.kc, P.CLAY_W20.kphi, np.array([0.85, 0.92]), P.CLAY_W20.c,
