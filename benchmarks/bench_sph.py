@@ -8,8 +8,8 @@ Rows, one run, this machine:
 - jvp of a short plate run w.r.t. (c, φ, E) against the forward run (time ratio) and its
   error against central finite differences;
 - `--wheel`: the time to a steady single-wheel result (20 % clay, 5000 N, slip 0.2) at the
-  default settings (`python -m diffterra.sph wheel`: dx 20 mm, 0.5 m/s, CFL 0.2, float64,
-  0.8 m travel) and with each cheaper setting, with the change of sinkage, drawbar pull and
+  2D default settings (`python -m diffterra.sph wheel --dim 2`: dx 20 mm, 0.5 m/s, CFL 0.2,
+  float64, 0.8 m travel) and with each cheaper setting, with the change of sinkage, drawbar pull and
   torque against the default run (the error that goes with each speed-up);
 - peak resident memory of the process.
 

@@ -75,8 +75,13 @@ def main(argv=None):
                     help="soil:load:slip triples, comma separated (load [N]), 'paper' for "
                          "the paper's 16 conditions or 'heldout' for the calibration's "
                          "held-out ones")
-    ap.add_argument("--travel", type=float, default=D3.travel,
-                    help=f"travel at speed [m] (default {D3.travel:g})")
+    ap.add_argument("--travel", type=float, default=None,
+                    help=f"travel at speed [m] (default {D3.travel:g}, rerun longer until "
+                         "steady: --max-travel)")
+    ap.add_argument("--max-travel", type=float, default=None,
+                    help="a run not steady after its travel is rerun with "
+                         f"{sph.WHEEL_TRAVEL_STEP:g} m more up to this [m] (default: "
+                         f"{D3.max_travel:g} without --travel, else --travel)")
     ap.add_argument("--spacing", type=float, default=D3.spacing,
                     help=f"particle spacing dx [m] (default {D3.spacing:g})")
     ap.add_argument("--float32", action="store_true", help="run in float32")
@@ -115,10 +120,13 @@ def main(argv=None):
                     help="run at most this many conditions (with --resume: a chain of calls "
                          "goes on one run at a time, each with the current code)")
     args = ap.parse_args(argv)
+    args.given_travel, args.given_max_travel = args.travel, args.max_travel
+    settings = sph.wheel_run_settings(3, travel=args.travel, max_travel=args.max_travel)
+    args.travel, args.max_travel = settings["travel"], settings["max_travel"]
     conditions = parse_conditions({"paper": PAPER_GRID, "heldout": HELDOUT_GRID}.get(
         args.conditions, args.conditions))
     done = _resumable(args) if args.resume else {}
-    rows, ran = [], 0
+    rows, ran, shorter = [], 0, {}
     for i, (soil, load, slip) in enumerate(conditions):
         material = sph.SPH_SOILS[soil]
         if args.flow_stress_ratio is not None:   # a custom soil (its own cache key)
@@ -137,11 +145,13 @@ def main(argv=None):
                             slip=slip, spacing=args.spacing, speed=args.speed,
                             breadth=args.breadth, depth=args.depth,
                             side_walls=sph.SideWalls(args.side_walls),
-                            travel=args.travel, float32=args.float32, dim=3,
+                            travel=args.given_travel, max_travel=args.given_max_travel,
+                            float32=args.float32, dim=3,
                             frames=args.frames, snapshots=args.snapshots,
                             cache_dir=args.cache, progress=True, mass_scale=args.mass_scale,
                             h_ratio=args.h_ratio, ahead=args.ahead)
         row = _summaries.summary_row(run, soil)
+        shorter[key] = run.summary.get("shorter_travels", [])
         settings = _settings(args)
         row.update(soil=key[0], breadth_m=settings["breadth_m"],
                    depth_m=settings["depth_m"])   # as asked (the run's depth is snapped)
@@ -149,8 +159,8 @@ def main(argv=None):
         print(f"[{i + 1}/{len(conditions)}]", {k: row[k] for k in (
             "soil", "load_N", "slip", "steady", "sinkage_m", "rut_depth_m", "drawbar_pull_N",
             "wall_s")}, flush=True)
-        _write(args, rows)   # after every run: a long grid stopped part way keeps what it has
-    _write(args, rows)       # the report also when every row came from the CSV
+        _write(args, rows, shorter)   # after every run: a grid stopped part way keeps it
+    _write(args, rows, shorter)       # the report also when every row came from the CSV
 
 
 def _settings(args) -> dict:
@@ -159,8 +169,9 @@ def _settings(args) -> dict:
                 breadth_m=WHEEL_BIN_BREADTH if args.breadth is None else args.breadth,
                 depth_m=WHEEL_BIN_DEPTH[3] if args.depth is None else args.depth,
                 side_walls=args.side_walls,
-                travel_m=args.travel, float32=args.float32, solver_version=sph.SOLVER_VERSION,
-                frames=args.frames, snapshots=args.snapshots, mass_scale=args.mass_scale,
+                travels=sph.wheel_travels(args.travel, args.max_travel, args.frames),
+                float32=args.float32, solver_version=sph.SOLVER_VERSION,
+                snapshots=args.snapshots, mass_scale=args.mass_scale,
                 h_ratio=args.h_ratio,
                 bin_ahead_m=(sph._scenes.WHEEL_BIN_AHEAD_RADII * sph._scenes.WHEEL_RADIUS
                              if args.ahead is None else args.ahead))
@@ -171,14 +182,17 @@ def _resumable(args) -> dict:
     path = os.path.splitext(args.out)[0] + ".csv"
     if not os.path.exists(path):
         return {}
-    want = _settings(args)
-    return {(row["soil"], float(row["load_N"]), float(row["slip"])): row
-            for row in _summaries.read_summaries(path)
-            if all(row.get(k) == v for k, v in want.items())}
+    want, rows, out = _settings(args), _summaries.read_summaries(path), {}
+    for soil in {row["soil"] for row in rows}:   # the row a run would return (`matching`)
+        for (load, slip), row in _summaries.matching(
+                [r for r in rows if r["soil"] == soil], want).items():
+            out[(soil, load, slip)] = row
+    return out
 
 
-def _write(args, rows):
-    """The CSV of `rows` and the markdown report, at `args.out`."""
+def _write(args, rows, shorter=None):
+    """The CSV of `rows` and the markdown report, at `args.out`; `shorter`: {row key: the
+    shorter runs tried before it} (`WheelRun.summary["shorter_travels"]`)."""
     csv_path = os.path.splitext(args.out)[0] + ".csv"
     os.makedirs(os.path.dirname(os.path.abspath(csv_path)), exist_ok=True)
     _summaries.write_summaries(csv_path, rows)
@@ -192,7 +206,9 @@ def _write(args, rows):
         return f"{text} ± {scale * se:.{digits}f}" if ok else text
 
     cmd = (f"python benchmarks/bench_wheel3d.py --conditions {args.conditions}"
-           + (f" --travel {args.travel:g}" if args.travel != D3.travel else "")
+           + (f" --travel {args.given_travel:g}" if args.given_travel is not None else "")
+           + (f" --max-travel {args.given_max_travel:g}"
+              if args.given_max_travel is not None else "")
            + (f" --spacing {args.spacing:g}" if args.spacing != D3.spacing else "")
            + (" --float32" if args.float32 else "")
            + (f" --flow-stress-ratio {args.flow_stress_ratio:g}"
@@ -223,8 +239,11 @@ def _write(args, rows):
                 else ", side walls of dummy particles (rough)")
              + " simulated as its half against a free-slip "
              f"symmetry plane at the wheel's mid-plane, dx = {args.spacing * 1e3:g} mm, "
-             f"{args.travel} m of travel at {args.speed:g} m/s after 0.15 s of settling and a "
-             "0.15 s ω "
+             f"{args.travel:g} m of travel"
+             + (f" (a run not steady rerun with {sph.WHEEL_TRAVEL_STEP:g} m more, frames in "
+                f"proportion, up to {args.max_travel:g} m: `sph.wheel_travels`; each run's "
+                "travel in the table)" if args.max_travel > args.travel else "")
+             + f" at {args.speed:g} m/s after 0.15 s of settling and a 0.15 s ω "
              "ramp, " + ("float32" if args.float32 else "float64")
              + (f", mass scaled × {args.mass_scale:g} (inertia of soil and wheel; weights "
                 "kept: `sph.mass_scaled`)" if args.mass_scale != 1.0 else "")
@@ -247,14 +266,14 @@ def _write(args, rows):
              "2026-12-18a on; earlier reports sampled each frame's last step); ± the steady "
              "means' standard errors (`WheelRun.uncertainty`: the frames' scatter with its "
              "serial correlation; angles over the snapshots).", "",
-             "| condition | steady (sinkage rule / pull trend ± its standard error [% W/m] / "
-             "heap growth ± its standard error [%/m]) | "
+             "| condition | travel [m] | steady (sinkage rule / pull trend ± its standard "
+             "error [% W/m] / heap growth ± its standard error [%/m]) | "
              "sinkage [mm] | rut (mid-plane) [mm] | berm [mm] | pull [N] | torque [N·m] | "
              "Fz / W | θf / θm / θr [°] | particles (walls) | wall [s] |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---|---:|---:|"]
+             "|---|---:|---|---:|---:|---:|---:|---:|---:|---|---:|---:|"]
     for r in rows:
         lines.append(
-            f"| {r['soil']} {r['load_N']:g} N / {r['slip']:g} | "
+            f"| {r['soil']} {r['load_N']:g} N / {r['slip']:g} | {r['travel_m']:g} | "
             f"{'yes' if r['steady'] else 'no'} ({'yes' if r['steady_sinkage'] else 'no'} / "
             f"{100 * r['pull_trend_W_per_m']:+.1f} ± {100 * r['pull_trend_se_W_per_m']:.1f} / "
             f"{100 * r['heap_growth_ratio']:+.1f} ± "
@@ -268,6 +287,20 @@ def _write(args, rows):
                             digits=1) for a in "fmr")
             + f" | {r['particles']} "
             f"({r['wall_particles']}) | {r['wall_s']:.0f} |")
+    tried = [(key, d) for key, ds in (shorter or {}).items() for d in ds]
+    if tried:
+        lines += ["", "Runs not steady at a shorter travel, each rerun longer (the row above is "
+                  "the rerun; these runs stay in the cache):", "",
+                  "| condition | travel [m] | steady (sinkage rule / pull trend [% W/m] / heap "
+                  "growth [%/m]) | sinkage [mm] | pull [N] | torque [N·m] | wall [s] |",
+                  "|---|---:|---|---:|---:|---:|---:|"]
+        for (soil, load, slip), d in tried:
+            lines.append(
+                f"| {soil} {load:g} N / {slip:g} | {d['travel_m']:g} | "
+                f"{'yes' if d['steady'] else 'no'} ({'yes' if d['steady_sinkage'] else 'no'} "
+                f"/ {100 * d['pull_trend_W_per_m']:+.1f} / {100 * d['heap_growth_ratio']:+.1f})"
+                f" | {mm(d['sinkage_m'])} | {d['drawbar_pull_N']:.0f} | {d['torque_Nm']:.0f} | "
+                f"{d['wall_s']:.0f} |")
     lines += ["", "Against the paper (3D FEM–SPH; a rigid wheel of the tire's outer contour, "
               "hard normal contact, friction 0.4, SPH particles of ~18 mm) and the 2D rig "
               "(plane strain, `benchmarks/results/steady.md`, 0.8 m of travel). The paper gives "

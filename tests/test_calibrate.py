@@ -293,6 +293,13 @@ def test_3d_plan_reaches_the_wheel_runs_and_the_command(capsys):
     assert set(kw) <= set(inspect.signature(sph.wheel_runs).parameters)
     assert kw["dim"] == 3 and kw["float32"] is True
     assert "dim" not in calibrate.plan_for("clay-w20").wheel_settings()
+    # the 3D plan's runs go on until steady as the 3D defaults do; a changed travel is kept
+    assert plan.wheel_travels() == sph.wheel_travels(
+        sph.WHEEL_RUN_DEFAULTS[3].travel, sph.WHEEL_RUN_DEFAULTS[3].max_travel,
+        sph.WHEEL_RUN_DEFAULTS[3].frames)
+    assert kw["max_travel"] == sph.WHEEL_RUN_DEFAULTS[3].max_travel
+    assert "max_travel" not in plan.wheel_settings(travel=1.0)
+    assert calibrate.plan_for("clay-w20").wheel_travels() == ((0.8, 80),)
     assert _command(dataclasses.asdict(plan)) == "python -m diffterra.calibrate --soil " \
                                                  "clay-w20 --dim 3"
     with pytest.raises(ValueError, match="quick plan is 2D"):
@@ -345,6 +352,32 @@ def test_quick_calibration_reruns_from_summaries_without_sph(quick, tmp_path, mo
     with pytest.raises(AssertionError, match="SPH wheel run was asked"):
         calibrate.calibrate(plan, cache_dir=str(cache), progress=False, summaries=path)
     assert len(asked) == 1 and len(asked[0]) == len(plan.loads) * len(plan.slips)
+
+
+def test_summaries_matching_takes_the_row_a_run_until_steady_returns():
+    """Of a condition's rows at the travels a run tries until steady, `matching` takes the one
+    the run would return: the shortest steady row, else the row at the longest travel; a
+    condition with only unsteady rows short of the longest travel has none (its run goes
+    on), and a row at another travel or frame count, or with another setting, never counts."""
+    from diffterra.calibrate import _summaries
+
+    travels = ((1.5, 60), (2.0, 80), (2.5, 100))
+
+    def row(load, travel, frames, steady, cfl=0.2):
+        return dict(load_N=load, slip=0.2, travel_m=travel, frames=frames, steady=steady,
+                    cfl=cfl)
+
+    rows = [row(1, 1.5, 60, True), row(1, 2.0, 80, True),          # steady at once
+            row(2, 1.5, 60, False), row(2, 2.0, 80, True),         # steady on the rerun
+            row(3, 1.5, 60, False),                                # its rerun not there
+            row(4, 2.5, 100, False), row(4, 1.5, 60, False), row(4, 2.0, 80, False),
+            row(5, 2.0, 60, True),                                 # frames of no stage
+            row(6, 1.5, 60, True, cfl=0.3)]                        # another setting
+    found = _summaries.matching(rows, {"travels": travels, "cfl": 0.2})
+    assert {k[0]: v["travel_m"] for k, v in found.items()} == {1: 1.5, 2: 2.0, 4: 2.5}
+    # one travel (a plan that does not extend): its rows match, steady or not
+    one = _summaries.matching(rows, {"travels": travels[:1], "cfl": 0.2})
+    assert sorted(k[0] for k in one) == [1, 2, 3, 4]
 
 
 def test_committed_3d_summaries_carry_the_3d_plans_settings():

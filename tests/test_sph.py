@@ -3,6 +3,7 @@ reporting, forward-mode derivatives (fast); column collapse, plate and wheel (sl
 
 import dataclasses
 import math
+import types
 
 import jax
 import jax.numpy as jnp
@@ -510,8 +511,9 @@ def test_batched_sweep_equals_one_at_a_time(tmp_path):
 def test_wheel_runs_take_the_dimensions_defaults_and_the_cli_passes_them_on(monkeypatch):
     """Settings left out take `WHEEL_RUN_DEFAULTS` of the run's dimension: `--dim 3` on the
     command line, with no other setting, asks `wheel_run` for what the committed 3D grid ran
-    (spacing, speed, travel, frames, snapshots, mass scaling of its CSV rows), `--dim 2` for
-    the 2D rig's; a given setting wins; a bad dimension or setting name is refused."""
+    (spacing, speed, travel, frames, snapshots, mass scaling of its CSV rows; travel until
+    steady), `--dim 2` for the 2D rig's; no --dim is 3D; a given setting wins; a bad
+    dimension or setting name is refused."""
     import csv
     import pathlib
 
@@ -528,23 +530,83 @@ def test_wheel_runs_take_the_dimensions_defaults_and_the_cli_passes_them_on(monk
     monkeypatch.setattr(_runs, "wheel_run", record)
     # main() switches JAX's persistent cache on: not in this test process
     monkeypatch.setattr(_compilation_cache, "enable_compilation_cache", lambda: None)
-    keys = ("spacing", "speed", "travel", "frames", "snapshots", "mass_scale")
+    keys = ("spacing", "speed", "travel", "frames", "snapshots", "mass_scale", "max_travel")
     # --float32: main() would otherwise switch this test process to float64
     assert cli.main(["wheel", "--dim", "3", "--quiet", "--float32"]) == 2
     asked = sph.wheel_run_settings(seen[-1]["dim"], **{k: seen[-1].get(k) for k in keys})
     grid = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "results"
-    row = next(csv.DictReader(open(grid / "wheel3d_grid.csv")))
-    assert asked == {"spacing": float(row["spacing_m"]), "speed": float(row["speed_m_s"]),
-                     "travel": float(row["travel_m"]), "frames": int(row["frames"]),
-                     "snapshots": int(row["snapshots"]),
-                     "mass_scale": float(row["mass_scale"])}
-    assert cli.main(["wheel", "--quiet", "--float32", "--travel", "0.3"]) == 2
+    rows = list(csv.DictReader(open(grid / "wheel3d_grid.csv")))
+    # every grid row at one of the travels the default run tries, at its frames
+    tried = sph.wheel_travels(asked["travel"], asked["max_travel"], asked["frames"])
+    assert tried[0] == (1.5, 60) and len(tried) > 1
+    for row in rows:
+        assert (float(row["travel_m"]), int(row["frames"])) in tried, row
+        assert {"spacing": float(row["spacing_m"]), "speed": float(row["speed_m_s"]),
+                "snapshots": int(row["snapshots"]), "mass_scale": float(row["mass_scale"])} \
+            == {k: asked[k] for k in ("spacing", "speed", "snapshots", "mass_scale")}
+    assert cli.main(["wheel", "--dim", "2", "--quiet", "--float32", "--travel", "0.3"]) == 2
     two = sph.wheel_run_settings(seen[-1]["dim"], **{k: seen[-1].get(k) for k in keys})
     assert two["travel"] == 0.3 and two["mass_scale"] == 1.0 and two["spacing"] == 0.02
+    assert two["max_travel"] == 0.3                   # a given travel is kept
+    assert cli.main(["wheel", "--dim", "3", "--quiet", "--float32", "--travel", "1.0",
+                     "--max-travel", "1.6"]) == 2
+    assert (seen[-1]["travel"], seen[-1]["max_travel"]) == (1.0, 1.6)
+    assert cli.main(["wheel", "--quiet", "--float32"]) == 2   # 3D unless --dim 2
+    assert seen[-1]["dim"] == 3 and seen[-1]["travel"] is None
     with pytest.raises(ValueError, match="dim"):
         sph.wheel_run_settings(4)
     with pytest.raises(TypeError, match="radius"):
         sph.wheel_run_settings(3, radius=0.3)
+
+
+def test_wheel_travels_schedule():
+    """The travels a run tries until steady: steps of `WHEEL_TRAVEL_STEP` up to the longest,
+    which is always the last, frames in proportion (the same travel per frame); a given
+    travel without a given longest one is kept; a longest below the travel is refused."""
+    step = sph.WHEEL_TRAVEL_STEP
+    assert sph.wheel_travels(1.5, 1.5 + 2 * step, 60) == (
+        (1.5, 60), (1.5 + step, round(60 * (1.5 + step) / 1.5)),
+        (1.5 + 2 * step, round(60 * (1.5 + 2 * step) / 1.5)))
+    assert sph.wheel_travels(0.8, 0.8, 40) == ((0.8, 40),)
+    assert sph.wheel_travels(1.0, 1.2, 10) == ((1.0, 10), (1.2, 12))
+    assert sph.wheel_run_settings(3, travel=1.0)["max_travel"] == 1.0
+    assert sph.wheel_run_settings(2)["max_travel"] == sph.wheel_run_settings(2)["travel"]
+    with pytest.raises(ValueError, match="max_travel"):
+        sph.wheel_run_settings(3, travel=2.0, max_travel=1.0)
+
+
+def test_wheel_runs_rerun_longer_until_steady(monkeypatch):
+    """Travel until steady: the runs of a stage that are steady are kept; the others, and only
+    they, go to the next travel with frames in proportion; the run returned is the first
+    steady one, else the one at the longest travel; a given travel is not extended."""
+    from diffterra.sph import _runs
+
+    asked = []
+    steady_from = {(5000.0, 0.2): 1.5, (7000.0, 0.2): 2.0, (7000.0, 0.4): 99.0}
+
+    def fake(sp, params, cache_dir, progress, batch):   # steady from a travel per condition
+        asked.append([(p["load"], p["slip"], p["travel"], p["frames"]) for p in params])
+        return [types.SimpleNamespace(params=p, summary={"steady": p["travel"] >= steady_from[
+            (p["load"], p["slip"])]}) for p in params]
+
+    monkeypatch.setattr(_runs, "_wheel_runs_of", fake)
+    runs = sph.wheel_runs("clay-w20", list(steady_from), dim=3, float32=True)
+    assert asked == [[(5000.0, 0.2, 1.5, 60), (7000.0, 0.2, 1.5, 60), (7000.0, 0.4, 1.5, 60)],
+                     [(7000.0, 0.2, 2.0, 80), (7000.0, 0.4, 2.0, 80)],
+                     [(7000.0, 0.4, 2.5, 100)]]
+    assert [r.params["travel"] for r in runs] == [1.5, 2.0, 2.5]
+    assert [r.summary["steady"] for r in runs] == [True, True, False]
+    assert [len(r.summary.get("shorter_travels", [])) for r in runs] == [0, 1, 2]
+    assert [d["steady"] for d in runs[2].summary["shorter_travels"]] == [False, False]
+    # one run alone takes the same path; the rerun's key is that of a run asked for 2 m
+    asked.clear()
+    one = sph.wheel_run("clay-w20", load=7000.0, slip=0.2, dim=3, float32=True)
+    direct = sph.wheel_run("clay-w20", load=7000.0, slip=0.2, dim=3, float32=True,
+                           travel=2.0, frames=80)
+    assert one.params == direct.params and asked[-1] == [(7000.0, 0.2, 2.0, 80)]
+    asked.clear()
+    sph.wheel_runs("clay-w20", [(7000.0, 0.4)], dim=3, float32=True, travel=1.5)
+    assert asked == [[(7000.0, 0.4, 1.5, 60)]]
 
 
 JSON_KEYS = ("sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
@@ -558,9 +620,9 @@ def test_cli_wheel_json_and_outputs(tmp_path):
 
     out = tmp_path / "run"
     proc = subprocess.run(
-        [sys.executable, "-m", "diffterra.sph", "wheel", "--soil", "clay-w20", "--load", "5000",
-         "--slip", "0.2", "--spacing", "0.04", "--travel", "0.05", "--depth", "0.2",
-         "--frames", "8", "--out", str(out), "--json"],
+        [sys.executable, "-m", "diffterra.sph", "wheel", "--dim", "2", "--soil", "clay-w20",
+         "--load", "5000", "--slip", "0.2", "--spacing", "0.04", "--travel", "0.05",
+         "--depth", "0.2", "--frames", "8", "--out", str(out), "--json"],
         capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr
     res = json.loads(proc.stdout)
@@ -577,7 +639,7 @@ def test_cli_wheel_json_and_outputs(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "diffterra.sph", "wheel", "--slip", "1.5"],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "slip" in bad.stderr and "Traceback" not in bad.stderr
-    for argv in (["--mass-scale", "4"], ["--dim", "3", "--mass-scale", "0.5"]):
+    for argv in (["--dim", "2", "--mass-scale", "4"], ["--mass-scale", "0.5"]):
         bad = subprocess.run([sys.executable, "-m", "diffterra.sph", "wheel", *argv],
                              capture_output=True, text=True, timeout=300)
         assert bad.returncode == 2 and "mass_scale" in bad.stderr, (argv, bad.stderr)

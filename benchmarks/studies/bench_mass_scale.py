@@ -58,10 +58,9 @@ def main(argv=None):
     scales = [float(m) for m in args.scales.split(",")]
     if scales[0] != 1.0:
         raise SystemExit("--scales: the first scale is the reference and must be 1")
-    settings = plan_for(soil, dim=3).wheel_settings()
+    settings = plan_for(soil, dim=3).wheel_settings(**{
+        k: v for k, v in (("travel", args.travel), ("frames", args.frames)) if v is not None})
     settings.pop("mass_scale", None)
-    settings.update({k: v for k, v in (("travel", args.travel), ("frames", args.frames))
-                     if v is not None})
     rows, series = [], []
     for m in scales:
         run = sph.wheel_run(soil, load=load, slip=slip, cache_dir=args.cache, progress=True,

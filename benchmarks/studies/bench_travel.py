@@ -73,7 +73,7 @@ def main(argv=None):
     settings = plan_for(soil, dim=3).wheel_settings()
     frames = args.frames or int(round(settings["frames"] * args.travel / settings["travel"]))
     plan_travel = settings["travel"]
-    settings.update(travel=args.travel, frames=frames)
+    settings.update(travel=args.travel, frames=frames, max_travel=args.travel)  # no rerun
     run = sph.wheel_run(soil, load=load, slip=slip, cache_dir=args.cache, progress=True,
                         **settings)
     row = _summaries.summary_row(run, soil, image=False)

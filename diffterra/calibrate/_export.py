@@ -50,7 +50,11 @@ def write_default_dataset(result, out_dir, summaries=None):
             + f", rigid paper wheel r = 0.4154 m, b = 0.285 m, {wheel} × slips "
             f"{', '.join(f'{s:g}' for s in plan['slips'])}, dx = {plan['wheel_spacing']:g} m, "
             f"{plan['wheel_travel']:g} m of travel at {plan['wheel_speed']:g} m/s in "
-            f"{plan['wheel_frames']} frames; steady "
+            f"{plan['wheel_frames']} frames"
+            + (f" (rerun with 0.5 m more, frames in proportion, up to "
+               f"{plan['wheel_max_travel']:g} m until steady)"
+               if (plan.get("wheel_max_travel") or 0) > plan["wheel_travel"] else "")
+            + "; steady "
             "means of sinkage, drawbar pull, torque over each run's steady window, the "
             "rim-contact-force angles (2 % threshold) averaged over the last "
             f"{plan['wheel_snapshots']} frames"

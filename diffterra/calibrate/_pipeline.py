@@ -169,7 +169,7 @@ SE_COLUMNS = {"sinkage_m": "sinkage_se_m", "drawbar_pull_N": "drawbar_pull_se_N"
 #: the row keys a calibration takes from a run (or a summaries CSV)
 _ROW_KEYS = ("sinkage_m", "drawbar_pull_N", "torque_Nm", "vertical_force_N", "theta_f_deg",
              "theta_m_deg", "theta_r_deg", "steady", "particles", "steps", "wall_s",
-             "end_wall_displacement_m", *SE_COLUMNS.values())
+             "end_wall_displacement_m", "travel_m", *SE_COLUMNS.values())
 _IMAGE_KEYS = ("image_theta_f_deg", "image_theta_m_deg", "image_theta_r_deg", "image_frames",
                "field_theta_m_deg")
 

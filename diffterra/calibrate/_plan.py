@@ -35,18 +35,33 @@ class Plan:
     dim: int = 2                   # the wheel runs' dimension: 2 (plane strain) or 3
     float32: bool = False          # the wheel runs' precision (the 3D plan runs float32)
     wheel_mass_scale: float = 1.0  # 3D: the wheel runs' mass scaling (`sph.mass_scaled`)
+    wheel_max_travel: float | None = None  # travel until steady (`sph.wheel_travels`): a
+    #                                run not steady after wheel_travel is rerun longer up to
+    #                                this [m] (None: no rerun; the 3D plan: 2.5 m)
+
+    def wheel_travels(self) -> tuple:
+        """The (travel [m], frames) the plan's wheel runs try in turn until steady
+        (`sph.wheel_travels`; one pair where the plan does not extend its runs)."""
+        from ..sph._scenes import wheel_travels
+
+        longest = self.wheel_travel if self.wheel_max_travel is None else self.wheel_max_travel
+        return wheel_travels(self.wheel_travel, longest, self.wheel_frames)
 
     def wheel_settings(self, **change) -> dict:
         """The keyword arguments of `sph.wheel_run` / `sph.wheel_runs` for this plan's wheel
-        runs (spacing, speed, travel, cfl, frames, snapshots; dim and float32 for a 3D plan),
-        with `change` applied: the one place the benchmarks and tests take them from, so that
-        they share the run cache."""
+        runs (spacing, speed, travel, cfl, frames, snapshots; dim, float32, mass scaling and
+        the longest travel for a 3D plan),
+        with `change` applied (a changed travel is kept: no rerun until steady unless
+        `max_travel` is changed too): the one place the benchmarks and tests take them from,
+        so that they share the run cache."""
         kw = dict(spacing=self.wheel_spacing, speed=self.wheel_speed, travel=self.wheel_travel,
                   cfl=self.cfl, frames=self.wheel_frames, snapshots=self.wheel_snapshots)
         if self.dim != 2 or self.float32:
             kw.update(dim=self.dim, float32=self.float32)
         if self.wheel_mass_scale != 1.0:
             kw.update(mass_scale=self.wheel_mass_scale)
+        if self.wheel_max_travel is not None and "travel" not in change:
+            kw.update(max_travel=self.wheel_max_travel)   # a changed travel is kept
         kw.update(change)
         return kw
 
@@ -54,16 +69,16 @@ class Plan:
 #: the 3D plan's wheel runs (`plan_for(dim=3)`): half the paper's 570 × 300 mm bin against
 #: the symmetry plane at the 3D wheel test's default settings (`sph.WHEEL_RUN_DEFAULTS[3]`:
 #: dx 30 mm, 0.222 m/s, 1.5 m in 60 frames, angles and heap over the last 16, mass scaling
-#: × 4; the reasons stated there) in float32: the settings of benchmarks/results/
-#: wheel3d_grid.md and wheel3d_heldout.md, so the calibration and those grids share their
-#: cached runs and `--summaries` reads their CSVs
+#: × 4, reruns up to 2.5 m of travel until steady; the reasons stated there) in float32: the
+#: settings of benchmarks/results/wheel3d_grid.md and wheel3d_heldout.md, so the calibration
+#: and those grids share their cached runs and `--summaries` reads their CSVs
 def _plan_3d():
     from ..sph._scenes import WHEEL_RUN_DEFAULTS
 
     d = WHEEL_RUN_DEFAULTS[3]
     return dict(dim=3, float32=True, wheel_spacing=d.spacing, wheel_speed=d.speed,
                 wheel_travel=d.travel, wheel_frames=d.frames, wheel_snapshots=d.snapshots,
-                wheel_mass_scale=d.mass_scale)
+                wheel_mass_scale=d.mass_scale, wheel_max_travel=d.max_travel)
 
 
 def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True,

@@ -160,11 +160,16 @@ def _report(result, plots):
               + f"dx = {1e3 * plan['wheel_spacing']:g} mm"
               + (", float32" if plan.get("float32") else ", float64")
               + f", {plan['wheel_travel']:g} m of travel at {plan['wheel_speed']:g} m/s, "
-              f"{plan['wheel_frames']} frames, angles over the last {plan['wheel_snapshots']}.",
+              f"{plan['wheel_frames']} frames"
+              + (f" (a run not steady is rerun with 0.5 m more, frames in proportion, up to "
+                 f"{plan['wheel_max_travel']:g} m: the travel column)"
+                 if (plan.get("wheel_max_travel") or 0) > plan["wheel_travel"] else "")
+              + f", angles over the last {plan['wheel_snapshots']}.",
               "",
               "| load [N] | slip | sinkage [mm] | drawbar pull [N] | torque [N·m] | Fz [N] | "
-              "θf / θm / θr direct | θf / θm / θr image | steady | end wall moved [mm] |",
-              "|---:|---:|---:|---:|---:|---:|---|---|---|---:|"]
+              "θf / θm / θr direct | θf / θm / θr image | steady | travel [m] | "
+              "end wall moved [mm] |",
+              "|---:|---:|---:|---:|---:|---:|---|---|---|---:|---:|"]
     for r in result.wheel + result.heldout:
         img = " / ".join(_fmt(r.get(f"image_theta_{a}_deg"), 3) for a in "fmr") \
             if "image_theta_f_deg" in r else "—"
@@ -174,6 +179,7 @@ def _report(result, plots):
                      f"{r['vertical_force_N']:.0f} | "
                      + " / ".join(_fmt(r[f"theta_{a}_deg"], 3) for a in "fmr")
                      + f" | {img} | {'yes' if r['steady'] else 'no'} | "
+                     f"{_fmt(r.get('travel_m'), 2)} | "
                      f"{1e3 * r['end_wall_displacement_m']:.1f} |")
     if result.image_vs_direct:
         e = result.image_vs_direct

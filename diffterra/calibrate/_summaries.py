@@ -50,14 +50,16 @@ def soil_label(name: str, flow_stress_ratio: float | None = None) -> str:
 
 def plan_settings(plan) -> dict:
     """The columns a row must hold to stand for a wheel run of `plan` (a `Plan`): soil,
-    spacing, speed, travel, precision, frames, snapshots, CFL, dimension, the paper's bin
-    (570 × 300 mm, rough walls) and the mass scaling in 3D, and this solver version."""
+    spacing, speed, precision, snapshots, CFL, dimension, the paper's bin (570 × 300 mm,
+    rough walls) and the mass scaling in 3D, this solver version, and under `travels` the
+    (travel_m, frames) pairs the plan's runs try until steady (`Plan.wheel_travels`; which
+    row of a condition stands for it: `matching`)."""
     from ..sph import SOLVER_VERSION
 
     out = dict(soil=soil_label(plan.soil), spacing_m=plan.wheel_spacing,
-               speed_m_s=plan.wheel_speed, travel_m=plan.wheel_travel, float32=plan.float32,
-               frames=plan.wheel_frames, snapshots=plan.wheel_snapshots, cfl=plan.cfl,
-               dim=plan.dim, solver_version=SOLVER_VERSION)
+               speed_m_s=plan.wheel_speed, travels=plan.wheel_travels(), float32=plan.float32,
+               snapshots=plan.wheel_snapshots, cfl=plan.cfl, dim=plan.dim,
+               solver_version=SOLVER_VERSION)
     if plan.dim == 3:
         out.update(breadth_m=0.57, depth_m=0.3, side_walls="dummy",
                    mass_scale=float(plan.wheel_mass_scale), bin_ahead_m=_default_ahead())
@@ -127,12 +129,41 @@ def write_summaries(path, rows) -> None:
 
 
 def matching(rows, settings: dict) -> dict:
-    """{(load [N], slip): row} of the `rows` that hold every value of `settings`."""
+    """{(load [N], slip): row} of the `rows` that hold every value of `settings`.
+
+    `settings["travels"]` (where given: `plan_settings`) lists the (travel [m], frames) a run
+    tries in turn until steady (`sph.wheel_travels`): a row matches at any of them, and of a
+    condition's matching rows the one that stands for the run is what the run would return:
+    the shortest steady one, else one at the longest travel; a condition with only rows that
+    are not steady, short of the longest travel, has none (its run goes on longer)."""
 
     def same(a, b):
         if isinstance(b, float) and isinstance(a, (int, float)) and not isinstance(a, bool):
             return math.isclose(float(a), b, rel_tol=1e-9, abs_tol=1e-12)
         return a == b
 
-    return {(float(r["load_N"]), float(r["slip"])): r for r in rows
-            if all(same(r.get(k), v) for k, v in settings.items())}
+    settings = dict(settings)
+    travels = settings.pop("travels", None)
+
+    def stage(r):   # the row's place in the travels, None where it has none of them
+        if travels is None:
+            return 0
+        for k, (travel, frames) in enumerate(travels):
+            if same(r.get("travel_m"), float(travel)) and same(r.get("frames"), int(frames)):
+                return k
+        return None
+
+    found = {}   # {(load, slip): {stage: row}}, a later row of the same stage winning
+    for r in rows:
+        k = stage(r)
+        if k is not None and all(same(r.get(key), v) for key, v in settings.items()):
+            found.setdefault((float(r["load_N"]), float(r["slip"])), {})[k] = r
+    last = 0 if travels is None else len(travels) - 1
+    out = {}
+    for key, by_stage in found.items():
+        ordered = [by_stage[k] for k in sorted(by_stage)]
+        steady = [r for r in ordered if r.get("steady") is True]
+        pick = steady[0] if steady else by_stage.get(last)
+        if pick is not None:
+            out[key] = pick
+    return out

@@ -44,6 +44,7 @@ from ._runs import plate_run as plate_run
 from ._runs import wheel_run as wheel_run
 from ._runs import wheel_runs as wheel_runs
 from ._scenes import WHEEL_RUN_DEFAULTS as WHEEL_RUN_DEFAULTS
+from ._scenes import WHEEL_TRAVEL_STEP as WHEEL_TRAVEL_STEP
 from ._scenes import Scene as Scene
 from ._scenes import SideWalls as SideWalls
 from ._scenes import WheelRunDefaults as WheelRunDefaults
@@ -59,6 +60,7 @@ from ._scenes import wheel_bin_length as wheel_bin_length
 from ._scenes import wheel_run_settings as wheel_run_settings
 from ._scenes import wheel_test as wheel_test
 from ._scenes import wheel_test_3d as wheel_test_3d
+from ._scenes import wheel_travels as wheel_travels
 from ._solver import FLAGS as FLAGS
 from ._solver import Body as Body
 from ._solver import Config as Config
@@ -108,6 +110,7 @@ __all__ = [
     "Scene",
     "SideWalls",
     "WHEEL_RUN_DEFAULTS",
+    "WHEEL_TRAVEL_STEP",
     "WheelRunDefaults",
     "column_collapse",
     "geostatic_bin",
@@ -120,6 +123,7 @@ __all__ = [
     "wheel_run_settings",
     "wheel_test",
     "wheel_test_3d",
+    "wheel_travels",
     "Body",
     "Config",
     "NoBody",

@@ -1,9 +1,9 @@
 """Virtual test rig on the command line.
 
-    python -m diffterra.sph wheel --soil clay-w20 --load 5000 --slip 0.2 [--dim 2|3]
+    python -m diffterra.sph wheel --soil clay-w20 --load 5000 --slip 0.2 [--dim 3|2]
                                   [--spacing M] [--out DIR] [--json]
-        (spacing, speed, travel, frames and mass scaling default to the dimension's
-        `sph.WHEEL_RUN_DEFAULTS`: --dim 3 --float32 is a run of the 3D grid,
+        (3D unless --dim 2; spacing, speed, travel, frames and mass scaling default to the
+        dimension's `sph.WHEEL_RUN_DEFAULTS`: --float32 is a run of the 3D grid,
         benchmarks/results/wheel3d_grid.md)
     python -m diffterra.sph plate --soil clay-w20 [--plate-width M] [--max-sinkage M]
                                   [--out DIR] [--json]
@@ -73,9 +73,16 @@ def _parser():
                    help="steady forward speed [m/s]" + defaults("speed"))
     w.add_argument("--travel", type=float, default=None,
                    help="travel at speed [m]" + defaults("travel"))
-    w.add_argument("--dim", type=int, choices=(2, 3), default=2,
-                   help="2: plane strain; 3: half the bin against a symmetry plane at the "
-                        "wheel's mid-plane (forces of the whole wheel)")
+    w.add_argument("--max-travel", type=float, default=None,
+                   help="travel until steady: a run not steady after its travel is rerun "
+                        "with 0.5 m more (frames in proportion) up to this [m] (default: "
+                        "without --travel, 2.5 in 3D, no rerun in 2D; with --travel, that "
+                        "travel)")
+    w.add_argument("--dim", type=int, choices=(2, 3), default=3,
+                   help="3 (default): half the paper's bin against a symmetry plane at the "
+                        "wheel's mid-plane (forces of the whole wheel; minutes a run); 2: "
+                        "plane strain (seconds to a minute; its wheel bulldozes on the 20 %% "
+                        "clay, benchmarks/results/steady.md)")
     w.add_argument("--depth", type=float, default=None,
                    help="soil bin depth [m] (default 0.4 in 2D, the paper's 0.3 in 3D)")
     w.add_argument("--breadth", type=float, default=None,
@@ -144,7 +151,7 @@ def main(argv=None) -> int:
                                   float32=args.float32, cache_dir=args.cache,
                                   progress=not (args.quiet or args.json), dim=args.dim,
                                   breadth=args.breadth, side_walls=args.side_walls,
-                                  mass_scale=args.mass_scale)
+                                  mass_scale=args.mass_scale, max_travel=args.max_travel)
             out = dict(run.summary)
             out.update(wall_s=time.perf_counter() - t0, spacing_m=run.spacing,
                        soil=args.soil, load_N=args.load, slip=args.slip, dim=args.dim,
@@ -176,8 +183,14 @@ def main(argv=None) -> int:
                            zip(*profile))
     except (_rollout.SPHError, ValueError) as err:   # ValueError: bad --load, --slip, …
         return _fail(str(err))
-    out = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
-           for k, v in out.items()}
+    def finite(v):   # JSON has no NaN: null (also inside the shorter runs' records)
+        if isinstance(v, dict):
+            return {k: finite(x) for k, x in v.items()}
+        if isinstance(v, list):
+            return [finite(x) for x in v]
+        return None if isinstance(v, float) and not math.isfinite(v) else v
+
+    out = finite(out)
     if args.out:
         with open(os.path.join(args.out, "result.json"), "w") as f:
             json.dump(out, f, indent=2)

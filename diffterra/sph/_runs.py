@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from ._material import SPH_SOILS, SPHSoil
-from ._scenes import WHEEL_RADIUS, WHEEL_WIDTH, wheel_run_settings
+from ._scenes import WHEEL_RADIUS, WHEEL_WIDTH, wheel_run_settings, wheel_travels
 from ._solver import H_RATIO
 
 __all__ = ["SOLVER_VERSION", "PlateRun", "WheelRun", "default_cache_dir", "plate_run",
@@ -52,8 +52,10 @@ class WheelRun:
     theta_m_deg, theta_r_deg, steady, steady_from_s, particles, steps, wall_s (of the run
     itself, also when loaded from the cache), end_wall_displacement_m (largest displacement
     of the soil within r/2 of the far wall: should stay well below dx, else the bin is short).
-    `batch`: how many runs were advanced together (`wheel_runs`; 1 alone, absent in runs
-    cached before batching existed).
+    `travel_m`: the travel at speed [m] of this run (the first steady of a run left at the
+    default travel, `wheel_run`), `shorter_travels` (where it is a rerun) the verdicts and
+    means of the shorter runs tried before it. `batch`: how many runs were advanced together
+    (`wheel_runs`; 1 alone, absent in runs cached before batching existed).
     `rut_depth_m` (behind the wheel, on the mid-plane in 3D) and `berm_height_m` (the side
     berm, 3D; NaN in plane strain) of the last snapshot (`rut`); `steady_sinkage` (the
     paper's sinkage rule), `pull_trend_W_per_m` (over the averaging window),
@@ -408,7 +410,8 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
               float32: bool = False, ramp: float | None = None, cache_dir: str | None = None,
               progress: bool = False, dim: int = 2, breadth: float | None = None,
               side_walls=None, wheel=None, mass_scale: float | None = None,
-              h_ratio: float = H_RATIO, ahead: float | None = None) -> WheelRun:
+              h_ratio: float = H_RATIO, ahead: float | None = None,
+              max_travel: float | None = None) -> WheelRun:
     """Run (or load from `cache_dir`) one single-wheel test; see `wheel_test` (2D) and
     `wheel_test_3d` (3D) for the scene.
 
@@ -422,6 +425,12 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     `float32`. `ramp` [s]: the time over which ω (and with it the forward speed) rises
     from 0 to its target after settling (None: the scene default `WHEEL_RAMP_S`, 0.15 s;
     the paper ramps ω "over a designated period" it does not state).
+    Travel until steady: a run that is not steady (`steady_state`) after `travel` is run
+    again with `WHEEL_TRAVEL_STEP` (0.5 m) more travel, frames in proportion, until it is
+    steady or has travelled `max_travel` [m] (`wheel_travels`); the run returned is the first
+    steady one, else the longest (`summary["travel_m"]` says which; the shorter ones stay in
+    the cache). `max_travel` None: the dimension's default (3D 2.5 m, 2D no extension) where
+    `travel` is None, else `travel` (a given travel is kept).
     `dim`: 2 (plane strain) or 3 (half the bin, `breadth` [m] across in all, default the
     paper's 0.57, against a symmetry plane at the wheel's mid-plane; forces of the whole
     wheel); `side_walls`: the 3D bin's (`SideWalls`, default `SideWalls.DUMMY`);
@@ -433,26 +442,12 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     `wheel`: a `diffterra.Wheel` (the Bekker–Wong model's) in place of `radius` and `width`.
     """
     radius, width = _wheel_size(wheel, radius, width)
-    name, sp = _soil_of(soil)
-    spacing, speed, travel, frames, snapshots, mass_scale = wheel_run_settings(
-        dim, spacing=spacing, speed=speed, travel=travel, frames=frames, snapshots=snapshots,
-        mass_scale=mass_scale).values()
-    if ramp is not None and not ramp > 0:
-        raise ValueError(f"ramp must be positive [s], got {ramp}")
-    params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius,
-                           width, frames, snapshots, float32, ramp, dim, breadth, side_walls,
-                           mass_scale, h_ratio, ahead)
-    path = _cache_path(cache_dir, "wheel", params)
-    if path is not None and os.path.exists(path):
-        return _load(path, params)
-
-    from . import _rollout
-
-    t0 = time.perf_counter()
-    scene = _wheel_scene(sp, params)
-    state, series = _rollout.run(scene, scene.meta["duration"], frames=frames,
-                                 progress=progress, keep_states=True)
-    return _finish_wheel(scene, state, series, params, time.perf_counter() - t0, path)
+    return wheel_runs(soil, [(load, slip)], spacing=spacing, speed=speed, travel=travel,
+                      depth=depth, cfl=cfl, radius=radius, width=width, frames=frames,
+                      snapshots=snapshots, float32=float32, ramp=ramp, cache_dir=cache_dir,
+                      progress=progress, batch=False, dim=dim, breadth=breadth,
+                      side_walls=side_walls, mass_scale=mass_scale, h_ratio=h_ratio,
+                      ahead=ahead, max_travel=max_travel)[0]
 
 
 def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *,
@@ -464,9 +459,10 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *,
                progress: bool = False, batch: bool | None = None, dim: int = 2,
                breadth: float | None = None, side_walls=None, wheel=None,
                mass_scale: float | None = None, h_ratio: float = H_RATIO,
-               ahead: float | None = None) -> list:
+               ahead: float | None = None, max_travel: float | None = None) -> list:
     """Several single-wheel tests, `conditions` a sequence of (load [N], slip [-]); the other
-    arguments as `wheel_run`. Returns the `WheelRun`s in the order of `conditions`.
+    arguments as `wheel_run` (travel until steady included: the runs not steady after one
+    travel go on to the next together). Returns the `WheelRun`s in the order of `conditions`.
 
     Runs found in `cache_dir` load; with `batch` the others go through one batched call
     (`run_batch`: one vmapped rollout, split over the devices when there are several) where
@@ -478,28 +474,63 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *,
     (the number of runs advanced together). Same physics as `wheel_run`, cached under the
     same key (tests/test_sph.py compares the two).
     """
-    from . import _rollout
-
     radius, width = _wheel_size(wheel, radius, width)
     name, sp = _soil_of(soil)
-    spacing, speed, travel, frames, snapshots, mass_scale = wheel_run_settings(
-        dim, spacing=spacing, speed=speed, travel=travel, frames=frames, snapshots=snapshots,
-        mass_scale=mass_scale).values()
-    conditions = [(float(w), float(s)) for w, s in conditions]
-    runs, todo = [None] * len(conditions), []
-    for i, (load, slip) in enumerate(conditions):
-        params = _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl,
-                               radius, width, frames, snapshots, float32, ramp, dim, breadth,
-                               side_walls, mass_scale, h_ratio, ahead)
-        path = _cache_path(cache_dir, "wheel", params)
-        if path is not None and os.path.exists(path):
-            runs[i] = _load(path, params)
-        else:
-            todo.append((i, params, path))
+    settings = wheel_run_settings(dim, spacing=spacing, speed=speed, travel=travel,
+                                  frames=frames, snapshots=snapshots, mass_scale=mass_scale,
+                                  max_travel=max_travel)
+    if ramp is not None and not ramp > 0:
+        raise ValueError(f"ramp must be positive [s], got {ramp}")
     if batch is None:
         import jax
 
         batch = jax.default_backend() != "cpu"
+    conditions = [(float(w), float(s)) for w, s in conditions]
+    runs = [None] * len(conditions)
+    pending = list(range(len(conditions)))
+    stages = wheel_travels(settings["travel"], settings["max_travel"], settings["frames"])
+    for k, (travel_k, frames_k) in enumerate(stages):
+        if k > 0 and progress:
+            import sys
+
+            sys.stderr.write(f"{len(pending)} run(s) not steady after "
+                             f"{stages[k - 1][0]:g} m of travel: running again with "
+                             f"{travel_k:g} m\n")
+        params = [_wheel_params(name, sp, *conditions[i], settings["spacing"],
+                                settings["speed"], travel_k, depth, cfl, radius, width,
+                                frames_k, settings["snapshots"], float32, ramp, dim, breadth,
+                                side_walls, settings["mass_scale"], h_ratio, ahead)
+                  for i in pending]
+        for i, run in zip(pending, _wheel_runs_of(sp, params, cache_dir, progress, batch)):
+            if runs[i] is not None:   # the shorter runs' verdicts and means, for the record
+                run.summary["shorter_travels"] = [
+                    *runs[i].summary.get("shorter_travels", []),
+                    {key: runs[i].summary.get(key) for key in _SHORTER_KEYS}]
+            runs[i] = run
+        pending = [i for i in pending if not runs[i].summary["steady"]]
+        if not pending:
+            break
+    return runs
+
+
+#: what a run's summary keeps of each shorter run tried before it (`shorter_travels`)
+_SHORTER_KEYS = ("travel_m", "steady", "steady_sinkage", "pull_trend_W_per_m",
+                 "heap_growth_ratio", "sinkage_m", "drawbar_pull_N", "torque_Nm", "wall_s")
+
+
+def _wheel_runs_of(sp, params, cache_dir, progress, batch) -> list:
+    """The `WheelRun`s of the wheel runs' `params` (`_wheel_params`), in order: loaded from
+    `cache_dir` where there, else run (batched where `batch` and their scenes share a
+    configuration) and cached."""
+    from . import _rollout
+
+    runs, todo = [None] * len(params), []
+    for i, p in enumerate(params):
+        path = _cache_path(cache_dir, "wheel", p)
+        if path is not None and os.path.exists(path):
+            runs[i] = _load(path, p)
+        else:
+            todo.append((i, p, path))
     groups = {}
     for item in todo:
         scene = _wheel_scene(sp, item[1])
@@ -507,6 +538,7 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *,
     for members in groups.values():
         t0 = time.perf_counter()
         scenes = [scene for _, scene in members]
+        frames, snapshots = members[0][0][1]["frames"], members[0][0][1]["snapshots"]
         if len(scenes) == 1:
             out = [_rollout.run(scenes[0], scenes[0].meta["duration"], frames=frames,
                                 progress=progress, keep_states=True)]
@@ -516,8 +548,8 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *,
                                     progress=progress, keep_last=max(1, snapshots),
                                     labels=labels)
         wall = (time.perf_counter() - t0) / len(scenes)
-        for ((i, params, path), scene), (state, series) in zip(members, out):
-            runs[i] = _finish_wheel(scene, state, series, params, wall, path, len(scenes))
+        for ((i, p, path), scene), (state, series) in zip(members, out):
+            runs[i] = _finish_wheel(scene, state, series, p, wall, path, len(scenes))
     return runs
 
 
@@ -559,10 +591,11 @@ def _load(path, params) -> WheelRun:
 
 
 def _read_outs(run: WheelRun) -> None:
-    """Add the rut read-outs of the last snapshot (`WheelRun.rut`), the steady verdict
-    (`WheelRun.steadiness`: `steady_sinkage` the paper's sinkage rule, `steady` with the pull
-    and heap trends as well) and the steady means' standard errors (`WheelRun.uncertainty`)
-    to the run's summary."""
+    """Add the run's travel at speed (`travel_m` [m]), the rut read-outs of the last snapshot
+    (`WheelRun.rut`), the steady verdict (`WheelRun.steadiness`: `steady_sinkage` the
+    paper's sinkage rule, `steady` with the pull and heap trends as well) and the steady
+    means' standard errors (`WheelRun.uncertainty`) to the run's summary."""
+    run.summary["travel_m"] = float(run.params["travel"])
     if run.snapshots:
         rut = run.rut()
         run.summary.update(rut_depth_m=rut["rut_depth_m"], berm_height_m=rut["berm_height_m"])

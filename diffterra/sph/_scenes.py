@@ -347,7 +347,9 @@ WHEEL_BIN_DEPTH = {2: 0.4, 3: 0.3}  # soil bin depth [m]: 2D; 3D the paper's 300
 class WheelRunDefaults:
     """A wheel test's run settings where the caller gives none: particle spacing dx [m],
     forward speed [m/s], travel at speed [m], output frames, kept snapshots (the last
-    frames, averaged for the angles) and the 3D mass scaling (`sph.mass_scaled`, 1 in 2D)."""
+    frames, averaged for the contact angles), the 3D mass scaling (`sph.mass_scaled`, 1 in
+    2D) and `max_travel` [m], the longest travel a run left at the default travel goes to
+    until it is steady (`wheel_travels`; = `travel` where runs do not extend)."""
 
     spacing: float
     speed: float
@@ -355,33 +357,66 @@ class WheelRunDefaults:
     frames: int
     snapshots: int
     mass_scale: float
+    max_travel: float
 
 
-#: `WheelRunDefaults` by dimension. 2D: the plane-strain rig's. 3D: the settings of the 3D
-#: grid and the calibration's 3D plan (benchmarks/results/wheel3d_grid.md): dx 30 mm, the
-#: paper's test speed 0.8 km/h (0.222 m/s: at 0.5 m/s the 3D wheel overshoots its sinkage
-#: after the ω ramp, wheel3d_grid_dx30.md), 1.5 m of travel (the sinkage creeps to its
-#: plateau over the first 0.5–0.6 m; 1.0 m left the pull trend undecided,
+#: `WheelRunDefaults` by dimension. 2D: the plane-strain rig's (fixed travel: the 2D wheel
+#: bulldozes on the 20 % clay and a longer run does not make it steady, steady.md). 3D: the
+#: settings of the 3D grid and the calibration's 3D plan (benchmarks/results/wheel3d_grid.md):
+#: dx 30 mm, the paper's test speed 0.8 km/h (0.222 m/s: at 0.5 m/s the 3D wheel overshoots
+#: its sinkage after the ω ramp, wheel3d_grid_dx30.md), 1.5 m of travel (the sinkage creeps
+#: to its plateau over the first 0.5–0.6 m; 1.0 m left the pull trend undecided,
 #: wheel3d_mass_scale.md) in 60 frames (27 mm each), angles over the last 16 (0.42 m), mass
 #: scaling × 4 (half the steps; sinkage −3 %, pull +0.5 % of W, torque +0.5 % against × 1
-#: at 7000 N / 0.4, the same report)
+#: at 7000 N / 0.4, the same report); a run not steady after 1.5 m is rerun with 2.0 and
+#: then 2.5 m (the 20 % clay at 7000 N / 0.2: its heap still grew at 1.5 m and had stopped at
+#: 2 m, wheel3d_grid_2m.md)
 WHEEL_RUN_DEFAULTS = {2: WheelRunDefaults(spacing=0.02, speed=0.5, travel=0.8, frames=40,
-                                          snapshots=8, mass_scale=1.0),
+                                          snapshots=8, mass_scale=1.0, max_travel=0.8),
                       3: WheelRunDefaults(spacing=0.03, speed=0.222, travel=1.5, frames=60,
-                                          snapshots=16, mass_scale=4.0)}
+                                          snapshots=16, mass_scale=4.0, max_travel=2.5)}
+
+#: [m] how much longer each rerun of a run that is not steady travels (`wheel_travels`): the
+#: 3D steady window's smoothing span and shortest window (`_results.STEADY_SMOOTH_TRAVEL[3]`)
+WHEEL_TRAVEL_STEP = 0.5
 
 
 def wheel_run_settings(dim: int, **given) -> dict:
     """The run settings of a `dim`-D wheel test: `given` (spacing, speed, travel, frames,
-    snapshots, mass_scale; None: not given) over `WHEEL_RUN_DEFAULTS[dim]`."""
+    snapshots, mass_scale, max_travel; None: not given) over `WHEEL_RUN_DEFAULTS[dim]`. A
+    given travel without a given max_travel fixes the travel (max_travel = travel): only a
+    run left at the default travel extends itself (`wheel_travels`)."""
     if dim not in WHEEL_RUN_DEFAULTS:
         raise ValueError(f"dim must be 2 (plane strain) or 3, got {dim}")
     unknown = set(given) - {f.name for f in dataclasses.fields(WheelRunDefaults)}
     if unknown:
         raise TypeError(f"not a wheel run setting: {', '.join(sorted(unknown))}")
     out = dataclasses.asdict(WHEEL_RUN_DEFAULTS[dim])
-    out.update({k: v for k, v in given.items() if v is not None})
+    given = {k: v for k, v in given.items() if v is not None}
+    if "travel" in given and "max_travel" not in given:
+        given["max_travel"] = given["travel"]
+    out.update(given)
+    if not float(out["travel"]) > 0:
+        raise ValueError(f"travel must be positive [m], got {out['travel']}")
+    if not float(out["max_travel"]) >= float(out["travel"]):
+        raise ValueError(f"max_travel ({out['max_travel']} m) must be at least the travel "
+                         f"({out['travel']} m)")
     return out
+
+
+def wheel_travels(travel: float, max_travel: float, frames: int) -> tuple:
+    """The (travel [m], frames) a wheel run tries in turn until it is steady: `travel`, then
+    `WHEEL_TRAVEL_STEP` more each time while it stays within `max_travel` (the last one
+    `max_travel` itself where the steps do not land on it), each with `frames` in proportion
+    to its travel (the same travel per frame: 1.5, 2.0, 2.5 m in 60, 80, 100 frames). Each is
+    a fresh run in a bin long enough for it (`wheel_bin_length`), not a continuation."""
+    travel, max_travel = float(travel), float(max_travel)
+    out = [travel]
+    while out[-1] + WHEEL_TRAVEL_STEP <= max_travel + 1e-9:
+        out.append(round(out[-1] + WHEEL_TRAVEL_STEP, 9))
+    if out[-1] < max_travel - 1e-9:
+        out.append(max_travel)
+    return tuple((t, max(1, int(round(frames * t / travel)))) for t in out)
 
 
 # soil ahead of the wheel centre's last position [radii]: with plane-strain sinkage of
