@@ -39,7 +39,8 @@ def main(argv=None) -> int:
                          "resolution*.md)")
     ap.add_argument("--dim", type=int, choices=(2, 3), default=2,
                     help="the wheel runs in 2D plane strain or in 3D (half the paper's bin "
-                         "against a symmetry plane, dx 30 mm, float32, 0.222 m/s, 1.5 m: "
+                         "against a symmetry plane, dx 30 mm, float32, 0.222 m/s, 1.5 m, rerun "
+                         "up to 2.5 m until steady: "
                          "10-16 minutes a run on 2 cores, benchmarks/results/wheel3d_grid.md)")
     ap.add_argument("--summaries", nargs="+", metavar="CSV",
                     help="wheel-run summaries (benchmarks/results/wheel3d_grid_*.csv): the "

@@ -38,7 +38,7 @@ def _side_wall_names():
 
 
 def _parser():
-    from ._scenes import WHEEL_RADIUS, WHEEL_RUN_DEFAULTS, WHEEL_WIDTH
+    from ._scenes import WHEEL_RADIUS, WHEEL_RUN_DEFAULTS, WHEEL_TRAVEL_STEP, WHEEL_WIDTH
 
     ap = argparse.ArgumentParser(prog="python -m diffterra.sph",
                                  description=__doc__.split("\n")[0])
@@ -75,9 +75,8 @@ def _parser():
                    help="travel at speed [m]" + defaults("travel"))
     w.add_argument("--max-travel", type=float, default=None,
                    help="travel until steady: a run not steady after its travel is rerun "
-                        "with 0.5 m more (frames in proportion) up to this [m] (default: "
-                        "without --travel, 2.5 in 3D, no rerun in 2D; with --travel, that "
-                        "travel)")
+                        f"with {WHEEL_TRAVEL_STEP:g} m more (frames in proportion) up to this "
+                        "[m]; with --travel, that travel; without it" + defaults("max_travel"))
     w.add_argument("--dim", type=int, choices=(2, 3), default=3,
                    help="3 (default): half the paper's bin against a symmetry plane at the "
                         "wheel's mid-plane (forces of the whole wheel; minutes a run); 2: "
