@@ -360,8 +360,8 @@ class WheelRunDefaults:
     max_travel: float
 
 
-#: `WheelRunDefaults` by dimension. 2D: the plane-strain rig's (fixed travel: the 2D wheel
-#: bulldozes on the 20 % clay and a longer run does not make it steady, steady.md). 3D: the
+#: `WheelRunDefaults` by dimension. 2D: the plane-strain rig's (fixed travel: on the 20 %
+#: clay its runs were not steady at 1.6 m either, steady.md). 3D: the
 #: settings of the 3D grid and the calibration's 3D plan (benchmarks/results/wheel3d_grid.md):
 #: dx 30 mm, the paper's test speed 0.8 km/h (0.222 m/s: at 0.5 m/s the 3D wheel overshoots
 #: its sinkage after the ω ramp, wheel3d_grid_dx30.md), 1.5 m of travel (the sinkage creeps
