@@ -121,8 +121,9 @@ def main(argv=None):
                          "goes on one run at a time, each with the current code)")
     args = ap.parse_args(argv)
     args.given_travel, args.given_max_travel = args.travel, args.max_travel
-    settings = sph.wheel_run_settings(3, travel=args.travel, max_travel=args.max_travel)
-    args.travel, args.max_travel = settings["travel"], settings["max_travel"]
+    # the travels as the run takes them (a given travel is kept unless --max-travel is given)
+    travel = sph.wheel_run_settings(3, travel=args.travel, max_travel=args.max_travel)
+    args.travel, args.max_travel = travel["travel"], travel["max_travel"]
     conditions = parse_conditions({"paper": PAPER_GRID, "heldout": HELDOUT_GRID}.get(
         args.conditions, args.conditions))
     done = _resumable(args) if args.resume else {}

@@ -38,6 +38,7 @@ VARIANTS = {
     "wheel3d_bin_depth400.csv": "bin 400 mm deep (the paper's 300)",
     "wheel3d_ahead062.csv": "bin 0.62 m ahead of the wheel's end (1.04)",
     "wheel3d_mass16.csv": "mass scaling × 16 (× 4)",
+    "wheel3d_ahead062_mass16.csv": "the 0.62 m bin and mass scaling × 16",
 }
 
 
