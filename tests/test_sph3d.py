@@ -201,6 +201,29 @@ def test_mass_scaling_keeps_the_weight_and_halves_the_steps():
     assert out["four"] == pytest.approx(out["one"], rel=0.10), out
 
 
+def test_wheel_bin_breadth_is_the_bin_the_scene_builds():
+    """The breadth `sph.wheel_bin_breadth` reports is where the scene's soil ends and its
+    side wall begins: the soil's outer column sits half a row inside y = breadth / 2, the
+    wall's first column half a row outside, for a breadth that is whole rows (600 mm at
+    dx 30 mm) and for the paper's 570 mm, which is not (9.5 rows a side)."""
+    soil = sph.SPH_SOILS["clay-w20"]
+    for breadth, dx in ((0.57, 0.03), (0.6, 0.03), (0.57, 0.025)):
+        sc = sph.wheel_test_3d(soil, load=5000.0, spacing=dx, travel=0.0, breadth=breadth,
+                               symmetry=True, settle=0.01, ramp=0.01, dtype=jnp.float32)
+        half = 0.5 * sph.wheel_bin_breadth(breadth, dx)
+        x = np.asarray(sc.state.x)
+        ns = sc.cfg.n_soil
+        assert x[:ns, 1].max() == pytest.approx(half - 0.5 * dx, abs=1e-6)
+        assert x[:ns, 1].min() == pytest.approx(0.5 * dx, abs=1e-6)
+        side = x[ns:][x[ns:, 2] > 0.0]       # the walls beside the soil (above the floor)
+        assert side[side[:, 1] > half - 1e-6, 1].min() == pytest.approx(half + 0.5 * dx,
+                                                                        abs=1e-6)
+        assert abs(2 * half - breadth) <= dx + 1e-9   # the half to the nearest whole rows
+        assert sc.meta["breadth"] == pytest.approx(2 * half)
+    assert sph.wheel_bin_breadth(0.57, 0.03) == pytest.approx(0.6)
+    assert sph.wheel_bin_breadth(0.57, 0.025) == pytest.approx(0.55)
+
+
 def test_3d_config_refuses_what_it_does_not_model_yet():
     with pytest.raises(ValueError, match="no plate"):
         _solver.Config(spacing=0.01, dt=1e-5, n_soil=1, n_wall=0, domain=(0, 1) * 3, dim=3,

@@ -9,6 +9,7 @@ import time
 
 from ._pipeline import _observations, _start
 from ._plan import _command
+from ._report import _simulated_breadth_mm
 
 __all__ = ["write_default_dataset"]
 
@@ -44,7 +45,9 @@ def write_default_dataset(result, out_dir, summaries=None):
             f"SPH virtual tests (diffterra.sph, solver version {SOLVER_VERSION}, "
             f"{time.strftime('%Y-%m-%d')}): soil {plan['soil']} (the paper's simulated 20 % "
             "clay, see diffterra/sph/_material.py), "
-            + ("3D (half the paper's 570 × 300 mm bin against a symmetry plane, float32, "
+            + ("3D (half the paper's 570 × 300 mm bin, "
+               f"{_simulated_breadth_mm(plan):g} mm across as simulated, against a symmetry "
+               "plane, float32, "
                f"inertia scaled × {plan.get('wheel_mass_scale', 1.0):g})"
                if plan.get("dim", 2) == 3 else "2D plane strain")
             + f", rigid paper wheel r = 0.4154 m, b = 0.285 m, {wheel} × slips "

@@ -14,6 +14,14 @@ import numpy as np
 from ._pipeline import TABLE3, _observations
 from ._plan import _command
 
+
+def _simulated_breadth_mm(plan) -> float:
+    """The 3D bin's breadth [mm] as the wheel runs of `plan` simulate the paper's 570 mm."""
+    from ..sph import wheel_bin_breadth
+    from ..sph._scenes import WHEEL_BIN_BREADTH
+
+    return round(1e3 * wheel_bin_breadth(WHEEL_BIN_BREADTH, plan["wheel_spacing"]), 1)
+
 __all__ = ["write_outputs"]
 
 
@@ -154,9 +162,10 @@ def _report(result, plots):
               "The paper measured kc, kφ, n on the real clay; the joint fit is also reported "
               "with those (Table 3) held fixed.", "",
               "## 3. Virtual single-wheel tests", "",
-              ("3D: half the paper's 570 × 300 mm bin against a free-slip symmetry plane at the "
-               "wheel's mid-plane, rough side walls, " if plan.get("dim", 2) == 3
-               else "2D plane strain, ")
+              (f"3D: half the paper's 570 × 300 mm bin ({_simulated_breadth_mm(plan):g} mm "
+               "across as simulated: the half in whole rows of dx, `sph.wheel_bin_breadth`) "
+               "against a free-slip symmetry plane at the wheel's mid-plane, rough side walls, "
+               if plan.get("dim", 2) == 3 else "2D plane strain, ")
               + f"dx = {1e3 * plan['wheel_spacing']:g} mm"
               + (", float32" if plan.get("float32") else ", float64")
               + f", {plan['wheel_travel']:g} m of travel at {plan['wheel_speed']:g} m/s, "

@@ -56,6 +56,7 @@ from ._scenes import mass_scaled as mass_scaled
 from ._scenes import plate_test as plate_test
 from ._scenes import time_step as time_step
 from ._scenes import wall_capacity as wall_capacity
+from ._scenes import wheel_bin_breadth as wheel_bin_breadth
 from ._scenes import wheel_bin_length as wheel_bin_length
 from ._scenes import wheel_run_settings as wheel_run_settings
 from ._scenes import wheel_test as wheel_test
@@ -119,6 +120,7 @@ __all__ = [
     "plate_test",
     "time_step",
     "wall_capacity",
+    "wheel_bin_breadth",
     "wheel_bin_length",
     "wheel_run_settings",
     "wheel_test",

@@ -437,6 +437,15 @@ def wheel_bin_length(radius, travel, speed, ramp, ahead=None):
     return x_start, x_start + travel + speed * ramp + ahead
 
 
+def wheel_bin_breadth(breadth, spacing, width=WHEEL_WIDTH):
+    """The breadth [m] a 3D wheel test's bin is simulated with: the half breadth (at least
+    the wheel's half `width` and two rows) rounded to whole rows of `spacing`
+    (`whole_rows`), doubled. The paper's 570 mm is 9.5 rows of 30 mm a side: 600 mm at
+    dx 30 mm, 550 mm at 25, 560 mm at 20 (600 mm is whole rows at all three)."""
+    return 2.0 * whole_rows(max(0.5 * float(breadth), 0.5 * float(width) + 2 * float(spacing)),
+                            spacing)
+
+
 def wheel_test(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load=5000.0, slip=0.2,
                speed=0.5, spacing=0.02, travel=0.8, depth=0.4, settle=WHEEL_SETTLE_S,
                ramp=WHEEL_RAMP_S, dtype=jnp.float64, wall_layers=3, cfl=0.2, ahead=None,
@@ -505,7 +514,8 @@ def wheel_test_3d(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load
     (sharp tread edge) under `load` [N], axis along y through y = 0 (the wheel's mid-plane),
     driven as `wheel_test` (ω ramped after settling, v = rω(1 − s), eq. 2). Bin: `breadth`
     [m] across, centred on the mid-plane (default the paper's 570 mm; its half rounded to
-    whole rows, at least the wheel's half width and two rows), `depth` deep (default the
+    whole rows, at least the wheel's half width and two rows: `wheel_bin_breadth`, 600 mm at
+    dx 30 mm), `depth` deep (default the
     paper's 300 mm), length as in 2D (`ahead` [m] beyond the wheel's last position,
     `wheel_bin_length`). With `symmetry` only the half
     y ≥ 0 is simulated against a free-slip symmetry plane at the mid-plane: half the
@@ -515,7 +525,7 @@ def wheel_test_3d(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load
     wheel's inertia × mass_scale, their weights kept (`mass_scaled`)."""
     soil, gravity = mass_scaled(soil, mass_scale)
     depth = whole_rows(depth, spacing)
-    half = whole_rows(max(0.5 * breadth, 0.5 * width + 2 * spacing), spacing)
+    half = 0.5 * wheel_bin_breadth(breadth, spacing, width)
     x_start, length = wheel_bin_length(radius, travel, speed, ramp, ahead)
     length = whole_rows(length, spacing)
     omega_target = speed / (radius * (1.0 - slip))
