@@ -372,7 +372,8 @@ def test_scenes_fill_their_bins_to_the_stated_surface():
         assert abs(s_top - float(CLAY.density) * 9.81 * 0.5 * dx) <= 1e-6 * s_top
         bottom = float(sc.state.body.centre[1]) - sc.meta["radius"]
         assert abs(bottom - sc.meta["surface"] - 0.5 * dx) <= 1e-12
-    assert sph.wheel_test(CLAY, spacing=0.02, travel=0.1).meta["surface"] == 0.4
+        if dx == 0.02:   # a whole-row bin keeps its depth
+            assert sc.meta["surface"] == 0.4
     for dx in (0.01, 0.013):
         sc = sph.plate_test(CLAY, plate_width=0.1, spacing=dx)
         z = np.asarray(sc.state.x[: sc.cfg.n_soil, 1])

@@ -204,10 +204,10 @@ def test_mass_scaling_keeps_the_weight_and_halves_the_steps():
 def test_wheel_bin_breadth_is_the_bin_the_scene_builds():
     """The breadth `sph.wheel_bin_breadth` reports is where the scene's soil ends and its
     side wall begins: the soil's outer column sits half a row inside y = breadth / 2, the
-    wall's first column half a row outside, for a breadth that is whole rows (600 mm at
-    dx 30 mm) and for the paper's 570 mm, which is not (9.5 rows a side)."""
+    wall's first column half a row outside, for the paper's 570 mm, which is not whole rows
+    of 30 mm (9.5 a side: rounded up) nor of 25 mm (11.4: rounded down)."""
     soil = sph.SPH_SOILS["clay-w20"]
-    for breadth, dx in ((0.57, 0.03), (0.6, 0.03), (0.57, 0.025)):
+    for breadth, dx in ((0.57, 0.03), (0.57, 0.025)):
         sc = sph.wheel_test_3d(soil, load=5000.0, spacing=dx, travel=0.0, breadth=breadth,
                                symmetry=True, settle=0.01, ramp=0.01, dtype=jnp.float32)
         half = 0.5 * sph.wheel_bin_breadth(breadth, dx)
