@@ -102,8 +102,8 @@ def main(argv=None):
                          f"kept (sph.mass_scaled; √ fewer steps; default {D3.mass_scale:g})")
     ap.add_argument("--h-ratio", type=float, default=1.3,
                     help="kernel smoothing length h / dx (the time step stays h = 1.3 dx's)")
-    ap.add_argument("--cfl", type=float, default=0.2,
-                    help="time-step safety factor: dt = cfl · dx / c (default 0.2)")
+    ap.add_argument("--cfl", type=float, default=D3.cfl,
+                    help=f"time-step safety factor: dt = cfl · dx / c (default {D3.cfl:g})")
     ap.add_argument("--ahead", type=float, default=None,
                     help="the bin's soil ahead of the wheel's last position [m] (default "
                          f"{sph._scenes.WHEEL_BIN_AHEAD_RADII:g} radii: sph.wheel_bin_length)")
@@ -225,7 +225,7 @@ def _write(args, rows, shorter=None):
            + (f" --mass-scale {args.mass_scale:g}" if args.mass_scale != D3.mass_scale else "")
            + (f" --h-ratio {args.h_ratio:g}" if args.h_ratio != 1.3 else "")
            + (f" --ahead {args.ahead:g}" if args.ahead is not None else "")
-           + (f" --cfl {args.cfl:g}" if args.cfl != 0.2 else "")
+           + (f" --cfl {args.cfl:g}" if args.cfl != D3.cfl else "")
            + f" --out {args.out}")
     breadth_mm = round(1e3 * (WHEEL_BIN_BREADTH if args.breadth is None else args.breadth))
     simulated_mm = round(1e3 * sph.wheel_bin_breadth(1e-3 * breadth_mm, args.spacing), 1)
@@ -259,7 +259,7 @@ def _write(args, rows, shorter=None):
              + (f", {1e3 * args.ahead:g} mm of soil ahead of the wheel's last position (the "
                 f"default: {sph._scenes.WHEEL_BIN_AHEAD_RADII:g} radii)"
                 if args.ahead is not None else "")
-             + (f", CFL {args.cfl:g} (default 0.2)" if args.cfl != 0.2 else "")
+             + (f", CFL {args.cfl:g} (default {D3.cfl:g})" if args.cfl != D3.cfl else "")
              + ". Summaries in "
              f"`{os.path.basename(csv_path)}`. Steady: the paper's sinkage rule (`sph."
              "steady_window`, smoothed over "

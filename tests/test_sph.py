@@ -531,7 +531,8 @@ def test_wheel_runs_take_the_dimensions_defaults_and_the_cli_passes_them_on(monk
     monkeypatch.setattr(_runs, "wheel_run", record)
     # main() switches JAX's persistent cache on: not in this test process
     monkeypatch.setattr(_compilation_cache, "enable_compilation_cache", lambda: None)
-    keys = ("spacing", "speed", "travel", "frames", "snapshots", "mass_scale", "max_travel")
+    keys = ("spacing", "speed", "travel", "frames", "snapshots", "mass_scale", "max_travel",
+            "cfl")
     # --float32: main() would otherwise switch this test process to float64
     assert cli.main(["wheel", "--dim", "3", "--quiet", "--float32"]) == 2
     asked = sph.wheel_run_settings(seen[-1]["dim"], **{k: seen[-1].get(k) for k in keys})
@@ -543,12 +544,17 @@ def test_wheel_runs_take_the_dimensions_defaults_and_the_cli_passes_them_on(monk
     for row in rows:
         assert (float(row["travel_m"]), int(row["frames"])) in tried, row
         assert {"spacing": float(row["spacing_m"]), "speed": float(row["speed_m_s"]),
-                "snapshots": int(row["snapshots"]), "mass_scale": float(row["mass_scale"])} \
-            == {k: asked[k] for k in ("spacing", "speed", "snapshots", "mass_scale")}
+                "snapshots": int(row["snapshots"]), "mass_scale": float(row["mass_scale"]),
+                "cfl": float(row["cfl"])} \
+            == {k: asked[k] for k in ("spacing", "speed", "snapshots", "mass_scale", "cfl")}
     assert cli.main(["wheel", "--dim", "2", "--quiet", "--float32", "--travel", "0.3"]) == 2
     two = sph.wheel_run_settings(seen[-1]["dim"], **{k: seen[-1].get(k) for k in keys})
     assert two["travel"] == 0.3 and two["mass_scale"] == 1.0 and two["spacing"] == 0.02
     assert two["max_travel"] == 0.3                   # a given travel is kept
+    assert cli.main(["wheel", "--dim", "2", "--quiet", "--float32", "--cfl", "0.3"]) == 2
+    assert sph.wheel_run_settings(2, cfl=seen[-1]["cfl"])["cfl"] == 0.3
+    with pytest.raises(ValueError, match="cfl"):
+        sph.wheel_run_settings(3, cfl=0.0)
     assert cli.main(["wheel", "--dim", "3", "--quiet", "--float32", "--travel", "1.0",
                      "--max-travel", "1.6"]) == 2
     assert (seen[-1]["travel"], seen[-1]["max_travel"]) == (1.0, 1.6)

@@ -92,7 +92,8 @@ def _parser():
     w.add_argument("--mass-scale", type=float, default=None,
                    help="3D: the soil's and the wheel's inertia × this, their weights kept "
                         "(sph.mass_scaled: √ fewer steps)" + defaults("mass_scale"))
-    w.add_argument("--cfl", type=float, default=0.2, help="time-step safety factor [-]")
+    w.add_argument("--cfl", type=float, default=None,
+                   help="time-step safety factor [-]" + defaults("cfl"))
     w.add_argument("--cache", metavar="DIR",
                    help="cache finished runs in DIR by their parameters (a re-run loads them)")
     p = sub.add_parser("plate", help="strip plate pushed in at constant rate: p(z)")

@@ -404,8 +404,8 @@ def _finish_wheel(scene, state, series, params, wall_s, path, batch=1) -> WheelR
 
 def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
               spacing: float | None = None, speed: float | None = None,
-              travel: float | None = None, depth: float | None = None, cfl: float = 0.2,
-              radius: float = WHEEL_RADIUS, width: float = WHEEL_WIDTH,
+              travel: float | None = None, depth: float | None = None,
+              cfl: float | None = None, radius: float = WHEEL_RADIUS, width: float = WHEEL_WIDTH,
               frames: int | None = None, snapshots: int | None = None,
               float32: bool = False, ramp: float | None = None, cache_dir: str | None = None,
               progress: bool = False, dim: int = 2, breadth: float | None = None,
@@ -417,11 +417,13 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
 
     `soil`: a preset name of `SPH_SOILS` or an `SPHSoil`; `load` [N], `slip` [-] (eq. 2),
     `spacing` dx [m], `speed` [m/s], `travel` [m], `depth` [m] (default `WHEEL_BIN_DEPTH`:
-    0.4 in 2D, the paper's 0.3 in 3D), `cfl` [-], `radius`, `width` [m]; `frames` output
-    frames, of which the last `snapshots` are kept (and averaged for the contact angles);
-    spacing, speed, travel, frames, snapshots and mass_scale left None take the dimension's
+    0.4 in 2D, the paper's 0.3 in 3D), `cfl` [-] (the time step's safety factor), `radius`,
+    `width` [m]; `frames` output frames, of which the last `snapshots` are kept (and averaged
+    for the contact angles); spacing, speed, travel, frames, snapshots, mass_scale and cfl
+    left None take the dimension's
     `WHEEL_RUN_DEFAULTS` (2D: dx 20 mm, 0.5 m/s, 0.8 m, 40 frames, 8 kept; 3D: the 3D grid's
-    dx 30 mm, 0.222 m/s, 1.5 m, 60 frames, 16 kept, mass scale 4). float64 unless
+    dx 30 mm, 0.222 m/s, 1.5 m, 60 frames, 16 kept, mass scale 4; CFL 0.2 in both). float64
+    unless
     `float32`. `ramp` [s]: the time over which ω (and with it the forward speed) rises
     from 0 to its target after settling (None: the scene default `WHEEL_RAMP_S`, 0.15 s;
     the paper ramps ω "over a designated period" it does not state).
@@ -453,8 +455,9 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
 def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *,
                spacing: float | None = None, speed: float | None = None,
                travel: float | None = None, depth: float | None = None,
-               cfl: float = 0.2, radius: float = WHEEL_RADIUS, width: float = WHEEL_WIDTH,
-               frames: int | None = None, snapshots: int | None = None, float32: bool = False,
+               cfl: float | None = None, radius: float = WHEEL_RADIUS,
+               width: float = WHEEL_WIDTH, frames: int | None = None,
+               snapshots: int | None = None, float32: bool = False,
                ramp: float | None = None, cache_dir: str | None = None,
                progress: bool = False, batch: bool | None = None, dim: int = 2,
                breadth: float | None = None, side_walls=None, wheel=None,
@@ -478,7 +481,7 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *,
     name, sp = _soil_of(soil)
     settings = wheel_run_settings(dim, spacing=spacing, speed=speed, travel=travel,
                                   frames=frames, snapshots=snapshots, mass_scale=mass_scale,
-                                  max_travel=max_travel)
+                                  max_travel=max_travel, cfl=cfl)
     if ramp is not None and not ramp > 0:
         raise ValueError(f"ramp must be positive [s], got {ramp}")
     if batch is None:
@@ -497,8 +500,9 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *,
                              f"{stages[k - 1][0]:g} m of travel: running again with "
                              f"{travel_k:g} m\n")
         params = [_wheel_params(name, sp, *conditions[i], settings["spacing"],
-                                settings["speed"], travel_k, depth, cfl, radius, width,
-                                frames_k, settings["snapshots"], float32, ramp, dim, breadth,
+                                settings["speed"], travel_k, depth, settings["cfl"], radius,
+                                width, frames_k, settings["snapshots"], float32, ramp, dim,
+                                breadth,
                                 side_walls, settings["mass_scale"], h_ratio, ahead)
                   for i in pending]
         for i, run in zip(pending, _wheel_runs_of(sp, params, cache_dir, progress, batch)):

@@ -348,8 +348,9 @@ class WheelRunDefaults:
     """A wheel test's run settings where the caller gives none: particle spacing dx [m],
     forward speed [m/s], travel at speed [m], output frames, kept snapshots (the last
     frames, averaged for the contact angles), the 3D mass scaling (`sph.mass_scaled`, 1 in
-    2D) and `max_travel` [m], the longest travel a run left at the default travel goes to
-    until it is steady (`wheel_travels`; = `travel` where runs do not extend)."""
+    2D), `max_travel` [m], the longest travel a run left at the default travel goes to
+    until it is steady (`wheel_travels`; = `travel` where runs do not extend), and `cfl`,
+    the time step's safety factor (`time_step`)."""
 
     spacing: float
     speed: float
@@ -358,6 +359,7 @@ class WheelRunDefaults:
     snapshots: int
     mass_scale: float
     max_travel: float
+    cfl: float = 0.2
 
 
 #: `WheelRunDefaults` by dimension. 2D: the plane-strain rig's (fixed travel: on the 20 %
@@ -383,7 +385,7 @@ WHEEL_TRAVEL_STEP = 0.5
 
 def wheel_run_settings(dim: int, **given) -> dict:
     """The run settings of a `dim`-D wheel test: `given` (spacing, speed, travel, frames,
-    snapshots, mass_scale, max_travel; None: not given) over `WHEEL_RUN_DEFAULTS[dim]`. A
+    snapshots, mass_scale, max_travel, cfl; None: not given) over `WHEEL_RUN_DEFAULTS[dim]`. A
     given travel without a given max_travel fixes the travel (max_travel = travel): only a
     run left at the default travel extends itself (`wheel_travels`)."""
     if dim not in WHEEL_RUN_DEFAULTS:
@@ -398,6 +400,8 @@ def wheel_run_settings(dim: int, **given) -> dict:
     out.update(given)
     if not float(out["travel"]) > 0:
         raise ValueError(f"travel must be positive [m], got {out['travel']}")
+    if not float(out["cfl"]) > 0:
+        raise ValueError(f"cfl must be positive, got {out['cfl']}")
     if not float(out["max_travel"]) >= float(out["travel"]):
         raise ValueError(f"max_travel ({out['max_travel']} m) must be at least the travel "
                          f"({out['travel']} m)")
