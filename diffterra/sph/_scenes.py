@@ -378,6 +378,10 @@ WHEEL_RUN_DEFAULTS = {2: WheelRunDefaults(spacing=0.02, speed=0.5, travel=0.8, f
                       3: WheelRunDefaults(spacing=0.03, speed=0.222, travel=1.5, frames=60,
                                           snapshots=16, mass_scale=4.0, max_travel=2.5)}
 
+#: 3D wheel test: neighbour lists rebuilt every WHEEL_REBUILD_CFL / cfl steps, the same time
+#: between rebuilds at any CFL (20 steps at CFL 0.2; `wheel_test_3d`)
+WHEEL_REBUILD_CFL = 4.0
+
 #: [m] how much longer each rerun of a run that is not steady travels (`wheel_travels`): the
 #: 3D steady window's smoothing span and shortest window (`_results.STEADY_SMOOTH_TRAVEL[3]`)
 WHEEL_TRAVEL_STEP = 0.5
@@ -540,10 +544,14 @@ def wheel_test_3d(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load
                 damping=z + 40.0, slip=z + slip, omega_target=z + omega_target, rate=z,
                 t_start=z + settle, t_ramp=z + ramp, force=jnp.zeros(3, dtype), moment=z,
                 impulse=jnp.zeros(3, dtype), angular_impulse=z)
-    # neighbour lists rebuilt every 20 steps: the half skin (0.15 dx) then holds for
-    # particles up to 0.15 dx / (20 dt) ≈ 0.03 c_p (about 2 m/s in the paper's clays, twice
-    # the rim speed at slip 0.5); faster ones raise flag 16
-    cfg_kwargs = dict(body=RigidWheel(radius, 0.5 * width), rebuild_every=20, gravity=gravity)
+    # neighbour lists rebuilt every WHEEL_REBUILD_CFL / cfl steps (20 at CFL 0.2): the half
+    # skin (0.15 dx) then holds for particles up to 0.15 dx / (20 dt) ≈ 0.03 c_p (about 2 m/s
+    # in the paper's clays, 0.9 m/s under mass scaling × 4: twice the rim speed at slip 0.5)
+    # whatever the CFL; faster ones raise flag 16 (at CFL 0.3 with 20 steps the 20 % clay's
+    # 5000 N / 0.4 did, wheel3d_grid_cfl03.md)
+    cfg_kwargs = dict(body=RigidWheel(radius, 0.5 * width),
+                      rebuild_every=max(1, int(round(WHEEL_REBUILD_CFL / cfl))),
+                      gravity=gravity)
     cfg_kwargs.update(config)
     cfg, state = _bin_3d(soil, length, half, depth, spacing, wall_layers, symmetry,
                          2 * radius, body,
