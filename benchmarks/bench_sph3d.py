@@ -76,6 +76,7 @@ if kind != "wheel 3D half" and kind.startswith("wheel"):   # through settling an
     # then time the drive
     steps *= 4                   # several rebuilds in each timed call, whatever the schedule
     per = cfg.rebuild_every
+    steps = -(-steps // per) * per   # `advance` takes whole rebuild intervals
     start = sc.meta["settle"] + sc.meta["ramp"]
     state = sph.advance(state, sc.soil, cfg, per * int(round(start / cfg.dt / per)))
 state = sph.advance(state, sc.soil, cfg, steps)
@@ -94,6 +95,7 @@ print(json.dumps({"n": cfg.n, "n_soil": cfg.n_soil, "capacity": cfg.capacity,
 #: every N steps) or "adaptive N" (checked every N steps, `Config.adaptive_rebuild`))
 CASES = (("wheel 3D half", "float32", 1.3, "scene"), ("wheel 3D half", "float64", 1.3, "scene"),
          ("wheel 3D grid", "float32", 1.3, "fixed 20"),
+         ("wheel 3D grid", "float32", 1.3, "fixed 13"),   # CFL 0.3's schedule (WHEEL_REBUILD_CFL)
          ("wheel 3D driven", "float32", 1.3, "fixed 20"),
          ("wheel 3D driven", "float32", 1.3, "adaptive 5"),
          ("wheel 3D driven", "float32", 1.3, "adaptive 10"),

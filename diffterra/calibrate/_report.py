@@ -14,6 +14,8 @@ import numpy as np
 from ._pipeline import TABLE3, _observations
 from ._plan import _command
 
+__all__ = ["write_outputs"]
+
 
 def _simulated_breadth_mm(plan) -> float:
     """The 3D bin's breadth [mm] as the wheel runs of `plan` simulate the paper's 570 mm."""
@@ -21,8 +23,6 @@ def _simulated_breadth_mm(plan) -> float:
     from ..sph._scenes import WHEEL_BIN_BREADTH
 
     return round(1e3 * wheel_bin_breadth(WHEEL_BIN_BREADTH, plan["wheel_spacing"]), 1)
-
-__all__ = ["write_outputs"]
 
 
 def _fmt(x, digits=3):
