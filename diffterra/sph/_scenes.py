@@ -359,7 +359,7 @@ class WheelRunDefaults:
     snapshots: int
     mass_scale: float
     max_travel: float
-    cfl: float = 0.2
+    cfl: float
 
 
 #: `WheelRunDefaults` by dimension. 2D: the plane-strain rig's (fixed travel: on the 20 %
@@ -374,9 +374,11 @@ class WheelRunDefaults:
 #: then 2.5 m (the 20 % clay at 7000 N / 0.2: its heap still grew at 1.5 m and had stopped at
 #: 2 m, wheel3d_grid_2m.md)
 WHEEL_RUN_DEFAULTS = {2: WheelRunDefaults(spacing=0.02, speed=0.5, travel=0.8, frames=40,
-                                          snapshots=8, mass_scale=1.0, max_travel=0.8),
+                                          snapshots=8, mass_scale=1.0, max_travel=0.8,
+                                          cfl=0.2),
                       3: WheelRunDefaults(spacing=0.03, speed=0.222, travel=1.5, frames=60,
-                                          snapshots=16, mass_scale=4.0, max_travel=2.5)}
+                                          snapshots=16, mass_scale=4.0, max_travel=2.5,
+                                          cfl=0.2)}
 
 #: 3D wheel test: neighbour lists rebuilt every WHEEL_REBUILD_CFL / cfl steps, the same time
 #: between rebuilds at any CFL (20 steps at CFL 0.2; `wheel_test_3d`)
@@ -523,9 +525,8 @@ def wheel_test_3d(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load
     driven as `wheel_test` (ω ramped after settling, v = rω(1 − s), eq. 2). Bin: `breadth`
     [m] across, centred on the mid-plane (default the paper's 570 mm; its half rounded to
     whole rows, at least the wheel's half width and two rows: `wheel_bin_breadth`, 600 mm at
-    dx 30 mm), `depth` deep (default the
-    paper's 300 mm), length as in 2D (`ahead` [m] beyond the wheel's last position,
-    `wheel_bin_length`). With `symmetry` only the half
+    dx 30 mm), `depth` deep (default the paper's 300 mm), length as in 2D (`ahead` [m]
+    beyond the wheel's last position, `wheel_bin_length`). With `symmetry` only the half
     y ≥ 0 is simulated against a free-slip symmetry plane at the mid-plane: half the
     particles, the same forces (`Body.force` and `moment` are the whole wheel's, N and N·m,
     either way). Side walls as `side_walls` (`SideWalls`: rough dummy particles or free
@@ -544,11 +545,12 @@ def wheel_test_3d(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load
                 damping=z + 40.0, slip=z + slip, omega_target=z + omega_target, rate=z,
                 t_start=z + settle, t_ramp=z + ramp, force=jnp.zeros(3, dtype), moment=z,
                 impulse=jnp.zeros(3, dtype), angular_impulse=z)
-    # neighbour lists rebuilt every WHEEL_REBUILD_CFL / cfl steps (20 at CFL 0.2): the half
-    # skin (0.15 dx) then holds for particles up to 0.15 dx / (20 dt) ≈ 0.03 c_p (about 2 m/s
-    # in the paper's clays, 0.9 m/s under mass scaling × 4: twice the rim speed at slip 0.5)
-    # whatever the CFL; faster ones raise flag 16 (at CFL 0.3 with 20 steps the 20 % clay's
-    # 5000 N / 0.4 did, wheel3d_grid_cfl03.md)
+    # neighbour lists rebuilt every WHEEL_REBUILD_CFL / cfl steps (20 at CFL 0.2), i.e. every
+    # 4·1.3 dx / c_p of time: the half skin (0.15 dx) then holds for particles up to
+    # 0.15 dx / (rebuild_every · dt) ≈ 0.03 c_p (about 2 m/s in the paper's clays, 0.9 m/s
+    # under mass scaling × 4: twice the rim speed at slip 0.5) whatever the CFL; faster ones
+    # raise flag 16 (at CFL 0.3 with 20 steps the 20 % clay's 5000 N / 0.4 did,
+    # wheel3d_grid_cfl03.md)
     cfg_kwargs = dict(body=RigidWheel(radius, 0.5 * width),
                       rebuild_every=max(1, int(round(WHEEL_REBUILD_CFL / cfl))),
                       gravity=gravity)
