@@ -298,6 +298,9 @@ def test_3d_plan_reaches_the_wheel_runs_and_the_command(capsys):
         sph.WHEEL_RUN_DEFAULTS[3].travel, sph.WHEEL_RUN_DEFAULTS[3].max_travel,
         sph.WHEEL_RUN_DEFAULTS[3].frames)
     assert kw["max_travel"] == sph.WHEEL_RUN_DEFAULTS[3].max_travel
+    # the wheel runs take the 3D default CFL, the plates their own (the plan's `cfl`)
+    assert kw["cfl"] == sph.WHEEL_RUN_DEFAULTS[3].cfl == plan.wheel_cfl
+    assert dataclasses.replace(plan, cfl=0.1).wheel_settings()["cfl"] == plan.wheel_cfl
     assert "max_travel" not in plan.wheel_settings(travel=1.0)
     assert calibrate.plan_for("clay-w20").wheel_travels() == ((0.8, 80),)
     assert _command(dataclasses.asdict(plan)) == "python -m diffterra.calibrate --soil " \

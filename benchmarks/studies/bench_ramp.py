@@ -88,7 +88,7 @@ def main(argv=None):
              f"{jax.__version__}, {time.strftime('%Y-%m-%d')}, solver {sph.SOLVER_VERSION}. "
              f"Calibration wheel settings (dx {1e3 * plan.wheel_spacing:g} mm, "
              f"{used['travel']:g} m at {plan.wheel_speed} m/s, {used['frames']} frames, "
-             f"CFL {plan.cfl}, float64); each cell: ω ramp {WHEEL_RAMP_S:g} s (default) / "
+             f"CFL {plan.wheel_cfl}, float64); each cell: ω ramp {WHEEL_RAMP_S:g} s (default) / "
              f"{args.ramp:g} s. Range: max − min of the smoothed sinkage over the last {LAST} "
              "frames. Δ: the longer ramp against the default (pull as a share of W). Wall "
              "times marked * come from the run cache.", "",

@@ -86,9 +86,10 @@ def main(argv=None):
              f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, JAX "
              f"{jax.__version__} on {jax.devices()[0].platform}, {time.strftime('%Y-%m-%d')}, "
              f"solver {sph.SOLVER_VERSION}. Calibration wheel settings ({plan.wheel_travel} m "
-             f"at {plan.wheel_speed} m/s, {plan.wheel_frames} frames, CFL {plan.cfl}, float64), "
-             f"only dx changed. Δ: against dx {1e3 * fine:g} mm (pull as a share of W). Wall "
-             "times marked * come from the run cache (measured when the run was made).", "",
+             f"at {plan.wheel_speed} m/s, {plan.wheel_frames} frames, CFL {plan.wheel_cfl}, "
+             f"float64), only dx changed. Δ: against dx {1e3 * fine:g} mm (pull as a share of "
+             "W). Wall times marked * come from the run cache (measured when the run was "
+             "made).", "",
              f"Acceptance rule (fixed before the runs): within {100 * TOL['sinkage_rel']:g} % "
              f"of the finest dx in sinkage and torque, {100 * TOL['pull_of_w']:g} % of W in pull, "
              f"{TOL['theta_f_deg']:g}° in θf.", "",

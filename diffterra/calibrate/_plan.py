@@ -16,7 +16,9 @@ class Plan:
     wheel_spacing: float = 0.02
     wheel_speed: float = 0.5
     wheel_travel: float = 0.8
-    cfl: float = 0.2               # time-step safety factor of every SPH run
+    cfl: float = 0.2               # time-step safety factor of the plate runs
+    wheel_cfl: float = 0.2         # time-step safety factor of the wheel runs (the 3D plan:
+    #                                `sph.WHEEL_RUN_DEFAULTS[3].cfl`)
     wheel_frames: int = 80         # 11.8 mm of travel per frame at the defaults
     wheel_snapshots: int = 32      # the last 32 frames' particle states, for the angles (θm
     #                                scatters 2–8° per frame: benchmarks/results/frames.md)
@@ -55,7 +57,7 @@ class Plan:
         `max_travel` is changed too): the one place the benchmarks and tests take them from,
         so that they share the run cache."""
         kw = dict(spacing=self.wheel_spacing, speed=self.wheel_speed, travel=self.wheel_travel,
-                  cfl=self.cfl, frames=self.wheel_frames, snapshots=self.wheel_snapshots)
+                  cfl=self.wheel_cfl, frames=self.wheel_frames, snapshots=self.wheel_snapshots)
         if self.dim != 2 or self.float32:
             kw.update(dim=self.dim, float32=self.float32)
         if self.wheel_mass_scale != 1.0:
@@ -78,7 +80,7 @@ def _plan_3d():
     d = WHEEL_RUN_DEFAULTS[3]
     return dict(dim=3, float32=True, wheel_spacing=d.spacing, wheel_speed=d.speed,
                 wheel_travel=d.travel, wheel_frames=d.frames, wheel_snapshots=d.snapshots,
-                wheel_mass_scale=d.mass_scale, wheel_max_travel=d.max_travel)
+                wheel_mass_scale=d.mass_scale, wheel_max_travel=d.max_travel, wheel_cfl=d.cfl)
 
 
 def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True,
@@ -93,7 +95,8 @@ def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True,
     if dim == 3:
         raise ValueError("the quick plan is 2D (a 3D wheel run takes minutes, not seconds)")
     return Plan(soil=soil, wheel_spacing=0.04, wheel_speed=0.5, wheel_travel=0.3, cfl=0.3,
-                wheel_frames=20, wheel_snapshots=5, heldout=((6000.0, 0.08), (6000.0, 0.25)),
+                wheel_cfl=0.3, wheel_frames=20, wheel_snapshots=5,
+                heldout=((6000.0, 0.08), (6000.0, 0.25)),
                 plate_spacing=0.02, plate_max_sinkage=0.04, image=image, quick=True)
 
 

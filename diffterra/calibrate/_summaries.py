@@ -58,7 +58,7 @@ def plan_settings(plan) -> dict:
 
     out = dict(soil=soil_label(plan.soil), spacing_m=plan.wheel_spacing,
                speed_m_s=plan.wheel_speed, travels=plan.wheel_travels(), float32=plan.float32,
-               snapshots=plan.wheel_snapshots, cfl=plan.cfl, dim=plan.dim,
+               snapshots=plan.wheel_snapshots, cfl=plan.wheel_cfl, dim=plan.dim,
                solver_version=SOLVER_VERSION)
     if plan.dim == 3:
         out.update(breadth_m=0.57, depth_m=0.3, side_walls="dummy",
