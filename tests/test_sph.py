@@ -594,7 +594,8 @@ def test_wheel_runs_rerun_longer_until_steady(monkeypatch):
     def fake(sp, params, cache_dir, progress, batch):   # steady from a travel per condition
         asked.append([(p["load"], p["slip"], p["travel"], p["frames"]) for p in params])
         return [types.SimpleNamespace(params=p, summary={"steady": p["travel"] >= steady_from[
-            (p["load"], p["slip"])]}) for p in params]
+            (p["load"], p["slip"])], "wall_s": 100.0 * p["travel"], "particles": 10,
+            "wall_particles": 5, "steps": int(1000 * p["travel"])}) for p in params]
 
     monkeypatch.setattr(_runs, "_wheel_runs_of", fake)
     runs = sph.wheel_runs("clay-w20", list(steady_from), dim=3, float32=True)
@@ -605,6 +606,10 @@ def test_wheel_runs_rerun_longer_until_steady(monkeypatch):
     assert [r.summary["steady"] for r in runs] == [True, True, False]
     assert [len(r.summary.get("shorter_travels", [])) for r in runs] == [0, 1, 2]
     assert [d["steady"] for d in runs[2].summary["shorter_travels"]] == [False, False]
+    # what the reruns' shorter runs cost goes to the summaries CSV (the grids' totals)
+    from diffterra.calibrate._summaries import shorter_costs
+    assert [shorter_costs(r.summary) for r in runs] == [
+        (0.0, 0.0), (150.0, 15 * 1500.0), (350.0, 15 * 3500.0)]
     # one run alone takes the same path; the rerun's key is that of a run asked for 2 m
     asked.clear()
     one = sph.wheel_run("clay-w20", load=7000.0, slip=0.2, dim=3, float32=True)

@@ -25,7 +25,8 @@ COLUMNS = ("soil", "load_N", "slip", "steady", "steady_sinkage", "pull_trend_W_p
            "image_theta_m_deg", "image_theta_r_deg", "image_frames", "field_theta_m_deg",
            "end_wall_displacement_m", "dim", "cfl", "frames", "heap_growth_se", "mass_scale",
            "h_ratio", "bin_ahead_m", "sinkage_se_m", "drawbar_pull_se_N", "torque_se_Nm",
-           "theta_f_se_deg", "theta_m_se_deg", "theta_r_se_deg")
+           "theta_f_se_deg", "theta_m_se_deg", "theta_r_se_deg", "shorter_wall_s",
+           "shorter_particle_steps")
 
 def _default_ahead() -> float:
     """The bin's soil ahead of the wheel's last position [m] of the paper's wheel by default."""
@@ -66,6 +67,18 @@ def plan_settings(plan) -> dict:
     return out
 
 
+def shorter_costs(summary: dict) -> tuple:
+    """(wall time [s], particle-steps) of the shorter runs tried before the run of `summary`
+    (`summary["shorter_travels"]`, `sph.wheel_runs`): 0 for a run steady at its first
+    travel, NaN where a shorter run's record lacks them (particle-steps: soil and wall
+    particles × steps)."""
+    shorter = summary.get("shorter_travels", [])
+    wall = sum(r.get("wall_s", math.nan) for r in shorter)
+    steps = sum((r.get("particles", math.nan) + r.get("wall_particles", math.nan))
+                * r.get("steps", math.nan) for r in shorter)
+    return float(wall), float(steps)
+
+
 def summary_row(run, soil: str, *, image: bool = True) -> dict:
     """One CSV row of a `sph.WheelRun` (`soil`: the preset's name): the summary, the run's
     settings from its parameters and, with `image`, the image path's mean angles over the
@@ -87,6 +100,7 @@ def summary_row(run, soil: str, *, image: bool = True) -> dict:
                h_ratio=float(p.get("h_ratio", H_RATIO)),
                bin_ahead_m=float(p.get("ahead", WHEEL_BIN_AHEAD_RADII * float(p["radius"]))))
     row.update({k: s.get(k, math.nan) for k in COLUMNS if k not in row})
+    row["shorter_wall_s"], row["shorter_particle_steps"] = shorter_costs(s)
     if image and run.snapshots:
         (tf, tm, tr), ok = image_angles(run)
         row.update(image_theta_f_deg=tf, image_theta_m_deg=tm, image_theta_r_deg=tr,

@@ -53,8 +53,9 @@ class WheelRun:
     itself, also when loaded from the cache), end_wall_displacement_m (largest displacement
     of the soil within r/2 of the far wall: should stay well below dx, else the bin is short).
     `travel_m`: the travel at speed [m] of this run (the first steady of a run left at the
-    default travel, `wheel_run`), `shorter_travels` (where it is a rerun) the verdicts and
-    means of the shorter runs tried before it. `batch`: how many runs were advanced together
+    default travel, `wheel_run`), `shorter_travels` (where it is a rerun) the verdicts,
+    means and costs (wall_s, particles, wall_particles, steps) of the shorter runs tried
+    before it. `batch`: how many runs were advanced together
     (`wheel_runs`; 1 alone, absent in runs cached before batching existed).
     `rut_depth_m` (behind the wheel, on the mid-plane in 3D) and `berm_height_m` (the side
     berm, 3D; NaN in plane strain) of the last snapshot (`rut`); `steady_sinkage` (the
@@ -518,7 +519,8 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *,
 
 #: what a run's summary keeps of each shorter run tried before it (`shorter_travels`)
 _SHORTER_KEYS = ("travel_m", "steady", "steady_sinkage", "pull_trend_W_per_m",
-                 "heap_growth_ratio", "sinkage_m", "drawbar_pull_N", "torque_Nm", "wall_s")
+                 "heap_growth_ratio", "sinkage_m", "drawbar_pull_N", "torque_Nm", "wall_s",
+                 "particles", "wall_particles", "steps")
 
 
 def _wheel_runs_of(sp, params, cache_dir, progress, batch) -> list:
