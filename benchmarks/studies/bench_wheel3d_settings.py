@@ -37,6 +37,7 @@ sys.path.insert(0, os.path.dirname(HERE))
 from _report import RESULTS, commit_of, parse_conditions, write_report  # noqa: E402
 
 from diffterra.calibrate import _summaries  # noqa: E402
+from diffterra.sph import WHEEL_RUN_DEFAULTS  # noqa: E402
 
 #: what each variant file changes against the grid's settings (the column the report names)
 VARIANTS = {
@@ -80,17 +81,6 @@ def main(argv=None):
     if ref is None:
         sys.exit(f"{args.reference}: no row for {args.condition}")
 
-    def cost(r):
-        return (r["particles"] + r["wall_particles"]) * r["steps"]
-
-    def rerun(r, key):
-        """What the shorter runs tried before `r` cost (0 for a run steady at its first
-        travel; NaN in rows written before the column)."""
-        v = r.get(key, math.nan)
-        if isinstance(v, (int, float)) and math.isfinite(v):
-            return float(v)
-        return 0.0 if r["travel_m"] <= 1.5 else math.nan
-
     def rel(r, key):
         return f"{100 * (r[key] / ref[key] - 1):+.1f} %"
 
@@ -117,7 +107,7 @@ def main(argv=None):
              f"Δ torque{se('torque_se_Nm', 1.0, ' N·m')} | Δ θf [°] | Δ θm [°] | Δ rut |",
              "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
              f"| reference | {ref['solver_version']} | {'yes' if ref['steady'] else 'no'} | "
-             f"{cost(ref):.3g} | 1 | {ref['wall_s']:.0f} | {1e3 * ref['sinkage_m']:.1f} mm | "
+             f"{_cost(ref):.3g} | 1 | {ref['wall_s']:.0f} | {1e3 * ref['sinkage_m']:.1f} mm | "
              f"{ref['drawbar_pull_N']:.0f} N | {ref['torque_Nm']:.0f} N·m | "
              f"{ref['theta_f_deg']:.1f} | {ref['theta_m_deg']:.1f} | "
              f"{1e3 * ref['rut_depth_m']:.1f} mm |"]
@@ -130,7 +120,7 @@ def main(argv=None):
             continue
         lines.append(
             f"| {VARIANTS.get(os.path.basename(name), name)} | {r['solver_version']} | "
-            f"{'yes' if r['steady'] else 'no'} | {cost(r):.3g} | {cost(r) / cost(ref):.2f} | "
+            f"{'yes' if r['steady'] else 'no'} | {_cost(r):.3g} | {_cost(r) / _cost(ref):.2f} | "
             f"{r['wall_s']:.0f} | {rel(r, 'sinkage_m')} | "
             f"{100 * (r['drawbar_pull_N'] - ref['drawbar_pull_N']) / load:+.2f} | "
             f"{rel(r, 'torque_Nm')} | {r['theta_f_deg'] - ref['theta_f_deg']:+.1f} | "
@@ -159,6 +149,21 @@ def _delta(r, ref, key, scale, relative):
     return (100 * d / ref[key] if relative else scale * d), z
 
 
+def _cost(r):
+    """A row's particle-steps (soil and wall particles × steps)."""
+    return (r["particles"] + r["wall_particles"]) * r["steps"]
+
+
+def _rerun(r, key):
+    """What the shorter runs tried before row `r` cost (`key`: shorter_wall_s or
+    shorter_particle_steps): 0 for a run at the first travel, NaN for a rerun whose row was
+    written before the column."""
+    v = r.get(key, math.nan)
+    if isinstance(v, (int, float)) and math.isfinite(v):
+        return float(v)
+    return 0.0 if r["travel_m"] <= WHEEL_RUN_DEFAULTS[3].travel else math.nan
+
+
 def grid_report(args):
     """The variant grid `args.grid` against the reference grid, condition by condition."""
     path = args.grid if os.path.isabs(args.grid) else os.path.join(RESULTS, args.grid)
@@ -167,17 +172,6 @@ def grid_report(args):
     rows = [r for r in _summaries.read_summaries(path) if _key(r) in refs]
     if not rows:
         sys.exit(f"{path}: no condition in common with {args.reference}")
-
-    def cost(r):
-        return (r["particles"] + r["wall_particles"]) * r["steps"]
-
-    def rerun(r, key):
-        """What the shorter runs tried before `r` cost (0 for a run steady at its first
-        travel; NaN in rows written before the column)."""
-        v = r.get(key, math.nan)
-        if isinstance(v, (int, float)) and math.isfinite(v):
-            return float(v)
-        return 0.0 if r["travel_m"] <= 1.5 else math.nan
 
     lines = [f"# 3D wheel grid at other settings against the grid: `{os.path.basename(path)}`",
              "",
@@ -201,19 +195,19 @@ def grid_report(args):
         ds, zs = _delta(r, ref, "sinkage_m", 1.0, True)
         dp, zp = _delta(r, ref, "drawbar_pull_N", 100.0 / load, False)
         dt_, zt = _delta(r, ref, "torque_Nm", 1.0, True)
-        tot["ref_cost"] += cost(ref)
-        tot["cost"] += cost(r)
+        tot["ref_cost"] += _cost(ref)
+        tot["cost"] += _cost(r)
         tot["ref_wall"] += ref["wall_s"]
         tot["wall"] += r["wall_s"]
         for name, row, k in (("reference", ref, "ref_all"), ("this grid", r, "all")):
-            extra = rerun(row, "shorter_wall_s")
+            extra = _rerun(row, "shorter_wall_s")
             if math.isnan(extra):
                 unknown.append(f"{name}'s {soil} {load:g} N / {slip:g}")
             tot[k] += row["wall_s"] + (0.0 if math.isnan(extra) else extra)
         yn = {True: "yes", False: "no"}
         lines.append(
             f"| {soil} {load:g} N / {slip:g} | {yn[ref['steady']]} / {yn[r['steady']]} | "
-            f"{ref['travel_m']:g} / {r['travel_m']:g} | {cost(r) / cost(ref):.2f} | "
+            f"{ref['travel_m']:g} / {r['travel_m']:g} | {_cost(r) / _cost(ref):.2f} | "
             f"{ref['wall_s']:.0f} / {r['wall_s']:.0f} | {ds:+.1f} % ({zs:+.1f}) | "
             f"{dp:+.2f} ({zp:+.1f}) | {dt_:+.1f} % ({zt:+.1f}) | "
             f"{r['theta_f_deg'] - ref['theta_f_deg']:+.1f} | "
