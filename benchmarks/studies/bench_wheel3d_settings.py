@@ -189,12 +189,15 @@ def grid_report(args):
     tot = {"ref_cost": 0.0, "cost": 0.0, "ref_wall": 0.0, "wall": 0.0,
            "ref_all": 0.0, "all": 0.0}
     unknown = []   # reruns whose shorter runs' cost the CSV does not hold
+    changes = {"sinkage [%]": [], "pull [% W]": [], "torque [%]": []}
     for r in rows:
         ref = refs[_key(r)]
         soil, load, slip = _key(r)
         ds, zs = _delta(r, ref, "sinkage_m", 1.0, True)
         dp, zp = _delta(r, ref, "drawbar_pull_N", 100.0 / load, False)
         dt_, zt = _delta(r, ref, "torque_Nm", 1.0, True)
+        for name, v in zip(changes, (ds, dp, dt_)):
+            changes[name].append(v)
         tot["ref_cost"] += _cost(ref)
         tot["cost"] += _cost(r)
         tot["ref_wall"] += ref["wall_s"]
@@ -224,6 +227,17 @@ def grid_report(args):
               + (f", {len(unknown)} rerun(s) counting their own run only (a CSV row older than "
                  "the column) "
                  f"({'; '.join(unknown)})" if unknown else "") + "."]
+
+    def mean_se(v):
+        m = sum(v) / len(v)
+        if len(v) < 2:
+            return f"{m:+.2f}"
+        sd = math.sqrt(sum((x - m) ** 2 for x in v) / (len(v) - 1))
+        return f"{m:+.2f} ± {sd / math.sqrt(len(v)):.2f}"
+
+    lines += ["", "Mean change over the conditions ± its standard error (the conditions' "
+              "scatter / √n): " + ", ".join(f"{k} {mean_se(v)}" for k, v in changes.items())
+              + "."]
     write_report(lines, out)
 
 
