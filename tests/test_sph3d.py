@@ -186,6 +186,13 @@ def test_mass_scaling_keeps_the_weight_and_halves_the_steps():
                                rtol=1e-12, atol=1e-9)
     with pytest.raises(ValueError, match="mass_scale"):
         sph.wheel_test_3d(soil, mass_scale=0.5, **kw)
+    # beyond × 4 the neighbour lists are rebuilt √ more often (`wheel_rebuild_every`): the
+    # time between rebuilds, and the particle speed the skin holds for, stay × 4's (to
+    # within half a step's rounding); 20 steps at CFL 0.2 up to × 4
+    sixteen = sph.wheel_test_3d(soil, mass_scale=16.0, **kw)
+    assert one.cfg.rebuild_every == four.cfg.rebuild_every == 20
+    between = [sc.cfg.rebuild_every * sc.cfg.dt for sc in (four, sixteen)]
+    assert abs(between[1] - between[0]) <= 0.5 * sixteen.cfg.dt
     out = {}
     for name, sc in (("one", one), ("four", four)):
         state, series = sph.run(sc, 0.04, frames=2)

@@ -381,8 +381,28 @@ WHEEL_RUN_DEFAULTS = {2: WheelRunDefaults(spacing=0.02, speed=0.5, travel=0.8, f
                                           cfl=0.2)}
 
 #: 3D wheel test: neighbour lists rebuilt every WHEEL_REBUILD_CFL / cfl steps, the same time
-#: between rebuilds at any CFL (20 steps at CFL 0.2; `wheel_test_3d`)
+#: between rebuilds at any CFL (20 steps at CFL 0.2; `wheel_rebuild_every`)
 WHEEL_REBUILD_CFL = 4.0
+
+#: the mass scaling up to which that schedule holds; beyond it the steps are √ longer and
+#: the rebuilds √ more often (`wheel_rebuild_every`)
+WHEEL_REBUILD_MASS_SCALE = 4.0
+
+
+def wheel_rebuild_every(cfl: float, mass_scale: float = 1.0) -> int:
+    """Steps between neighbour-list rebuilds in a 3D wheel test: WHEEL_REBUILD_CFL / cfl (20
+    at CFL 0.2, 13 at 0.3), i.e. every 4·1.3 dx / c_p of time, so that the half skin (0.15
+    dx) holds for particles up to 0.15 dx / (rebuild_every · dt) ≈ 0.03 c_p whatever the
+    CFL: about 2 m/s in the paper's clays, 0.9 m/s under mass scaling × 4 (twice the rim
+    speed at slip 0.5); faster ones raise flag 16 (at CFL 0.3 with 20 steps, a limit of 0.6
+    m/s, the 20 % clay's 5000 N / 0.4 did, wheel3d_grid_cfl03.md). Mass scaling beyond
+    `WHEEL_REBUILD_MASS_SCALE` slows c_p, and with it the limit, by √(mass_scale / 4) while
+    the wheel's speeds stay: the rebuilds come that much more often (9 steps at CFL 0.3 and
+    × 8), keeping the time between them, and the limit, those of × 4."""
+    if not cfl > 0:
+        raise ValueError(f"cfl must be positive, got {cfl}")
+    slower = math.sqrt(max(1.0, float(mass_scale) / WHEEL_REBUILD_MASS_SCALE))
+    return max(1, int(round(WHEEL_REBUILD_CFL / (float(cfl) * slower))))
 
 #: [m] how much longer each rerun of a run that is not steady travels (`wheel_travels`): the
 #: 3D steady window's smoothing span and shortest window (`_results.STEADY_SMOOTH_TRAVEL[3]`)
@@ -545,14 +565,8 @@ def wheel_test_3d(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load
                 damping=z + 40.0, slip=z + slip, omega_target=z + omega_target, rate=z,
                 t_start=z + settle, t_ramp=z + ramp, force=jnp.zeros(3, dtype), moment=z,
                 impulse=jnp.zeros(3, dtype), angular_impulse=z)
-    # neighbour lists rebuilt every WHEEL_REBUILD_CFL / cfl steps (20 at CFL 0.2), i.e. every
-    # 4·1.3 dx / c_p of time: the half skin (0.15 dx) then holds for particles up to
-    # 0.15 dx / (rebuild_every · dt) ≈ 0.03 c_p (about 2 m/s in the paper's clays, 0.9 m/s
-    # under mass scaling × 4: twice the rim speed at slip 0.5) whatever the CFL; faster ones
-    # raise flag 16 (at CFL 0.3 with 20 steps the 20 % clay's 5000 N / 0.4 did,
-    # wheel3d_grid_cfl03.md)
     cfg_kwargs = dict(body=RigidWheel(radius, 0.5 * width),
-                      rebuild_every=max(1, int(round(WHEEL_REBUILD_CFL / cfl))),
+                      rebuild_every=wheel_rebuild_every(cfl, mass_scale),
                       gravity=gravity)
     cfg_kwargs.update(config)
     cfg, state = _bin_3d(soil, length, half, depth, spacing, wall_layers, symmetry,
