@@ -49,6 +49,10 @@ VARIANTS = {
     "wheel3d_ahead062_mass16.csv": "the 0.62 m bin and mass scaling × 16",
     "wheel3d_cfl03.csv": "CFL 0.3 (0.2)",
     "wheel3d_dx25_b06.csv": "dx 25 mm in the 600 mm bin dx 30 mm simulates",
+    # on top of CFL 0.3 and mass scaling × 8 (reference `wheel3d_grid_cfl03_mass8.csv`)
+    "wheel3d_m8_h12.csv": "h / dx 1.2 (1.3; the time step kept)",
+    "wheel3d_m8_v05.csv": "forward speed 0.5 m/s (the paper's 0.222)",
+    "wheel3d_m8_dx375.csv": "dx 37.5 mm (coarser; the same 600 × 300 mm bin)",
 }
 
 #: the reference of the single-condition variants and of `--grid`: the grid at the defaults
