@@ -49,11 +49,17 @@ VARIANTS = {
     "wheel3d_ahead062_mass16.csv": "the 0.62 m bin and mass scaling × 16",
     "wheel3d_cfl03.csv": "CFL 0.3 (0.2)",
     "wheel3d_dx25_b06.csv": "dx 25 mm in the 600 mm bin dx 30 mm simulates",
-    # on top of CFL 0.3 and mass scaling × 8 (reference `wheel3d_grid_cfl03_mass8.csv`)
+}
+
+#: variant files on top of CFL 0.3 and mass scaling × 8, not in the default `--variants`:
+#: their reference is `--reference wheel3d_grid_cfl03_mass8.csv` (wheel3d_settings_m8.md)
+MASS8_VARIANTS = {
     "wheel3d_m8_h12.csv": "h / dx 1.2 (1.3; the time step kept)",
     "wheel3d_m8_v05.csv": "forward speed 0.5 m/s (the paper's 0.222)",
     "wheel3d_m8_dx375.csv": "dx 37.5 mm (coarser; the same 600 × 300 mm bin)",
 }
+
+_LABELS = {**VARIANTS, **MASS8_VARIANTS}
 
 #: the reference of the single-condition variants and of `--grid`: the grid at the defaults
 REFERENCE = "wheel3d_grid.csv"
@@ -145,7 +151,7 @@ def main(argv=None):
             missing.append(name)
             continue
         lines.append(
-            f"| {VARIANTS.get(os.path.basename(name), name)} | {r['solver_version']} | "
+            f"| {_LABELS.get(os.path.basename(name), name)} | {r['solver_version']} | "
             f"{'yes' if r['steady'] else 'no'} | {_cost(r):.3g} | {_cost(r) / _cost(ref):.2f} | "
             f"{r['wall_s']:.0f} | {rel(r, 'sinkage_m')} | "
             f"{100 * (r['drawbar_pull_N'] - ref['drawbar_pull_N']) / load:+.2f} | "
