@@ -8,7 +8,7 @@ vertical force, contact angles, wall time. Runs load from the cache when they ar
         [--out benchmarks/results/wheel3d.md] [--resume]
 
 Settings without a flag are the 3D wheel test's defaults (`sph.WHEEL_RUN_DEFAULTS[3]`, the
-3D grid's: dx 30 mm, 0.222 m/s, 1.5 m, 60 frames with 16 kept, mass scaling × 4), so
+3D grid's: dx 30 mm, 0.222 m/s, 1.5 m, 60 frames with 16 kept, CFL 0.3, mass scaling × 8), so
 `--conditions paper --float32` runs the grid.
 
 Writes the markdown report and, beside it, a CSV of the summaries with their provenance

@@ -5,8 +5,9 @@
 #   run(command="bash benchmarks/device_check.sh", timeout_s=540)
 #
 # 1. the 3D step on the grid's wheel scene (dx 30 mm, float32; target ≥ 1e8 particle-steps/s),
-# 2. one steady 3D wheel run, 20 % clay 7000 N / slip 0.4 at the grid's settings and CFL 0.3
-#    (target ≤ 30 s; the CPU's: 456 s, benchmarks/results/wheel3d_cfl03.md),
+# 2. one steady 3D wheel run, 20 % clay 7000 N / slip 0.4 at the grid's settings (CFL 0.3,
+#    mass scaling × 8; target ≤ 30 s; the CPU's: 815 s in a slow spell, 2.95e8 particle-steps,
+#    benchmarks/results/wheel3d_grid.md),
 # reports and the log under $OUT (copy them into benchmarks/results/ with the card's name).
 set -o pipefail
 export PYTHONPATH="$PWD" PYTHONUNBUFFERED=1 DIFFTERRA_COMPILATION_CACHE=0
@@ -17,5 +18,5 @@ python3 -c "import jax; print(jax.__version__, jax.devices())" | tee -a "$OUT/gp
 timeout 240 python3 benchmarks/bench_sph3d.py --spacing 0.03 --steps 200 \
     --scenes "wheel 3D grid" --out "$OUT/sph3d_gpu.md" 2>&1 | tee "$OUT/log.txt"
 timeout 240 python3 benchmarks/bench_wheel3d.py --conditions clay-w20:7000:0.4 --float32 \
-    --cfl 0.3 --max-travel 1.5 --cache /tmp/device_cache --out "$OUT/wheel3d_gpu.md" 2>&1 \
+    --max-travel 1.5 --cache /tmp/device_cache --out "$OUT/wheel3d_gpu.md" 2>&1 \
     | tr '\r' '\n' | grep -v '^wheel \[' | tee -a "$OUT/log.txt"

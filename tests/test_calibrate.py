@@ -213,6 +213,34 @@ def test_quick_report_states_the_runs_noise_floor(quick):
     assert cells[4] == f"{100 * result.noise_floor['fit']['drawbar_pull_N']:.1f} %"
 
 
+def test_report_counts_the_rows_a_parameter_set_solves(quick):
+    """A held-out or in-sample mean skips the rows where the model has no solution: the
+    report says over how many rows of how many each such mean is taken, and the mean is that
+    of the solved rows, recomputed here from the per-row errors."""
+    import dataclasses
+
+    from diffterra.calibrate._pipeline import _means, solved_rows
+    from diffterra.calibrate._report import _report
+
+    result, _, _, _ = quick
+    key = next(iter(result.errors))
+    n = len(result.errors[key]["drawbar_pull_N"])
+    assert n >= 2
+    assert solved_rows(result.errors)[key] == (n, n)
+    errors = {k: {q: list(v) for q, v in e.items()} for k, e in result.errors.items()}
+    for q in errors[key]:
+        errors[key][q][0] = math.nan                # the first held-out row: no solution
+    lost = dataclasses.replace(result, errors=errors, summary=_means(errors))
+    assert solved_rows(lost.errors)[key] == (n - 1, n)
+    line = next(ln for ln in _report(lost, []).splitlines() if ln.startswith(f"| {key} |"))
+    cells = [c.strip() for c in line.strip("|").split("|")[1:]]
+    pull = float(np.mean(result.errors[key]["drawbar_pull_N"][1:]))
+    assert cells[0] == f"{100 * pull:.1f} % ({n - 1} of {n})", cells
+    assert "of" not in cells[4]                       # the in-sample rows all solved
+    assert "(k of n): the mean over the k rows" in _report(lost, [])
+    assert "(k of n)" not in _report(result, [])
+
+
 def test_quick_free_set_reaches_the_fit_report_and_export(quick, tmp_path):
     """`Plan.free` (`--free`): a calibration with K free as well loads every SPH run from the
     cache, fits K (it leaves the paper's Table 3 value it starts from), and says so in the

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import time
 
-from ._pipeline import calibrate
+from ._pipeline import calibrate, solved_rows
 from ._plan import Plan, plan_for
 from ._report import write_outputs
 
@@ -41,7 +42,8 @@ def main(argv=None) -> int:
                     help="the wheel runs in 2D plane strain or in 3D (half the paper's bin "
                          "against a symmetry plane, dx 30 mm, float32, 0.222 m/s, 1.5 m, rerun "
                          "up to 2.5 m until steady: "
-                         "10-16 minutes a run on 2 cores, benchmarks/results/wheel3d_grid.md)")
+                         "CFL 0.3, mass scaling x 8: 10-12 minutes a run on 2 cores at 5e5 "
+                         "particle-steps/s, benchmarks/results/wheel3d_grid.md)")
     ap.add_argument("--summaries", nargs="+", metavar="CSV",
                     help="wheel-run summaries (benchmarks/results/wheel3d_grid_*.csv): the "
                          "conditions they hold with this plan's settings are not re-run")
@@ -82,11 +84,16 @@ def main(argv=None) -> int:
                        summaries=args.summaries)
     write_outputs(result, args.out)
     print(f"wrote {os.path.join(args.out, 'report.md')} ({time.perf_counter() - t0:.0f} s)")
-    for where, key in (("held-out", "summary"), ("in-sample", "fit_summary")):
+    for where, key, errors in (("held-out", "summary", result.errors),
+                               ("in-sample", "fit_summary", result.fit_errors)):
+        solved = solved_rows(errors)
         for k, v in getattr(result, key).items():
+            n, rows = solved.get(k, (0, 0))
+            of = f"; solved at {n} of {rows} rows" if n < rows else ""
+            pct = {q: "n/a" if not math.isfinite(e) else f"{100 * e:.1f} %"
+                   for q, e in v.items()}
             print(f"  {where} mean relative error, {k:16s}: drawbar pull "
-                  f"{100 * v['drawbar_pull_N']:.1f} %, torque {100 * v['torque_Nm']:.1f} %, "
-                  f"sinkage {100 * v['sinkage_m']:.1f} % (|ΔDP|/W "
-                  f"{100 * v['drawbar_pull_per_load']:.1f} %)")
+                  f"{pct['drawbar_pull_N']}, torque {pct['torque_Nm']}, "
+                  f"sinkage {pct['sinkage_m']} (|ΔDP|/W {pct['drawbar_pull_per_load']}{of})")
     return 0
 

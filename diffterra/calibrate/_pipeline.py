@@ -386,8 +386,23 @@ def _errors(preds, rows):
 
 
 def _means(errors):
-    """{parameter set: {quantity: mean over the rows (NaN rows skipped)}}."""
-    return {k: {q: float(np.nanmean(v)) for q, v in e.items()} for k, e in errors.items()}
+    """{parameter set: {quantity: mean over the rows (NaN rows skipped; NaN where none
+    is left)}}."""
+    def mean(v):
+        v = np.asarray(v, dtype=float)
+        return float(np.mean(v[np.isfinite(v)])) if np.isfinite(v).any() else math.nan
+
+    return {k: {q: mean(v) for q, v in e.items()} for k, e in errors.items()}
+
+
+def solved_rows(errors) -> dict:
+    """{parameter set: (rows the model solves, rows)} of `Calibration.errors` or
+    `fit_errors`: the means of `summary` / `fit_summary` skip the rows where Bekker–Wong with
+    that parameter set has no solution (no sinkage carries the load, `dt.solve`'s
+    `converged` false, or parameters outside the model's domain), so a mean over fewer rows
+    than the table's must say so."""
+    return {k: (int(np.sum(np.isfinite(e["drawbar_pull_N"]))), len(e["drawbar_pull_N"]))
+            for k, e in errors.items()}
 
 
 def _progress(total):

@@ -70,10 +70,10 @@ class Plan:
 
 #: the 3D plan's wheel runs (`plan_for(dim=3)`): half the paper's 570 × 300 mm bin against
 #: the symmetry plane at the 3D wheel test's default settings (`sph.WHEEL_RUN_DEFAULTS[3]`:
-#: dx 30 mm, 0.222 m/s, 1.5 m in 60 frames, angles and heap over the last 16, mass scaling
-#: × 4, reruns up to 2.5 m of travel until steady; the reasons stated there) in float32: the
-#: settings of benchmarks/results/wheel3d_grid.md and wheel3d_heldout.md, so the calibration
-#: and those grids share their cached runs and `--summaries` reads their CSVs
+#: dx 30 mm, 0.222 m/s, 1.5 m in 60 frames, angles and heap over the last 16, CFL 0.3, mass
+#: scaling × 8, reruns up to 2.5 m of travel until steady; the reasons stated there) in
+#: float32: the settings of benchmarks/results/wheel3d_grid.md and wheel3d_heldout.md, so
+#: the calibration and those grids share their cached runs and `--summaries` reads their CSVs
 def _plan_3d():
     from ..sph._scenes import WHEEL_RUN_DEFAULTS
 

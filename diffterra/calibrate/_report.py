@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from ._pipeline import TABLE3, _observations
+from ._pipeline import TABLE3, _observations, solved_rows
 from ._plan import _command
 
 __all__ = ["write_outputs"]
@@ -104,12 +104,14 @@ def _plots(result, out_dir):
 
     fig, ax = plt.subplots(figsize=(7, 4))
     keys = list(result.errors)
+    solved = solved_rows(result.errors)
     x = np.arange(len(keys))
     for i, (q, label) in enumerate((("drawbar_pull_N", "drawbar pull"), ("torque_Nm", "torque"),
                                     ("sinkage_m", "sinkage"))):
-        vals = [100 * np.nanmean(result.errors[k][q]) for k in keys]
+        vals = [100 * result.summary[k][q] if solved[k][0] else 0.0 for k in keys]
         ax.bar(x + (i - 1) * 0.25, vals, 0.25, label=label)
-    ax.set_xticks(x, keys, rotation=15)
+    ax.set_xticks(x, [k if solved[k][0] == solved[k][1] else f"{k}\n({solved[k][0]} of "
+                      f"{solved[k][1]} solved)" for k in keys], rotation=20, ha="right")
     ax.set_ylabel("mean relative error at held-out conditions [%]")
     ax.legend()
     ax.grid(alpha=0.3, axis="y")
@@ -242,10 +244,16 @@ def _report(result, plots):
               "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     pct = lambda v: "n/a" if not math.isfinite(v) else f"{100 * v:.1f} %"  # noqa: E731
     quantities = ("drawbar_pull_N", "torque_Nm", "sinkage_m", "drawbar_pull_per_load")
+    solved = solved_rows(result.errors)
+    fit_solved = solved_rows(result.fit_errors)
+
+    def cells(means, count):
+        of = f" ({count[0]} of {count[1]})" if count and count[0] < count[1] else ""
+        return [pct(means.get(q, math.nan)) + of for q in quantities]
+
     for k, s in result.summary.items():
-        fit = result.fit_summary.get(k, {})
-        lines.append(f"| {k} | " + " | ".join(pct(s[q]) for q in quantities) + " | "
-                     + " | ".join(pct(fit.get(q, math.nan)) for q in quantities) + " |")
+        lines.append(f"| {k} | " + " | ".join(cells(s, solved.get(k)) + cells(
+            result.fit_summary.get(k, {}), fit_solved.get(k))) + " |")
     floor = result.noise_floor or {}
     if floor.get("heldout") and floor.get("fit"):
         lines.append("| the runs' own noise (a perfect model's expected error) | "
@@ -255,6 +263,11 @@ def _report(result, plots):
                   "error a model equal to the runs' true means would show given the steady "
                   "means' standard errors (`calibrate.noise_floor`); no parameter set can be "
                   "expected to beat it."]
+    if any(c[0] < c[1] for c in (*solved.values(), *fit_solved.values())):
+        lines += ["", "(k of n): the mean over the k rows at which Bekker–Wong with that "
+                  "parameter set has a solution; at the other rows of the n no sinkage carries "
+                  "the load (`dt.solve` not converged) or the parameters leave the model's "
+                  "domain: n/a with k = 0."]
     lines += ["", "## Timing [s]", "", "| stage | wall |", "|---|---:|"]
     lines += [f"| {k} | {v:.1f} |" for k, v in result.timing_s.items()]
     lines += ["", "(The stage rows are this call's wall time, where cached SPH runs only load; "

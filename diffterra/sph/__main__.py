@@ -2,7 +2,7 @@
 
     python -m diffterra.sph wheel --soil clay-w20 --load 5000 --slip 0.2 [--dim 3|2]
                                   [--spacing M] [--out DIR] [--json]
-        (3D unless --dim 2; spacing, speed, travel, frames and mass scaling default to the
+        (3D unless --dim 2; spacing, speed, travel, frames, CFL and mass scaling default to the
         dimension's `sph.WHEEL_RUN_DEFAULTS`: --float32 is a run of the 3D grid,
         benchmarks/results/wheel3d_grid.md)
     python -m diffterra.sph plate --soil clay-w20 [--plate-width M] [--max-sinkage M]

@@ -422,8 +422,8 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     `width` [m]; `frames` output frames, of which the last `snapshots` are kept (and averaged
     for the contact angles); spacing, speed, travel, frames, snapshots, mass_scale and cfl
     left None take the dimension's `WHEEL_RUN_DEFAULTS` (2D: dx 20 mm, 0.5 m/s, 0.8 m, 40
-    frames, 8 kept; 3D: the 3D grid's dx 30 mm, 0.222 m/s, 1.5 m, 60 frames, 16 kept, mass
-    scale 4; CFL 0.2 in both). float64 unless `float32`. `ramp` [s]: the time over which ω
+    frames, 8 kept, CFL 0.2; 3D: the 3D grid's dx 30 mm, 0.222 m/s, 1.5 m, 60 frames, 16
+    kept, CFL 0.3, mass scale 8). float64 unless `float32`. `ramp` [s]: the time over which ω
     (and with it the forward speed) rises from 0 to its target after settling (None: the
     scene default `WHEEL_RAMP_S`, 0.15 s; the paper ramps ω "over a designated period" it
     does not state).
