@@ -363,21 +363,20 @@ class WheelRunDefaults:
 
 
 #: `WheelRunDefaults` by dimension. 2D: the plane-strain rig's (fixed travel: on the 20 %
-#: clay its runs were not steady at 1.6 m either, steady.md). 3D: the
-#: settings of the 3D grid and the calibration's 3D plan (benchmarks/results/wheel3d_grid.md):
-#: dx 30 mm, the paper's test speed 0.8 km/h (0.222 m/s: at 0.5 m/s the 3D wheel overshoots
-#: its sinkage after the ω ramp, wheel3d_grid_dx30.md), 1.5 m of travel (the sinkage creeps
-#: to its plateau over the first 0.5–0.6 m; 1.0 m left the pull trend undecided,
-#: wheel3d_mass_scale.md) in
-#: 60 frames (27 mm each), angles over the last 16 (0.42 m); CFL 0.3 (0.69 of CFL 0.2's
-#: particle-steps over the 16 conditions, mean changes sinkage +0.2 ± 0.4 %, pull −0.05 ±
-#: 0.09 % of W, torque −0.2 ± 0.1 %, wheel3d_grid_cfl03_vs_cfl02.md) and mass scaling × 8
-#: (0.70 of × 4's particle-steps at CFL 0.3; sinkage −0.3 ± 0.3 %, pull −0.04 ± 0.07 % of W,
-#: torque +0.3 ± 0.1 %, wheel3d_grid_vs_cfl03.md; × 4 against × 1: sinkage −3 %,
-#: pull +0.5 % of W, torque +0.5 % at 7000 N / 0.4, wheel3d_mass_scale.md); a run not
-#: steady after 1.5 m is rerun with 2.0 and then 2.5 m (the 20 % clay at 7000 N / 0.2 at CFL
-#: 0.2 × 4: its heap still grew at 1.5 m and had stopped at 2 m, wheel3d_grid_2m.md). The
-#: grids at CFL 0.2 × 4 and CFL 0.3 × 4: wheel3d_grid_cfl02.md, wheel3d_grid_cfl03.md
+#: clay its runs were not steady at 1.6 m either, steady.md). 3D: the settings of the 3D grid
+#: and the calibration's 3D plan (benchmarks/results/wheel3d_grid.md): dx 30 mm, the paper's
+#: test speed 0.8 km/h (0.222 m/s: at 0.5 m/s the 3D wheel overshoots its sinkage after the
+#: ω ramp, wheel3d_grid_dx30.md), 1.5 m of travel (the sinkage creeps to its plateau over the
+#: first 0.5–0.6 m; 1.0 m left the pull trend undecided, wheel3d_mass_scale.md) in 60 frames
+#: (27 mm each), angles over the last 16 (0.42 m); CFL 0.3 (0.69 of CFL 0.2's particle-steps
+#: over the 16 conditions, mean changes sinkage +0.2 ± 0.4 %, pull −0.05 ± 0.09 % of W,
+#: torque −0.2 ± 0.1 %, wheel3d_grid_cfl03_vs_cfl02.md) and mass scaling × 8 (0.70 of × 4's
+#: particle-steps at CFL 0.3; sinkage −0.3 ± 0.3 %, pull −0.04 ± 0.07 % of W, torque +0.3 ±
+#: 0.1 %, wheel3d_grid_vs_cfl03.md; × 4 against × 1: sinkage −3 %, pull +0.5 % of W, torque
+#: +0.5 % at 7000 N / 0.4, wheel3d_mass_scale.md); a run not steady after 1.5 m is rerun
+#: with 2.0 and then 2.5 m (the 20 % clay at 7000 N / 0.2 at CFL 0.2 × 4: its heap still grew
+#: at 1.5 m and had stopped at 2 m, wheel3d_grid_2m.md). The grids at CFL 0.2 × 4 and CFL 0.3
+#: × 4: wheel3d_grid_cfl02.md, wheel3d_grid_cfl03.md
 WHEEL_RUN_DEFAULTS = {2: WheelRunDefaults(spacing=0.02, speed=0.5, travel=0.8, frames=40,
                                           snapshots=8, mass_scale=1.0, max_travel=0.8,
                                           cfl=0.2),
