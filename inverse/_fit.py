@@ -403,7 +403,7 @@ def fit(observations: Observations, plates: PlateCurves | None = None, *,
     # better of the two.
     free = config.transform.free
     values = {**dict(config.transform.fixed), **dict(zip(free, map(float, out["theta"])))}
-    edge = {p for _, _, params in _on_bounds(values, free) for p in params}
+    edge = {p for _, _, params in _on_bounds(values, config.transform) for p in params}
     if edge:
         u1 = np.array(out["u"])
         for i, p in enumerate(free):
@@ -448,7 +448,7 @@ def _setup(observations, plates, *, free, soil, angles, init, scales, weights, l
                          f"parameters ({', '.join(free)}): need at least as many observations "
                          "as free parameters")
     widths = np.concatenate([observations.widths()] + ([plates.widths()] if plates else []))
-    transform = Transform.create(free, values0, widths)
+    transform = Transform.create(free, values0, widths, observations.slip)
     transform.check_start(values0)
     settings = settings or _solvers.SolverSettings()
     dtype = jnp.result_type(float)
@@ -531,7 +531,8 @@ def _analyse(out, config, obs, plates, mask, values0, absolute_scales, rank_rtol
             f"the {config.solver} solver stopped after {int(out['iterations'])} iterations "
             "without meeting its tolerance: the result may not be the minimum (try a closer "
             "start, --solver lm, or more iterations).")
-    _bound_warnings(fitted, free, warnings)
+    _bound_warnings(fitted, transform, warnings)
+    _domain_warnings(fitted, obs, warnings)
     for i in range(len(free)):
         for j in range(i + 1, len(free)):
             if abs(corr[i, j]) > 0.995:
@@ -573,9 +574,10 @@ def _analyse(out, config, obs, plates, mask, values0, absolute_scales, rank_rtol
                      loss=config.loss)
 
 
-def _on_bounds(v, free, tol=1e-4):
+def _on_bounds(v, transform: Transform, tol=1e-4):
     """(label, range, free parameters involved) for each Wong–Reece bound that the values `v`
-    (all parameters by name) sit on."""
+    (all parameters by name) sit on; `transform` gives the free set and the smallest slip."""
+    free = transform.free
     edges = []
     if "a0" in free and v["a0"] < tol:
         edges.append(("a0", "0 ≤ a0", ("a0",)))
@@ -586,13 +588,39 @@ def _on_bounds(v, free, tol=1e-4):
         edges.append(("a0 + a1", "a0 + a1 ≤ 1", pair))
     if "b1" in free and (v["b1"] > -tol or v["b1"] < -1 + tol):
         edges.append(("b1", "−1 ≤ b1 ≤ 0", ("b1",)))
-    if "b0" in free and abs(v["b0"]) > 1 - tol:
-        edges.append(("b0", "−1 < b0 < 1", ("b0",)))
+    if "b0" in free and v["b0"] < -1 + tol:
+        edges.append(("b0", "−1 < b0", ("b0",)))
+    # θr ≤ θm is approached through tanh, which flattens on the way (a converged search can
+    # stop 2e-4 short of it): within 1e-3 (0.06° of θr − θm per rad of θf) counts as on it
+    if "b0" in free and v["b0"] > float(transform.b0_max(v)) - max(tol, 1e-3):
+        s = transform.slip_min
+        if s is None or float(transform.b0_max(v)) >= 1.0:
+            edges.append(("b0", "b0 < 1", ("b0",)))
+        else:
+            involved = tuple(p for p in ("a0", "a1", "b0", "b1") if p in free)
+            edges.append(("b0", f"b0 + b1·s ≤ a0 + a1·s at the data's smallest slip s = {s:g}: "
+                          "the exit angle θr stays behind the maximum-stress angle θm", involved))
     return edges
 
 
-def _bound_warnings(v, free, warnings, tol=1e-4):
-    edges = _on_bounds(v, free)
+def _domain_warnings(v, obs, warnings):
+    """Warn where the fitted angle coefficients put θr ahead of θm (b0 + b1·s > a0 + a1·s) at
+    a wheel row: `diffterra.solve` refuses those rows. The fit keeps to θr ≤ θm when b0 is
+    free (`Transform.b0_max`); with b0 fixed the fitted a0, a1 can still leave it."""
+    s = np.asarray(obs.slip, float)
+    ahead = (v["b0"] + v["b1"] * s) > (v["a0"] + v["a1"] * s) + 1e-12
+    if np.any(ahead):
+        lines = ", ".join(str(int(x)) for x in obs.line[ahead][:5])
+        warnings.append(
+            f"at {int(ahead.sum())} of {len(s)} rows (lines {lines}) the fitted coefficients put "
+            "the exit angle θr ahead of the maximum-stress angle θm (b0 + b1·s > a0 + a1·s, "
+            "eqs. 6–7): diffterra.solve refuses those rows. Free b0, or fix a0, a1 to values "
+            "that keep θr behind θm.")
+
+
+def _bound_warnings(v, transform, warnings, tol=1e-4):
+    free = transform.free
+    edges = _on_bounds(v, transform)
     # not a restart trigger (`fit`): n → 0 is approached through exp(u) and a restart from the
     # start only walks the same way for as many iterations again
     if "n" in free and v["n"] < tol:

@@ -5,7 +5,12 @@ The solvers work on an unconstrained vector u; `to_physical(u)` maps it into the
 - n, c, K > 0 (exp); 0 < φ < π/2 (scaled logistic);
 - Wong–Reece ranges (paper, after eq. 30): 0 ≤ a0, 0 ≤ a1, a0 + a1 ≤ 1 (softmax of (u0, u1, 0)
   when both are free, a logistic on [0, 1 − other] when one is), −1 ≤ b1 ≤ 0 (−logistic);
-  b0 in (−1, 1) (tanh; with b1 ≤ 0 this keeps the paper's b0 + b1 ≤ 1);
+  b0 in (−1, b0_max) (a scaled tanh), b0_max = min(1, a0 + (a1 − b1)·s_min) with s_min the
+  smallest slip of the wheel rows: the exit angle stays behind the maximum-stress angle,
+  b0 + b1·s ≤ a0 + a1·s (θr ≤ θm, eqs. 6–7), at every row (a0 + (a1 − b1)·s grows with s,
+  a1 ≥ 0 ≥ b1, so the smallest slip is the binding one); `diffterra.solve` refuses a row
+  outside it. With b1 ≤ 0 the bound b0 < 1 keeps the paper's b0 + b1 ≤ 1. Where b0 is fixed
+  and a0 or a1 free this is not enforced; `fit` warns when its result leaves it;
 - kc/b + kφ > 0 for every width b in the data (wheels and plates). The modulus is linear in 1/b,
   so it is positive on the whole range once it is positive at the smallest and the largest width:
   with two or more widths u holds log k(b_min) and log k(b_max); with one width, log k(b) and
@@ -87,8 +92,9 @@ def _log(x):
 class Transform:
     """u ↔ physical values for a free set, given the fixed values and the data's widths.
 
-    Static (hashable) configuration: `free`, the fixed values, the width range and the kc
-    scale used when kc's direction is unobserved.
+    Static (hashable) configuration: `free`, the fixed values, the width range [m], the kc
+    scale used when kc's direction is unobserved and `slip_min`, the smallest slip of the
+    wheel rows (None without wheel rows: no bound on b0 but b0 < 1).
     """
 
     free: tuple[str, ...]
@@ -96,14 +102,25 @@ class Transform:
     b_min: float
     b_max: float
     kc_scale: float
+    slip_min: float | None = None
 
     @classmethod
-    def create(cls, free, values: dict, widths) -> Transform:
+    def create(cls, free, values: dict, widths, slips=()) -> Transform:
         widths = np.asarray(widths, float)
         b_min, b_max = float(widths.min()), float(widths.max())
         kc_scale = max(abs(values["kc"]), math.sqrt(b_min * b_max) * abs(values["kphi"]), 1.0)
         fixed = tuple((p, float(values[p])) for p in PARAMETERS if p not in free)
-        return cls(tuple(free), fixed, b_min, b_max, kc_scale)
+        slips = np.asarray(slips, float)
+        slip_min = float(slips.min()) if slips.size else None
+        return cls(tuple(free), fixed, b_min, b_max, kc_scale, slip_min)
+
+    def b0_max(self, values: dict):
+        """The largest b0 that keeps θr ≤ θm at every wheel row: min(1, a0 + (a1 − b1)·s_min)
+        (kept above −1 by `_MARGIN`), from the values of a0, a1, b1 (floats or jax scalars)."""
+        if self.slip_min is None:
+            return 1.0
+        hi = values["a0"] + (values["a1"] - values["b1"]) * self.slip_min
+        return jnp.clip(hi, -1.0 + _MARGIN, 1.0)
 
     @property
     def two_widths(self):
@@ -124,10 +141,11 @@ class Transform:
             out["a0"] = (1.0 - v["a1"]) * _sigmoid(get["a0"])
         elif "a1" in free:
             out["a1"] = (1.0 - v["a0"]) * _sigmoid(get["a1"])
-        if "b0" in free:
-            out["b0"] = jnp.tanh(get["b0"])
         if "b1" in free:
             out["b1"] = -_sigmoid(get["b1"])
+        if "b0" in free:  # in (−1, b0_max): tanh(u) itself when b0_max = 1
+            hi = self.b0_max({**v, **out})
+            out["b0"] = -1.0 + 0.5 * (hi + 1.0) * (1.0 + jnp.tanh(get["b0"]))
         # pressure–sinkage moduli
         lo, hi = 1.0 / self.b_max, 1.0 / self.b_min  # 1/b range
         if "kc" in free and "kphi" in free:
@@ -164,10 +182,15 @@ class Transform:
             u["a0"] = _logit(v["a0"] / max(1.0 - v["a1"], _MARGIN))
         elif "a1" in free:
             u["a1"] = _logit(v["a1"] / max(1.0 - v["a0"], _MARGIN))
-        if "b0" in free:
-            u["b0"] = math.atanh(min(max(v["b0"], -1 + _MARGIN), 1 - _MARGIN))
         if "b1" in free:
             u["b1"] = _logit(-v["b1"])
+        if "b0" in free:
+            hi = float(self.b0_max(v))
+            t = 2.0 * (v["b0"] + 1.0) / (hi + 1.0) - 1.0
+            # a start beyond b0_max (θr ahead of θm) goes 90 % of the way from −1 to b0_max,
+            # not onto the bound, where tanh is flat and the search would stick
+            t = 0.8 if t >= 1.0 else max(t, -1 + _MARGIN)
+            u["b0"] = math.atanh(min(t, 1 - _MARGIN))
         lo, hi = 1.0 / self.b_max, 1.0 / self.b_min
         k_of = lambda inv_b: v["kc"] * inv_b + v["kphi"]  # noqa: E731
         if "kc" in free and "kphi" in free:

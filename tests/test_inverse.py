@@ -204,9 +204,10 @@ def test_transform_round_trip_and_bounds():
     rng = np.random.default_rng(0)
     widths = np.array([0.035, 0.05, 0.285])
     inside = {**TRUTH, "b1": -0.1}  # strictly inside every bound (b1 = 0 sits on one)
+    slips = np.array([0.1, 0.2, 0.4])
     for free in (PARAMETERS, SIX, ("a0", "kc"), ("a1", "kphi", "b1"), ("kc", "kphi")):
-        for widths_used in (widths, widths[2:]):
-            tr = Transform.create(free, inside, widths_used)
+        for widths_used, slips_used in ((widths, slips), (widths[2:], ())):
+            tr = Transform.create(free, inside, widths_used, slips_used)
             u = tr.to_unconstrained(inside)
             back = tr.to_physical(u)
             for p in PARAMETERS:
@@ -215,8 +216,49 @@ def test_transform_round_trip_and_bounds():
                 v = {k: float(x) for k, x in tr.to_physical(rng.normal(0, 3, u.shape)).items()}
                 assert 0 <= v["a0"] and 0 <= v["a1"] and v["a0"] + v["a1"] <= 1
                 assert -1 <= v["b1"] <= 0 and -1 <= v["b0"] <= 1
+                if "b0" in free and len(slips_used):  # θr behind θm at every slip (eqs. 6–7)
+                    assert np.all(v["b0"] + v["b1"] * slips_used
+                                  <= v["a0"] + v["a1"] * slips_used + 1e-12)
                 assert v["n"] > 0 and v["c"] > 0 and v["K"] > 0 and 0 < v["phi"] < math.pi / 2
                 assert np.all(v["kc"] / widths_used + v["kphi"] > 0)
+
+
+def test_fit_keeps_the_exit_angle_behind_the_maximum_stress_angle():
+    """Exit angles observed ahead of θm (θr/θf = 0.35 against θm/θf ≈ 0.1 + 0.2 s): the
+    unconstrained best b0 (0.35) would put θr ahead of θm, where `diffterra.solve` refuses
+    the rows. The fit ends on b0 = a0 + a1·s at the smallest slip, says so, and every row of
+    its result solves."""
+    soil = P.CLAY_W20
+    angles = dt.ContactAngles(a0=0.1, a1=0.2, b0=-0.05, b1=0.0)
+    obs, _ = synthetic_dataset(soil, angles, loads=(5000.0,), plate_widths=())
+    obs = dataclasses.replace(obs, theta_r=0.35 * obs.theta_f)
+    res = inv.fit(obs, None, free="a0,a1,b0", soil=soil, angles=angles)
+    a0, a1, b0 = (res.params[p] for p in ("a0", "a1", "b0"))
+    s_min = float(obs.slip.min())
+    assert b0 == pytest.approx(a0 + a1 * s_min, abs=1e-3)  # on the bound, not at 0.35
+    assert np.all(b0 <= a0 + a1 * obs.slip + 1e-9)
+    text = " ".join(res.warnings)
+    assert "b0 sits on the edge" in text and f"smallest slip s = {s_min:g}" in text
+    assert "ahead of the maximum-stress angle" not in text  # the domain warning: not needed
+    sol = dt.solve(P.PAPER_WHEEL, res.soil, res.angles, obs.load, obs.slip)  # raises outside
+    assert np.all(np.asarray(sol.status) == 0)
+
+
+def test_fit_warns_when_fixed_b0_leaves_theta_r_ahead_of_theta_m():
+    """With b0 fixed at 0.1 and a0, a1 free, θm observed at (0.05 + 0.2 s)·θf pulls a0 + a1·s
+    below b0 at the low slips (0.07, 0.09 against 0.1): the fit cannot keep θr behind θm
+    there and must say where."""
+    soil = P.CLAY_W20
+    truth = dt.ContactAngles(a0=0.05, a1=0.2, b0=-0.05, b1=0.0)
+    obs, _ = synthetic_dataset(soil, truth, loads=(5000.0,), plate_widths=(),
+                               quantities=("theta_m",))
+    start = dataclasses.replace(truth, a0=0.3, b0=0.1)
+    res = inv.fit(obs, None, free="a0,a1", soil=soil, angles=start)
+    ahead = 0.1 > res.params["a0"] + res.params["a1"] * obs.slip
+    assert ahead.any() and not ahead.all()
+    text = " ".join(res.warnings)
+    assert f"at {int(ahead.sum())} of {len(obs)} rows" in text
+    assert "ahead of the maximum-stress angle" in text
 
 
 # ---------------------------------------------------------------------------------------------
