@@ -598,8 +598,8 @@ def _on_bounds(v, transform: Transform, tol=1e-4):
             edges.append(("b0", "b0 < 1", ("b0",)))
         else:
             involved = tuple(p for p in ("a0", "a1", "b0", "b1") if p in free)
-            edges.append(("b0", f"b0 + b1·s ≤ a0 + a1·s at the data's smallest slip s = {s:g}: "
-                          "the exit angle θr stays behind the maximum-stress angle θm", involved))
+            edges.append(("b0", f"b0 + b1·s ≤ a0 + a1·s at the data's smallest slip s = {s:g}, "
+                          "θr behind θm", involved))
     return edges
 
 

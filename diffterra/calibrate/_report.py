@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import sys
 import time
 
@@ -13,6 +14,15 @@ import numpy as np
 
 from ._pipeline import TABLE3, _observations, solved_rows
 from ._plan import _command
+
+_ON_EDGE = re.compile(r"^(.+?) sits on the edge of its range \((.*)\): the data pulls it outside")
+
+
+def _short_warning(text):
+    """A fit warning for a table cell: "a0 + a1 on its edge (a0 + a1 ≤ 1)" for the bound
+    warning (its explanation is the same for every parameter), the others as they are."""
+    m = _ON_EDGE.match(text)
+    return f"{m.group(1)} on its edge ({m.group(2)})" if m else text
 
 __all__ = ["write_outputs"]
 
@@ -228,7 +238,8 @@ def _report(result, plots):
             se = f.get("stderr", {})
             cell = lambda k: _fmt(p.get(k)) + (f" ± {_fmt(se[k], 2)}" if k in se else "")  # noqa
             note = "; ".join(([f"reduced χ² {f['reduced_chi2']:.3g}"]
-                              if "reduced_chi2" in f else []) + f.get("warnings", []))[:240]
+                              if "reduced_chi2" in f else [])
+                             + [_short_warning(w) for w in f.get("warnings", [])])[:240]
             lines.append(f"| {angles} | {method} | " + " | ".join(cell(k) for k in cols)
                          + f" | {note} |")
     lines += ["", "## 5. Held-out prediction (Bekker–Wong with each parameter set vs fresh SPH "
