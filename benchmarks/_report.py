@@ -156,12 +156,14 @@ def sph_throughput(scene, steps=200, repeat=2):
 
 
 def wheel_run_cached(soil, load, slip, cache, settings) -> bool:
-    """Whether `sph.wheel_run(soil, load=..., slip=..., **settings)` is in `cache` (the
-    run's defaults for depth, radius, width and float32 where `settings` has none)."""
+    """Whether `sph.wheel_run(soil, load=..., slip=..., **settings)`'s run at the settings'
+    travel is in `cache` (the run's defaults for depth, radius, width and float32 where
+    `settings` has none; a longer rerun, up to `max_travel`, is not looked for)."""
     from diffterra import sph
     from diffterra.sph._runs import _cache_path, _soil_of, _wheel_params
 
     name, sp = _soil_of(soil)
     kw = {k: sph.wheel_run.__kwdefaults__[k] for k in ("depth", "radius", "width", "float32")}
     kw.update(settings)
+    kw.pop("max_travel", None)   # how far a rerun may go: not part of the run's cache key
     return os.path.exists(_cache_path(cache, "wheel", _wheel_params(name, sp, load, slip, **kw)))
