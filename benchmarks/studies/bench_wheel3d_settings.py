@@ -59,6 +59,10 @@ MASS8_VARIANTS = {
     "wheel3d_m8_h12.csv": "h / dx 1.2 (1.3; the time step kept)",
     "wheel3d_m8_v05.csv": "forward speed 0.5 m/s (the paper's 0.222)",
     "wheel3d_m8_dx375.csv": "dx 37.5 mm (coarser; the same 600 × 300 mm bin)",
+    "wheel3d_travel1.csv": "1.0 m of travel in 40 frames (1.5 m in 60), a run not steady "
+                           "rerun at 1.5 m",
+    "wheel3d_w15_m12.csv": "mass scaling × 12 (× 8): the 15 % clay's time step at the 20 % "
+                           "clay's (its P-wave modulus 1.5× as high)",
 }
 
 _LABELS = {**VARIANTS, **MASS8_VARIANTS}
