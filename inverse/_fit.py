@@ -592,9 +592,10 @@ def _on_bounds(v, transform: Transform, tol=1e-4):
         edges.append(("b0", "−1 < b0", ("b0",)))
     # θr ≤ θm is approached through tanh, which flattens on the way (a converged search can
     # stop 2e-4 short of it): within 1e-3 (0.06° of θr − θm per rad of θf) counts as on it
-    if "b0" in free and v["b0"] > float(transform.b0_max(v)) - max(tol, 1e-3):
+    b0_max = float(transform.b0_max(v)) if "b0" in free else 1.0
+    if "b0" in free and v["b0"] > b0_max - max(tol, 1e-3):
         s = transform.slip_min
-        if s is None or float(transform.b0_max(v)) >= 1.0:
+        if s is None or b0_max >= 1.0:
             edges.append(("b0", "b0 < 1", ("b0",)))
         else:
             involved = tuple(p for p in ("a0", "a1", "b0", "b1") if p in free)
