@@ -1,5 +1,6 @@
 """Would a shorter default travel hold? The cached 3D runs at the defaults, judged on their
-prefixes (speed against error: the steps of a run grow with its travel).
+prefixes (speed against error: the steps of a run grow with its travel). A first look only:
+a run of travel p is not the prefix (below); `bench_wheel3d.py --travel p` measures it.
 
     python benchmarks/studies/bench_travel_prefix.py [--conditions paper,heldout]
         [--prefixes 1.0,1.25] [--cache DIR] [--out benchmarks/results/wheel3d_travel_prefix.md]
@@ -7,15 +8,18 @@ prefixes (speed against error: the steps of a run grow with its travel).
 Each condition's run at the 3D plan's settings (`calibrate.plan_for(soil, dim=3)`: the 3D
 defaults, `sph.WHEEL_RUN_DEFAULTS[3]`, 1.5 m in 60 frames) is loaded from the run cache
 (nothing runs: a condition whose run at the default travel is not cached is skipped, and so
-is one whose run was not steady at it). A run of travel p with the frames in proportion
-steps exactly as the first p metres of the 1.5 m run (the same time step, schedule and
-frame spacing), so its frame series is the prefix's: the sinkage rule and the pull trend
+is one whose run was not steady at it). The sinkage rule and the pull trend
 (`bench_travel.judge`, the 3D rule's smoothing and shortest window) are applied to the frames
 up to p, and the means over the prefix's window are set against the full run's steady
 means, in % and in the full run's standard errors (`WheelRun.uncertainty`). The heap rule and
 the contact angles need the snapshots, which the runs keep for their last 16 frames only:
-they are not judged here (a run of travel p would keep its own last 16). Cost: the share of
-the full run's steps a run of travel p takes (settling and the ω ramp included).
+they are not judged here. A run of travel p has the same time step, schedule and frame
+spacing but not the same scene: its bin is shorter by 1.5 m − p (it ends the same distance
+ahead of the wheel's last position, `sph._scenes.wheel_bin_length`), so the prefix is the
+wheel p metres into the longer bin, 1.5 m − p further from its front wall, and the two part
+as two runs of one condition do (float32 rounding) or more. Cost: the share of the full
+run's simulated time (settling and the ω ramp included); a run of travel p also has fewer
+particles.
 """
 
 from __future__ import annotations
@@ -103,8 +107,11 @@ def main(argv=None):
              f"{time.strftime('%Y-%m-%d')}, from the run cache (nothing ran). The runs: the 3D "
              f"defaults (dx {1e3 * d3.spacing:g} mm, {d3.speed:g} m/s, {d3.travel:g} m in "
              f"{d3.frames} frames, CFL {d3.cfl:g}, mass scaling × {d3.mass_scale:g}, float32). "
-             "A prefix of travel p is what a run of travel p with the frames in proportion "
-             "would record (the same steps); it is judged by the sinkage rule and the pull "
+             "A prefix of travel p is the wheel p metres into the 1.5 m run's bin; a run of "
+             "travel p has a bin shorter by 1.5 m − p (the same 1.04 m ahead of the wheel's "
+             "last position) and parts from the prefix as two runs of one condition do, or "
+             "more: the direct runs at 1.0 m are `wheel3d_travel1.md`. A prefix is judged by "
+             "the sinkage rule and the pull "
              f"trend (|trend| ≤ {100 * _results.PULL_TREND_LIMIT:g} % of W per metre) with "
              f"the 3D rule's smoothing ({smooth:g} m) and shortest window ({shortest:g} m), "
              "its means over its own window against the full run's steady means: Δ in % (pull "
@@ -145,7 +152,8 @@ def main(argv=None):
     # what a plan with default travel p would cost: a run not steady at p is rerun at
     # p + WHEEL_TRAVEL_STEP (from the start: its cost adds), counted as steady there
     step = sph.WHEEL_TRAVEL_STEP
-    lines += ["", "A plan with the default travel p (a run not steady at p rerun with "
+    lines += ["", "If a run of travel p were its prefix, a plan with the default travel p "
+              "(a run not steady at p rerun with "
               f"{step:g} m more, from the start, and counted as steady there; a run's steps in "
               "proportion to its simulated time, settling and the ω ramp included). Upper "
               "bound on the saving: a run steady at p by these two rules may still fail the "
