@@ -85,8 +85,7 @@ def main(argv=None):
             t_end = t_drive + p / settings["speed"]
             j = judge(run.series, t_drive, load, t_end, smooth, shortest)
             rows.append(dict(
-                soil=soil, load=load, slip=slip, travel=p, share=t_end / t_end_full,
-                t_drive=t_drive, speed=settings["speed"], **j,
+                soil=soil, load=load, slip=slip, travel=p, share=t_end / t_end_full, **j,
                 d_sinkage=j["sinkage"] / full["sinkage_m"] - 1,
                 z_sinkage=(j["sinkage"] - full["sinkage_m"]) / se["sinkage_se_m"],
                 d_pull=(j["pull"] - full["drawbar_pull_N"]) / load,
@@ -149,25 +148,6 @@ def main(argv=None):
         lines.append(f"| {p:g} | {np.mean([r['share'] for r in sel]):.2f} | "
                      f"{sum(r['steady'] for r in sel)} of {len(sel)} | {ms('d_sinkage')} % | "
                      f"{ms('d_pull')} % | {ms('d_torque')} % | {big} |")
-    # what a plan with default travel p would cost: a run not steady at p is rerun at
-    # p + WHEEL_TRAVEL_STEP (from the start: its cost adds), counted as steady there
-    step = sph.WHEEL_TRAVEL_STEP
-    lines += ["", "If a run of travel p were its prefix, a plan with the default travel p "
-              "(a run not steady at p rerun with "
-              f"{step:g} m more, from the start, and counted as steady there; a run's steps in "
-              "proportion to its simulated time, settling and the ω ramp included). Upper "
-              "bound on the saving: a run steady at p by these two rules may still fail the "
-              "heap rule there.", "",
-              "| default travel [m] | runs rerun | cost × the 1.5 m plan |", "|---:|---:|---:|"]
-    for p in prefixes:
-        sel = [r for r in rows if r["travel"] == p]
-        if not sel:
-            continue
-        rerun_share = [r["share"] * (r["t_drive"] + (p + step) / r["speed"])
-                       / (r["t_drive"] + p / r["speed"]) for r in sel]
-        cost = sum(r["share"] + (0.0 if r["steady"] else q) for r, q in zip(sel, rerun_share))
-        lines.append(f"| {p:g} | {sum(not r['steady'] for r in sel)} of {len(sel)} | "
-                     f"{cost / len(sel):.2f} |")
     if skipped:
         lines += ["", "Skipped: " + "; ".join(skipped) + "."]
     write_report(lines, args.out)
