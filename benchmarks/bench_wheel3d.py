@@ -137,6 +137,8 @@ def main(argv=None):
         key = (_summaries.soil_label(soil, material.flow_stress_ratio), load, slip)
         if key in done:
             rows.append(done[key])
+            if float(done[key].get("shorter_particle_steps") or 0) > 0:
+                shorter[key] = None   # tried in an earlier call: the CSV keeps their cost only
             print(f"[{i + 1}/{len(conditions)}] {key}: kept from the CSV", flush=True)
             continue
         if args.max_runs is not None and ran >= args.max_runs:
@@ -296,7 +298,8 @@ def _write(args, rows, shorter=None):
                             digits=1) for a in "fmr")
             + f" | {r['particles']} "
             f"({r['wall_particles']}) | {r['wall_s']:.0f} |")
-    tried = [(key, d) for key, ds in (shorter or {}).items() for d in ds]
+    tried = [(key, d) for key, ds in (shorter or {}).items() for d in ds or ()]
+    earlier = [key for key, ds in (shorter or {}).items() if ds is None]
     if tried:
         lines += ["", "Runs not steady at a shorter travel, each rerun longer (the row above is "
                   "the rerun; these runs stay in the cache):", "",
@@ -310,6 +313,15 @@ def _write(args, rows, shorter=None):
                 f"/ {100 * d['pull_trend_W_per_m']:+.1f} / {100 * d['heap_growth_ratio']:+.1f})"
                 f" | {mm(d['sinkage_m'])} | {d['drawbar_pull_N']:.0f} | {d['torque_Nm']:.0f} | "
                 f"{d['wall_s']:.0f} |")
+    if earlier:
+        by_key = {(r["soil"], r["load_N"], r["slip"]): r for r in rows}
+        lines += ["", "Rows rerun longer in an earlier call (`--resume`; the CSV keeps only the "
+                  "cost of their shorter runs, whose runs stay in that machine's cache): "
+                  + "; ".join(f"{soil} {load:g} N / {slip:g} "
+                              f"({float(by_key[(soil, load, slip)]['shorter_particle_steps']):.3g}"
+                              f" particle-steps, "
+                              f"{float(by_key[(soil, load, slip)]['shorter_wall_s']):.0f} s)"
+                              for soil, load, slip in earlier) + "."]
     lines += ["", "Against the paper (3D FEM–SPH; a rigid wheel of the tire's outer contour, "
               "hard normal contact, friction 0.4, SPH particles of ~18 mm) and the 2D rig "
               "(plane strain, `benchmarks/results/steady.md`, 0.8 m of travel). The paper gives "
