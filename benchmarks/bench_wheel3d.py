@@ -8,7 +8,8 @@ vertical force, contact angles, wall time. Runs load from the cache when they ar
         [--out benchmarks/results/wheel3d.md] [--resume]
 
 Settings without a flag are the 3D wheel test's defaults (`sph.WHEEL_RUN_DEFAULTS[3]`, the
-3D grid's: dx 30 mm, 0.222 m/s, 1.5 m, 60 frames with 16 kept, CFL 0.3, mass scaling × 8), so
+3D grid's: dx 30 mm, 0.222 m/s, 1.5 m, 60 frames with 16 kept, CFL 0.3, each soil's mass
+scaling `sph.wheel_mass_scale`, × 8 on the 20 % clay and × 12 on the 15 %), so
 `--conditions paper --float32` runs the grid.
 
 Writes the markdown report and, beside it, a CSV of the summaries with their provenance
@@ -97,9 +98,10 @@ def main(argv=None):
                     help="the bin's side walls: rough dummy particles or free slip")
     ap.add_argument("--flow-stress-ratio", type=float, default=None,
                     help="the 3D cone's Kt instead of the preset's (1: circular cone)")
-    ap.add_argument("--mass-scale", type=float, default=D3.mass_scale,
+    ap.add_argument("--mass-scale", type=float, default=None,
                     help="mass scaling: the soil's and wheel's inertia times this, weights "
-                         f"kept (sph.mass_scaled; √ fewer steps; default {D3.mass_scale:g})")
+                         "kept (sph.mass_scaled; √ fewer steps; default each soil's, "
+                         "sph.wheel_mass_scale: × 8 on clay-w20, × 12 on clay-w15)")
     ap.add_argument("--h-ratio", type=float, default=1.3,
                     help="kernel smoothing length h / dx (the time step stays h = 1.3 dx's)")
     ap.add_argument("--cfl", type=float, default=D3.cfl,
@@ -128,7 +130,8 @@ def main(argv=None):
     args.travel, args.max_travel = travel["travel"], travel["max_travel"]
     conditions = parse_conditions({"paper": PAPER_GRID, "heldout": HELDOUT_GRID}.get(
         args.conditions, args.conditions))
-    done = _resumable(args) if args.resume else {}
+    args.soils = list(dict.fromkeys(soil for soil, _, _ in conditions))   # in their order
+    done = _resumable(args, conditions) if args.resume else {}
     rows, ran, shorter = [], 0, {}
     for i, (soil, load, slip) in enumerate(conditions):
         material = sph.SPH_SOILS[soil]
@@ -157,7 +160,7 @@ def main(argv=None):
                             h_ratio=args.h_ratio, ahead=args.ahead, cfl=args.cfl)
         row = _summaries.summary_row(run, soil)
         shorter[key] = run.summary.get("shorter_travels", [])
-        settings = _settings(args)
+        settings = _settings(args, soil)
         row.update(soil=key[0], breadth_m=settings["breadth_m"],
                    depth_m=settings["depth_m"])   # as asked (the run's depth is snapped)
         rows.append(row)
@@ -168,30 +171,42 @@ def main(argv=None):
     _write(args, rows, shorter)       # the report also when every row came from the CSV
 
 
-def _settings(args) -> dict:
-    """The CSV columns that say how a row was run (a resumed row must match them)."""
+def _mass_scale(args, soil: str) -> float:
+    """The mass scaling of `soil`'s runs: --mass-scale, else the soil's own
+    (`sph.wheel_mass_scale`)."""
+    return (sph.wheel_mass_scale(sph.SPH_SOILS[soil]) if args.mass_scale is None
+            else args.mass_scale)
+
+
+def _settings(args, soil: str) -> dict:
+    """The CSV columns that say how a row of `soil` (a preset's name) was run (a resumed row
+    must match them)."""
     return dict(spacing_m=args.spacing, speed_m_s=args.speed,
                 breadth_m=WHEEL_BIN_BREADTH if args.breadth is None else args.breadth,
                 depth_m=WHEEL_BIN_DEPTH[3] if args.depth is None else args.depth,
                 side_walls=args.side_walls,
                 travels=sph.wheel_travels(args.travel, args.max_travel, args.frames),
                 float32=args.float32, solver_version=sph.SOLVER_VERSION,
-                snapshots=args.snapshots, mass_scale=args.mass_scale,
+                snapshots=args.snapshots, mass_scale=_mass_scale(args, soil),
                 h_ratio=args.h_ratio, cfl=args.cfl,
                 bin_ahead_m=(sph._scenes.WHEEL_BIN_AHEAD_RADII * sph._scenes.WHEEL_RADIUS
                              if args.ahead is None else args.ahead))
 
 
-def _resumable(args) -> dict:
-    """{(soil label, load, slip): row} of the CSV beside `args.out` run with these settings."""
+def _resumable(args, conditions) -> dict:
+    """{(soil label, load, slip): row} of the CSV beside `args.out` run with these settings
+    (each soil of `conditions` with its own)."""
     path = os.path.splitext(args.out)[0] + ".csv"
     if not os.path.exists(path):
         return {}
-    want, rows, out = _settings(args), _summaries.read_summaries(path), {}
-    for soil in {row["soil"] for row in rows}:   # the row a run would return (`matching`)
+    rows, out = _summaries.read_summaries(path), {}
+    ratio = args.flow_stress_ratio
+    for name in {soil for soil, _, _ in conditions}:   # the row a run would return (`matching`)
+        label = _summaries.soil_label(
+            name, sph.SPH_SOILS[name].flow_stress_ratio if ratio is None else ratio)
         for (load, slip), row in _summaries.matching(
-                [r for r in rows if r["soil"] == soil], want).items():
-            out[(soil, load, slip)] = row
+                [r for r in rows if r["soil"] == label], _settings(args, name)).items():
+            out[(label, load, slip)] = row
     return out
 
 
@@ -224,7 +239,7 @@ def _write(args, rows, shorter=None):
            + (f" --side-walls {args.side_walls}" if args.side_walls != "dummy" else "")
            + (f" --frames {args.frames}" if args.frames != D3.frames else "")
            + (f" --snapshots {args.snapshots}" if args.snapshots != D3.snapshots else "")
-           + (f" --mass-scale {args.mass_scale:g}" if args.mass_scale != D3.mass_scale else "")
+           + (f" --mass-scale {args.mass_scale:g}" if args.mass_scale is not None else "")
            + (f" --h-ratio {args.h_ratio:g}" if args.h_ratio != 1.3 else "")
            + (f" --ahead {args.ahead:g}" if args.ahead is not None else "")
            + (f" --cfl {args.cfl:g}" if args.cfl != D3.cfl else "")
@@ -255,7 +270,12 @@ def _write(args, rows, shorter=None):
                 "travel in the table)" if args.max_travel > args.travel else "")
              + f" at {args.speed:g} m/s after 0.15 s of settling and a 0.15 s ω "
              "ramp, " + ("float32" if args.float32 else "float64")
-             + (f", mass scaled × {args.mass_scale:g} (inertia of soil and wheel; weights "
+             + (", each soil mass scaled to a P-wave speed of "
+                f"{D3.wave_speed:g} m/s (`sph.wheel_mass_scale`: × "
+                + " and × ".join(f"{_mass_scale(args, s):g} on {s}" for s in args.soils)
+                + "; inertia of soil and wheel, weights kept: `sph.mass_scaled`)"
+                if args.mass_scale is None else
+                f", mass scaled × {args.mass_scale:g} (inertia of soil and wheel; weights "
                 "kept: `sph.mass_scaled`)" if args.mass_scale != 1.0 else "")
              + (f", h = {args.h_ratio:g} dx (the time step of h = 1.3 dx)"
                 if args.h_ratio != 1.3 else "")

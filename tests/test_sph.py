@@ -535,18 +535,22 @@ def test_wheel_runs_take_the_dimensions_defaults_and_the_cli_passes_them_on(monk
             "cfl")
     # --float32: main() would otherwise switch this test process to float64
     assert cli.main(["wheel", "--dim", "3", "--quiet", "--float32"]) == 2
-    asked = sph.wheel_run_settings(seen[-1]["dim"], **{k: seen[-1].get(k) for k in keys})
+    given = {k: seen[-1].get(k) for k in keys}
+    asked = sph.wheel_run_settings(seen[-1]["dim"], **given)
     grid = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "results"
     rows = list(csv.DictReader(open(grid / "wheel3d_grid.csv")))
-    # every grid row at one of the travels the default run tries, at its frames
+    # every grid row at one of the travels the default run tries, at its frames, and at
+    # the settings the default run takes on its soil (the mass scaling is the soil's)
     tried = sph.wheel_travels(asked["travel"], asked["max_travel"], asked["frames"])
     assert tried[0] == (1.5, 60) and len(tried) > 1
+    assert {row["soil"].split()[0] for row in rows} == {"clay-w20", "clay-w15"}
     for row in rows:
+        on_soil = sph.wheel_run_settings(3, sph.SPH_SOILS[row["soil"].split()[0]], **given)
         assert (float(row["travel_m"]), int(row["frames"])) in tried, row
         assert {"spacing": float(row["spacing_m"]), "speed": float(row["speed_m_s"]),
                 "snapshots": int(row["snapshots"]), "mass_scale": float(row["mass_scale"]),
                 "cfl": float(row["cfl"])} \
-            == {k: asked[k] for k in ("spacing", "speed", "snapshots", "mass_scale", "cfl")}
+            == {k: on_soil[k] for k in ("spacing", "speed", "snapshots", "mass_scale", "cfl")}
     assert cli.main(["wheel", "--dim", "2", "--quiet", "--float32", "--travel", "0.3"]) == 2
     two = sph.wheel_run_settings(seen[-1]["dim"], **{k: seen[-1].get(k) for k in keys})
     assert two["travel"] == 0.3 and two["mass_scale"] == 1.0 and two["spacing"] == 0.02

@@ -165,6 +165,34 @@ def test_geostatic_column_at_rest_in_3d():
     assert np.abs(np.asarray(state.v[:ns])).max() < 5e-3
 
 
+def test_each_soil_is_mass_scaled_to_the_same_wave_speed():
+    """`sph.wheel_mass_scale`: (c_p / 25 m/s)² to a whole number, c_p from the Lamé
+    constants (M = λ + 2G, an independent form of `p_wave_speed`'s): the paper's 20 % clay
+    × 8 and its stiffer 15 % clay × 12, whose 3D wheel scenes then step within 1 % of one
+    time step (the point of the rule); a soil slower than the target is not scaled; a given
+    mass_scale wins; 2D has none; a bad target speed is refused."""
+    for name, want in (("clay-w20", 8.0), ("clay-w15", 12.0)):
+        s = sph.SPH_SOILS[name]
+        e, nu, rho = float(s.E), float(s.poisson), float(s.density)
+        lam, g = e * nu / ((1 + nu) * (1 - 2 * nu)), e / (2 * (1 + nu))
+        assert sph.p_wave_speed(s) == pytest.approx(np.sqrt((lam + 2 * g) / rho), rel=1e-12)
+        assert sph.wheel_mass_scale(s) == round(sph.p_wave_speed(s) ** 2 / 25.0**2) == want
+        assert sph.wheel_run_settings(3, s)["mass_scale"] == want
+        assert sph.wheel_run_settings(3, s, mass_scale=4.0)["mass_scale"] == 4.0
+        assert sph.wheel_run_settings(2, s)["mass_scale"] == 1.0
+    kw = dict(radius=0.1, width=0.06, load=60.0, spacing=0.02, travel=0.02, depth=0.08,
+              breadth=0.2, settle=0.04, ramp=0.02, symmetry=True)
+    dts = [sph.wheel_test_3d(sph.SPH_SOILS[n], mass_scale=sph.wheel_mass_scale(
+        sph.SPH_SOILS[n]), **kw).cfg.dt for n in ("clay-w20", "clay-w15")]
+    assert abs(dts[1] / dts[0] - 1.0) < 0.01, dts
+    soft = sph.SPH_SOILS["clay-w20"].replace(E=0.1e6)    # c_p 12 m/s < 25 m/s
+    assert sph.wheel_mass_scale(soft) == 1.0
+    assert sph.wheel_mass_scale(sph.SPH_SOILS["clay-w20"], wave_speed=71.27 / 2) == 4.0
+    with pytest.raises(ValueError, match="wave_speed"):
+        sph.wheel_mass_scale(soft, wave_speed=0.0)
+    assert sph.wheel_run_settings(3)["mass_scale"] is None   # no soil: the soil's, later
+
+
 def test_mass_scaling_keeps_the_weight_and_halves_the_steps():
     """`mass_scale` = 4 on a tiny 3D wheel scene: about twice the time step (the CFL limit
     goes with √ρ), the same initial geostatic stress, the wheel's mass 4× with its load kept. After

@@ -36,7 +36,8 @@ class Plan:
     free: str = "a0,a1,b0,kc,kphi,n"   # the joint fit's free parameters (`inverse.fit`)
     dim: int = 2                   # the wheel runs' dimension: 2 (plane strain) or 3
     float32: bool = False          # the wheel runs' precision (the 3D plan runs float32)
-    wheel_mass_scale: float = 1.0  # 3D: the wheel runs' mass scaling (`sph.mass_scaled`)
+    wheel_mass_scale: float = 1.0  # 3D: the wheel runs' mass scaling (`sph.mass_scaled`; the
+    #                                3D plan: the soil's, `sph.wheel_mass_scale`)
     wheel_max_travel: float | None = None  # travel until steady (`sph.wheel_travels`): a
     #                                run not steady after wheel_travel is rerun longer up to
     #                                this [m] (None: no rerun; the 3D plan: 2.5 m)
@@ -70,17 +71,20 @@ class Plan:
 
 #: the 3D plan's wheel runs (`plan_for(dim=3)`): half the paper's 570 × 300 mm bin against
 #: the symmetry plane at the 3D wheel test's default settings (`sph.WHEEL_RUN_DEFAULTS[3]`:
-#: dx 30 mm, 0.222 m/s, 1.5 m in 60 frames, angles and heap over the last 16, CFL 0.3, mass
-#: scaling × 8, reruns up to 2.5 m of travel until steady; the reasons stated there) in
-#: float32: the settings of benchmarks/results/wheel3d_grid.md and wheel3d_heldout.md, so
-#: the calibration and those grids share their cached runs and `--summaries` reads their CSVs
-def _plan_3d():
-    from ..sph._scenes import WHEEL_RUN_DEFAULTS
+#: dx 30 mm, 0.222 m/s, 1.5 m in 60 frames, angles and heap over the last 16, CFL 0.3, the
+#: soil's mass scaling (`sph.wheel_mass_scale`: × 8 on the 20 % clay, × 12 on the 15 %),
+#: reruns up to 2.5 m of travel until steady; the reasons stated there) in float32: the
+#: settings of benchmarks/results/wheel3d_grid.md and wheel3d_heldout.md, so the
+#: calibration and those grids share their cached runs and `--summaries` reads their CSVs
+def _plan_3d(soil):
+    from ..sph._runs import _soil_of
+    from ..sph._scenes import WHEEL_RUN_DEFAULTS, wheel_run_settings
 
     d = WHEEL_RUN_DEFAULTS[3]
+    mass_scale = wheel_run_settings(3, _soil_of(soil)[1])["mass_scale"]
     return dict(dim=3, float32=True, wheel_spacing=d.spacing, wheel_speed=d.speed,
                 wheel_travel=d.travel, wheel_frames=d.frames, wheel_snapshots=d.snapshots,
-                wheel_mass_scale=d.mass_scale, wheel_max_travel=d.max_travel, wheel_cfl=d.cfl)
+                wheel_mass_scale=mass_scale, wheel_max_travel=d.max_travel, wheel_cfl=d.cfl)
 
 
 def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True,
@@ -91,7 +95,7 @@ def plan_for(soil: str = "clay-w20", *, quick: bool = False, image: bool = True,
     if dim not in (2, 3):
         raise ValueError(f"dim={dim!r}: the wheel runs are 2D (plane strain) or 3D")
     if not quick:
-        return Plan(soil=soil, image=image, **(_plan_3d() if dim == 3 else {}))
+        return Plan(soil=soil, image=image, **(_plan_3d(soil) if dim == 3 else {}))
     if dim == 3:
         raise ValueError("the quick plan is 2D (a 3D wheel run takes minutes, not seconds)")
     return Plan(soil=soil, wheel_spacing=0.04, wheel_speed=0.5, wheel_travel=0.3, cfl=0.3,

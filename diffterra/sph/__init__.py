@@ -53,11 +53,13 @@ from ._scenes import column_collapse as column_collapse
 from ._scenes import geostatic_bin as geostatic_bin
 from ._scenes import geostatic_bin_3d as geostatic_bin_3d
 from ._scenes import mass_scaled as mass_scaled
+from ._scenes import p_wave_speed as p_wave_speed
 from ._scenes import plate_test as plate_test
 from ._scenes import time_step as time_step
 from ._scenes import wall_capacity as wall_capacity
 from ._scenes import wheel_bin_breadth as wheel_bin_breadth
 from ._scenes import wheel_bin_length as wheel_bin_length
+from ._scenes import wheel_mass_scale as wheel_mass_scale
 from ._scenes import wheel_run_settings as wheel_run_settings
 from ._scenes import wheel_test as wheel_test
 from ._scenes import wheel_test_3d as wheel_test_3d
@@ -116,12 +118,14 @@ __all__ = [
     "column_collapse",
     "geostatic_bin",
     "mass_scaled",
+    "p_wave_speed",
     "geostatic_bin_3d",
     "plate_test",
     "time_step",
     "wall_capacity",
     "wheel_bin_breadth",
     "wheel_bin_length",
+    "wheel_mass_scale",
     "wheel_run_settings",
     "wheel_test",
     "wheel_test_3d",

@@ -91,7 +91,10 @@ def _parser():
                         "slip")
     w.add_argument("--mass-scale", type=float, default=None,
                    help="3D: the soil's and the wheel's inertia × this, their weights kept "
-                        "(sph.mass_scaled: √ fewer steps)" + defaults("mass_scale"))
+                        "(sph.mass_scaled: √ fewer steps; default in 3D the soil's, "
+                        "sph.wheel_mass_scale: its P-wave speed slowed to "
+                        f"{WHEEL_RUN_DEFAULTS[3].wave_speed:g} m/s, × 8 on clay-w20, × 12 on "
+                        "clay-w15)")
     w.add_argument("--cfl", type=float, default=None,
                    help="time-step safety factor [-]" + defaults("cfl"))
     w.add_argument("--cache", metavar="DIR",

@@ -423,7 +423,8 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     for the contact angles); spacing, speed, travel, frames, snapshots, mass_scale and cfl
     left None take the dimension's `WHEEL_RUN_DEFAULTS` (2D: dx 20 mm, 0.5 m/s, 0.8 m, 40
     frames, 8 kept, CFL 0.2; 3D: the 3D grid's dx 30 mm, 0.222 m/s, 1.5 m, 60 frames, 16
-    kept, CFL 0.3, mass scale 8). float64 unless `float32`. `ramp` [s]: the time over which ω
+    kept, CFL 0.3, each soil's mass scaling `sph.wheel_mass_scale`: × 8 on the 20 % clay,
+    × 12 on the 15 %). float64 unless `float32`. `ramp` [s]: the time over which ω
     (and with it the forward speed) rises from 0 to its target after settling (None: the
     scene default `WHEEL_RAMP_S`, 0.15 s; the paper ramps ω "over a designated period" it
     does not state).
@@ -437,7 +438,8 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     paper's 0.57, against a symmetry plane at the wheel's mid-plane; forces of the whole
     wheel); `side_walls`: the 3D bin's (`SideWalls`, default `SideWalls.DUMMY`);
     `mass_scale` (3D, ≥ 1): the soil's and the wheel's inertia × mass_scale with their
-    weights kept (`sph.mass_scaled`: √mass_scale fewer steps). `h_ratio`: the kernel's
+    weights kept (`sph.mass_scaled`: √mass_scale fewer steps; None: the soil's,
+    `sph.wheel_mass_scale`). `h_ratio`: the kernel's
     smoothing length h / dx (default 1.3; the time step stays that of h = 1.3 dx, so a
     smaller h changes the neighbour sums only). `ahead` [m]: the bin's soil ahead of the
     wheel centre's last position (default 2.5 radii, `sph.wheel_bin_length`).
@@ -479,7 +481,7 @@ def wheel_runs(soil="clay-w20", conditions=((5000.0, 0.2),), *,
     """
     radius, width = _wheel_size(wheel, radius, width)
     name, sp = _soil_of(soil)
-    settings = wheel_run_settings(dim, spacing=spacing, speed=speed, travel=travel,
+    settings = wheel_run_settings(dim, sp, spacing=spacing, speed=speed, travel=travel,
                                   frames=frames, snapshots=snapshots, mass_scale=mass_scale,
                                   max_travel=max_travel, cfl=cfl)
     if ramp is not None and not ramp > 0:

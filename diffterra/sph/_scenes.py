@@ -55,13 +55,17 @@ class Scene:
     meta: dict
 
 
+def p_wave_speed(soil: SPHSoil) -> float:
+    """The soil's P-wave speed c_p = √((K + 4G/3)/ρ) [m/s] (`time_step`'s)."""
+    e, nu, rho = float(soil.E), float(soil.poisson), float(soil.density)
+    return math.sqrt(e * (1 - nu) / ((1 + nu) * (1 - 2 * nu)) / rho)
+
+
 def time_step(soil: SPHSoil, spacing: float, h_ratio: float = H_RATIO, cfl: float = 0.2,
               speed: float = 0.0) -> float:
     """CFL time step [s]: cfl·h / (c_p + speed), c_p the P-wave speed √((K + 4G/3)/ρ)
     (Bui et al. 2008 use c = √(E/ρ) with a 0.1–0.2 factor; c_p is ≥ that)."""
-    e, nu, rho = float(soil.E), float(soil.poisson), float(soil.density)
-    modulus = e * (1 - nu) / ((1 + nu) * (1 - 2 * nu))
-    return cfl * h_ratio * spacing / (math.sqrt(modulus / rho) + speed)
+    return cfl * h_ratio * spacing / (p_wave_speed(soil) + speed)
 
 
 def _lattice_points(reach, dim, beyond_plane=False):
@@ -348,18 +352,21 @@ class WheelRunDefaults:
     """A wheel test's run settings where the caller gives none: particle spacing dx [m],
     forward speed [m/s], travel at speed [m], output frames, kept snapshots (the last
     frames, averaged for the contact angles), the 3D mass scaling (`sph.mass_scaled`, 1 in
-    2D), `max_travel` [m], the longest travel a run left at the default travel goes to
-    until it is steady (`wheel_travels`; = `travel` where runs do not extend), and `cfl`,
-    the time step's safety factor (`time_step`)."""
+    2D; None: the soil's own, `wheel_mass_scale` of `wave_speed`), `max_travel` [m], the
+    longest travel a run left at the default travel goes to until it is steady
+    (`wheel_travels`; = `travel` where runs do not extend), `cfl`, the time step's safety
+    factor (`time_step`), and `wave_speed` [m/s], the P-wave speed the mass scaling slows
+    each soil's to where `mass_scale` is None (None in 2D: no scaling)."""
 
     spacing: float
     speed: float
     travel: float
     frames: int
     snapshots: int
-    mass_scale: float
+    mass_scale: float | None
     max_travel: float
     cfl: float
+    wave_speed: float | None = None
 
 
 #: `WheelRunDefaults` by dimension. 2D: the plane-strain rig's (fixed travel: on the 20 %
@@ -370,10 +377,14 @@ class WheelRunDefaults:
 #: first 0.5–0.6 m; 1.0 m left the pull trend undecided, wheel3d_mass_scale.md) in 60 frames
 #: (27 mm each), angles over the last 16 (0.42 m); CFL 0.3 (0.69 of CFL 0.2's particle-steps
 #: over the 16 conditions, mean changes sinkage +0.2 ± 0.4 %, pull −0.05 ± 0.09 % of W,
-#: torque −0.2 ± 0.1 %, wheel3d_grid_cfl03_vs_cfl02.md) and mass scaling × 8 (0.70 of × 4's
+#: torque −0.2 ± 0.1 %, wheel3d_grid_cfl03_vs_cfl02.md) and each soil's mass scaling to a
+#: P-wave speed of 25 m/s (`wheel_mass_scale`: × 8 on the 20 % clay, 0.70 of × 4's
 #: particle-steps at CFL 0.3; sinkage −0.3 ± 0.3 %, pull −0.04 ± 0.07 % of W, torque +0.3 ±
-#: 0.1 %, wheel3d_grid_vs_cfl03.md; × 4 against × 1: sinkage −3 %, pull +0.5 % of W, torque
-#: +0.5 % at 7000 N / 0.4, wheel3d_mass_scale.md); a run not steady after 1.5 m is rerun
+#: 0.1 %, wheel3d_grid_m8_vs_cfl03.md; × 4 against × 1: sinkage −3 %, pull +0.5 % of W, torque
+#: +0.5 % at 7000 N / 0.4, wheel3d_mass_scale.md; × 12 on the stiffer 15 % clay, the 20 %
+#: clay's time step: 0.81 of × 8's particle-steps over its eight paper conditions, all steady,
+#: sinkage −1.3 ± 0.4 %, pull +0.11 ± 0.10 % of W, torque +0.2 ± 0.2 %,
+#: wheel3d_w15_m12_vs_grid.md); a run not steady after 1.5 m is rerun
 #: with 2.0 and then 2.5 m (the 20 % clay at 7000 N / 0.2 at CFL 0.2 × 4: its heap still grew
 #: at 1.5 m and had stopped at 2 m, wheel3d_grid_2m.md). The grids at CFL 0.2 × 4 and CFL 0.3
 #: × 4: wheel3d_grid_cfl02.md, wheel3d_grid_cfl03.md
@@ -381,8 +392,21 @@ WHEEL_RUN_DEFAULTS = {2: WheelRunDefaults(spacing=0.02, speed=0.5, travel=0.8, f
                                           snapshots=8, mass_scale=1.0, max_travel=0.8,
                                           cfl=0.2),
                       3: WheelRunDefaults(spacing=0.03, speed=0.222, travel=1.5, frames=60,
-                                          snapshots=16, mass_scale=8.0, max_travel=2.5,
-                                          cfl=0.3)}
+                                          snapshots=16, mass_scale=None, max_travel=2.5,
+                                          cfl=0.3, wave_speed=25.0)}
+
+
+def wheel_mass_scale(soil: SPHSoil, wave_speed: float | None = None) -> float:
+    """The mass scaling (`mass_scaled`) that slows `soil`'s P-wave speed to `wave_speed`
+    [m/s] (default `WHEEL_RUN_DEFAULTS[3].wave_speed`, 25 m/s): (c_p / wave_speed)²
+    rounded to a whole number, at least 1, so that every soil runs at about the same time
+    step (the CFL limit goes with h / c_p) and a stiffer soil costs no more steps. The
+    paper's clays: 20 % 8.13 → × 8, 15 % 12.06 → × 12 (c_p 71 and 87 m/s), the settings
+    measured against unscaled and lighter-scaled runs (`WHEEL_RUN_DEFAULTS`)."""
+    wave_speed = WHEEL_RUN_DEFAULTS[3].wave_speed if wave_speed is None else wave_speed
+    if not wave_speed > 0:
+        raise ValueError(f"wave_speed must be positive [m/s], got {wave_speed}")
+    return float(max(1, round((p_wave_speed(soil) / float(wave_speed)) ** 2)))
 
 #: 3D wheel test: neighbour lists rebuilt every WHEEL_REBUILD_CFL / cfl steps, the same time
 #: between rebuilds at any CFL (20 steps at CFL 0.2; `wheel_rebuild_every`)
@@ -413,11 +437,13 @@ def wheel_rebuild_every(cfl: float, mass_scale: float = 1.0) -> int:
 WHEEL_TRAVEL_STEP = 0.5
 
 
-def wheel_run_settings(dim: int, **given) -> dict:
+def wheel_run_settings(dim: int, soil: SPHSoil | None = None, **given) -> dict:
     """The run settings of a `dim`-D wheel test: `given` (spacing, speed, travel, frames,
-    snapshots, mass_scale, max_travel, cfl; None: not given) over `WHEEL_RUN_DEFAULTS[dim]`. A
-    given travel without a given max_travel fixes the travel (max_travel = travel): only a
-    run left at the default travel extends itself (`wheel_travels`)."""
+    snapshots, mass_scale, max_travel, cfl, wave_speed; None: not given) over
+    `WHEEL_RUN_DEFAULTS[dim]`. A mass_scale left None is `soil`'s (`wheel_mass_scale` of
+    the wave_speed; None where no soil is given). A given travel without a given max_travel
+    fixes the travel (max_travel = travel): only a run left at the default travel extends
+    itself (`wheel_travels`)."""
     if dim not in WHEEL_RUN_DEFAULTS:
         raise ValueError(f"dim must be 2 (plane strain) or 3, got {dim}")
     unknown = set(given) - {f.name for f in dataclasses.fields(WheelRunDefaults)}
@@ -428,6 +454,8 @@ def wheel_run_settings(dim: int, **given) -> dict:
     if "travel" in given and "max_travel" not in given:
         given["max_travel"] = given["travel"]
     out.update(given)
+    if out["mass_scale"] is None and soil is not None:
+        out["mass_scale"] = wheel_mass_scale(soil, out["wave_speed"])
     if not float(out["travel"]) > 0:
         raise ValueError(f"travel must be positive [m], got {out['travel']}")
     if not float(out["cfl"]) > 0:
