@@ -426,7 +426,7 @@ def wheel_rebuild_every(cfl: float, mass_scale: float = 1.0) -> int:
     m/s, the 20 % clay's 5000 N / 0.4 did, wheel3d_grid_cfl03.md). Mass scaling beyond
     `WHEEL_REBUILD_MASS_SCALE` slows c_p, and with it the limit, by √(mass_scale / 4) while
     the wheel's speeds stay: the rebuilds come that much more often (9 steps at CFL 0.3 and
-    × 8), keeping the time between them, and the limit, those of × 4."""
+    × 8, 8 at × 12), keeping the time between them, and the limit, those of × 4."""
     if not cfl > 0:
         raise ValueError(f"cfl must be positive, got {cfl}")
     slower = math.sqrt(max(1.0, float(mass_scale) / WHEEL_REBUILD_MASS_SCALE))
