@@ -172,10 +172,10 @@ def main(argv=None):
 
 
 def _mass_scale(args, soil: str) -> float:
-    """The mass scaling of `soil`'s runs: --mass-scale, else the soil's own
-    (`sph.wheel_mass_scale`)."""
-    return (sph.wheel_mass_scale(sph.SPH_SOILS[soil]) if args.mass_scale is None
-            else args.mass_scale)
+    """The mass scaling of `soil`'s runs: --mass-scale, else the soil's own (as the run
+    takes it: `sph.wheel_run_settings`)."""
+    return sph.wheel_run_settings(3, sph.SPH_SOILS[soil], mass_scale=args.mass_scale)[
+        "mass_scale"]
 
 
 def _settings(args, soil: str) -> dict:
