@@ -193,6 +193,12 @@ def _settings(args, soil: str) -> dict:
                              if args.ahead is None else args.ahead))
 
 
+def _throughput(row) -> float:
+    """A run's particle-steps per second of its own wall time: (soil + wall particles) ×
+    steps / wall_s (the speed targets' measure)."""
+    return (row["particles"] + row["wall_particles"]) * row["steps"] / row["wall_s"]
+
+
 def _resumable(args, conditions) -> dict:
     """{(soil label, load, slip): row} of the CSV beside `args.out` run with these settings
     (each soil of `conditions` with its own)."""
@@ -300,8 +306,8 @@ def _write(args, rows, shorter=None):
              "| condition | travel [m] | steady (sinkage rule / pull trend ± its standard "
              "error [% W/m] / heap growth ± its standard error [%/m]) | "
              "sinkage [mm] | rut (mid-plane) [mm] | berm [mm] | pull [N] | torque [N·m] | "
-             "Fz / W | θf / θm / θr [°] | particles (walls) | wall [s] |",
-             "|---|---:|---|---:|---:|---:|---:|---:|---:|---|---:|---:|"]
+             "Fz / W | θf / θm / θr [°] | particles (walls) | wall [s] | particle-steps/s |",
+             "|---|---:|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|"]
     for r in rows:
         lines.append(
             f"| {r['soil']} {r['load_N']:g} N / {r['slip']:g} | {r['travel_m']:g} | "
@@ -317,7 +323,7 @@ def _write(args, rows, shorter=None):
             + " / ".join(pm(format(r[f'theta_{a}_deg'], '.1f'), r.get(f'theta_{a}_se_deg'),
                             digits=1) for a in "fmr")
             + f" | {r['particles']} "
-            f"({r['wall_particles']}) | {r['wall_s']:.0f} |")
+            f"({r['wall_particles']}) | {r['wall_s']:.0f} | {_throughput(r):.2g} |")
     tried = [(key, d) for key, ds in (shorter or {}).items() for d in ds or ()]
     earlier = [key for key, ds in (shorter or {}).items() if ds is None]
     if tried:

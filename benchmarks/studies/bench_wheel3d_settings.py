@@ -194,6 +194,10 @@ def _delta(r, ref, key, scale, relative):
     return (100 * d / ref[key] if relative else scale * d), z
 
 
+#: the CPU speed target of the 3D wheel scene [particle-steps/s] (float32, this 2-core machine)
+TARGET_RATE = 5e5
+
+
 def _cost(r):
     """A row's particle-steps (soil and wall particles × steps)."""
     return (r["particles"] + r["wall_particles"]) * r["steps"]
@@ -268,7 +272,11 @@ def grid_report(args):
               f"{tot['cost']:.3g} against {tot['ref_cost']:.3g} "
               f"({tot['cost'] / tot['ref_cost']:.2f} ×); wall time {tot['wall'] / 3600:.2f} h "
               f"against {tot['ref_wall'] / 3600:.2f} h (each run's own wall time, as loaded as "
-              "the machine was then: see the grids' reports). A run that was not steady at "
+              "the machine was then: see the grids' reports), i.e. "
+              f"{tot['cost'] / tot['wall']:.2g} against {tot['ref_cost'] / tot['ref_wall']:.2g} "
+              f"particle-steps/s as run; at the CPU target of {TARGET_RATE:.0e} particle-steps/s "
+              f"{tot['cost'] / TARGET_RATE / 3600:.2f} h against "
+              f"{tot['ref_cost'] / TARGET_RATE / 3600:.2f} h. A run that was not steady at "
               "1.5 m counts its longer rerun only in these totals; with the shorter runs "
               "tried before it (the CSV's `shorter_wall_s`): "
               f"{tot['all'] / 3600:.2f} h against {tot['ref_all'] / 3600:.2f} h"
