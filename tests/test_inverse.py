@@ -150,14 +150,20 @@ def test_lbfgs_agrees_with_lm():
 
 def test_host_lm_takes_jaxopts_steps():
     """The "lm" loop (stepped on the host around one compiled model + Jacobian) with jaxopt's
-    damping μ·I follows jaxopt's compiled Levenberg–Marquardt: same minimum, iteration counts
+    damping μ·I follows jaxopt's compiled Levenberg–Marquardt: same minimum, and with
+    jaxopt's stopping tests alone (MINPACK's ftol test off: jaxopt has none) iteration counts
     within a few (the stopping test is checked at a slightly different point of the
-    iteration). The default (Marquardt's scaled damping, bounded steps) reaches the same
-    minimum in fewer steps."""
+    iteration); the ftol test only ever stops it sooner (on a fresh install it saved 4 of 50
+    iterations in the flat tail, where rounding decides the step it fires at). The default
+    (Marquardt's scaled damping, bounded steps) reaches the same minimum in fewer steps."""
     obs, plates = synthetic_dataset(noise=0.01, angle_noise=math.radians(0.5), seed=7)
     kw = dict(soil=_start()[0], angles=_start()[1])
-    host = inv.fit(obs, plates, settings=inv.SolverSettings(scaled=False,
-                                                            max_step=math.inf), **kw)
+    host = inv.fit(obs, plates, settings=inv.SolverSettings(scaled=False, max_step=math.inf,
+                                                            ftol=0.0), **kw)
+    with_ftol = inv.fit(obs, plates, settings=inv.SolverSettings(scaled=False,
+                                                                 max_step=math.inf), **kw)
+    assert with_ftol.converged and with_ftol.iterations <= host.iterations
+    assert with_ftol.cost == pytest.approx(host.cost, rel=1e-10)
     ref = inv.fit(obs, plates, solver="jaxopt-lm", **kw)
     scaled = inv.fit(obs, plates, **kw)
     assert scaled.converged
