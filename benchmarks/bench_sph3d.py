@@ -10,8 +10,8 @@ checkout measured in the same run.
 
 Each case runs in its own process with the tree's `diffterra` on the path (compilation
 excluded: one warm-up call, then the best of 2 timed calls of `--steps` steps). The wheel
-rows' scene is the default 3D wheel test with no travel (bin 1.63 m long: start, 2.5 radii
-ahead): the same per-step work as a run's, contact included. The driven rows are the 3D
+rows' scene is the 3D wheel test with no travel in the bin of the runs these rows were first
+measured for (1.63 m long: start, 2.5 radii ahead; the default is 1.5 radii since): the same per-step work as a run's, contact included. The driven rows are the 3D
 grid's run (7000 N / slip 0.4 at 0.222 m/s, mass scale 4) advanced through a short
 settling and ω ramp (0.05 s each), then timed over 4 × `--steps` steps of the drive under
 each neighbour schedule (rebuilt every N steps, or `Config.adaptive_rebuild` checked every
@@ -53,13 +53,14 @@ if kind == "bin 3D":
                               dtype=dtype, h_ratio=h_ratio)
 elif kind == "wheel 3D half":
     sc = sph.wheel_test_3d(clay, load=5000.0, travel=0.0, spacing=spacing, symmetry=True,
-                           dtype=dtype, h_ratio=h_ratio)
+                           dtype=dtype, h_ratio=h_ratio, ahead=2.5 * sph._scenes.WHEEL_RADIUS)
 elif kind in ("wheel 3D driven", "wheel 3D grid"):   # the grid's run: 7000 N / 0.4,
     # 0.222 m/s, mass scale 4; "grid": its whole 1.5 m bin (19k particles)
     sc = sph.wheel_test_3d(clay, load=7000.0, slip=0.4,
                            travel=1.5 if kind == "wheel 3D grid" else 0.1, speed=0.222,
                            spacing=spacing, symmetry=True, dtype=dtype, h_ratio=h_ratio,
-                           mass_scale=4.0, settle=0.05, ramp=0.05)
+                           mass_scale=4.0, settle=0.05, ramp=0.05,
+                           ahead=2.5 * sph._scenes.WHEEL_RADIUS)
 else:
     sc = sph.geostatic_bin(clay, width=0.6, depth=0.3, spacing=spacing, dtype=dtype,
                            h_ratio=h_ratio)

@@ -108,7 +108,7 @@ def main(argv=None):
                     help=f"time-step safety factor: dt = cfl · dx / c (default {D3.cfl:g})")
     ap.add_argument("--ahead", type=float, default=None,
                     help="the bin's soil ahead of the wheel's last position [m] (default "
-                         f"{sph._scenes.WHEEL_BIN_AHEAD_RADII:g} radii: sph.wheel_bin_length)")
+                         f"{sph.WHEEL_BIN_AHEAD_RADII[3]:g} radii: sph.wheel_bin_length)")
     ap.add_argument("--frames", type=int, default=D3.frames,
                     help=f"output frames of a run (default {D3.frames})")
     ap.add_argument("--snapshots", type=int, default=D3.snapshots,
@@ -189,7 +189,7 @@ def _settings(args, soil: str) -> dict:
                 float32=args.float32, solver_version=sph.SOLVER_VERSION,
                 snapshots=args.snapshots, mass_scale=_mass_scale(args, soil),
                 h_ratio=args.h_ratio, cfl=args.cfl,
-                bin_ahead_m=(sph._scenes.WHEEL_BIN_AHEAD_RADII * sph._scenes.WHEEL_RADIUS
+                bin_ahead_m=(sph.WHEEL_BIN_AHEAD_RADII[3] * sph._scenes.WHEEL_RADIUS
                              if args.ahead is None else args.ahead))
 
 
@@ -286,7 +286,7 @@ def _write(args, rows, shorter=None):
              + (f", h = {args.h_ratio:g} dx (the time step of h = 1.3 dx)"
                 if args.h_ratio != 1.3 else "")
              + (f", {1e3 * args.ahead:g} mm of soil ahead of the wheel's last position (the "
-                f"default: {sph._scenes.WHEEL_BIN_AHEAD_RADII:g} radii)"
+                f"default: {sph.WHEEL_BIN_AHEAD_RADII[3]:g} radii)"
                 if args.ahead is not None else "")
              + (f", CFL {args.cfl:g} (default {D3.cfl:g})" if args.cfl != D3.cfl else "")
              + ". Summaries in "

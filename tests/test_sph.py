@@ -325,28 +325,38 @@ def test_wheel_h_ratio_is_a_run_parameter_keyed_only_off_its_default():
         sph.wheel_run("clay-w20", h_ratio=0.9)
 
 
-def test_wheel_bin_ahead_is_a_run_parameter_keyed_only_off_its_default():
+def test_wheel_bin_ahead_is_a_run_parameter_keyed_only_off_the_old_bin():
     """`wheel_run(ahead=...)`: the soil ahead of the wheel's last position [m] sets the bin's
     length in 2D and 3D (start r + 0.1 m, the travel, speed × ramp for the ramp, then
-    `ahead`), enters the cache key only off its default (2.5 radii: the key of the runs made
-    before it was a parameter), and an `ahead` that would put the rim into the end wall is
-    refused."""
+    `ahead`; 3D rounded to whole rows); the default is `WHEEL_BIN_AHEAD_RADII[dim]` radii
+    (2.5 in 2D, 1.5 in 3D); an `ahead` of 2.5 radii (the bin of the runs made before it was
+    a parameter) stays out of the cache key, any other enters it, the 3D default included,
+    so that a cached 3D run of the longer bin is not taken for the default; an `ahead` that
+    would put the rim into the end wall is refused."""
     from diffterra.sph import _runs, _scenes
 
+    assert sph.WHEEL_BIN_AHEAD_RADII == {2: 2.5, 3: 1.5}
     name, sp = _runs._soil_of("clay-w20")
     r, travel, speed, dx = 0.4154, 0.3, 0.5, 0.04
     for dim in (2, 3):
         args = (name, sp, 5000.0, 0.2, dx, speed, travel, 0.2, 0.2, r, 0.285, 10, 2, False,
                 None, dim)
         default = _runs._wheel_params(*args)
-        assert "ahead" not in default
-        assert _runs._wheel_params(*args, ahead=2.5 * r) == default
+        old = _runs._wheel_params(*args, ahead=2.5 * r)
+        assert "ahead" not in old
+        assert _runs._wheel_params(*args, ahead=sph.WHEEL_BIN_AHEAD_RADII[dim] * r) == default
+        if dim == 2:
+            assert default == old
+        else:
+            assert default["ahead"] == pytest.approx(1.5 * r)
+            assert {k: v for k, v in default.items() if k != "ahead"} == old
         short = _runs._wheel_params(*args, ahead=0.6)
         assert short["ahead"] == 0.6 and {k: v for k, v in short.items()
-                                         if k != "ahead"} == default
-        assert _runs._cache_path("/c", "wheel", short) != _runs._cache_path("/c", "wheel",
-                                                                             default)
-        for params, ahead in ((default, 2.5 * r), (short, 0.6)):
+                                         if k != "ahead"} == old
+        keys = {_runs._cache_path("/c", "wheel", p) for p in (default, old, short)}
+        assert len(keys) == (2 if dim == 2 else 3)
+        for params, ahead in ((old, 2.5 * r), (short, 0.6),
+                              (default, sph.WHEEL_BIN_AHEAD_RADII[dim] * r)):
             scene = _runs._wheel_scene(sp, params)
             soil_x = np.asarray(scene.state.x[:scene.cfg.n_soil, 0])
             length = (r + 0.1) + travel + speed * 0.15 + ahead

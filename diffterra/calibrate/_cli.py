@@ -42,10 +42,13 @@ def main(argv=None) -> int:
                     help="the wheel runs in 2D plane strain or in 3D (half the paper's bin "
                          "against a symmetry plane, dx 30 mm, float32, 0.222 m/s, 1.5 m, rerun "
                          "up to 2.5 m until steady: "
-                         "CFL 0.3, mass scaling x 8: 10-12 minutes a run on 2 cores at 5e5 "
-                         "particle-steps/s, benchmarks/results/wheel3d_grid.md)")
+                         "CFL 0.3, each soil's mass scaling (x 8 on clay-w20, x 12 on "
+                         "clay-w15), 1.5 radii of soil ahead: 2.6e8 particle-steps, about 9 "
+                         "minutes a run on 2 cores at 5e5 particle-steps/s, "
+                         "benchmarks/results/wheel3d_grid.md)")
     ap.add_argument("--summaries", nargs="+", metavar="CSV",
-                    help="wheel-run summaries (benchmarks/results/wheel3d_grid_*.csv): the "
+                    help="wheel-run summaries (benchmarks/results/wheel3d_grid.csv and "
+                         "wheel3d_heldout.csv, as bench_wheel3d.py writes them): the "
                          "conditions they hold with this plan's settings are not re-run")
     ap.add_argument("--out", default="calibration", help="output directory (report.md, ...)")
     ap.add_argument("--cache", help="SPH run cache (default: diffterra.sph.default_cache_dir())")

@@ -28,11 +28,12 @@ COLUMNS = ("soil", "load_N", "slip", "steady", "steady_sinkage", "pull_trend_W_p
            "theta_f_se_deg", "theta_m_se_deg", "theta_r_se_deg", "shorter_wall_s",
            "shorter_particle_steps")
 
-def _default_ahead() -> float:
-    """The bin's soil ahead of the wheel's last position [m] of the paper's wheel by default."""
+def _default_ahead(dim: int) -> float:
+    """The bin's soil ahead of the wheel's last position [m] of the paper's wheel by default
+    in `dim` D (`sph.WHEEL_BIN_AHEAD_RADII`)."""
     from ..sph._scenes import WHEEL_BIN_AHEAD_RADII, WHEEL_RADIUS
 
-    return WHEEL_BIN_AHEAD_RADII * WHEEL_RADIUS
+    return WHEEL_BIN_AHEAD_RADII[dim] * WHEEL_RADIUS
 
 
 #: what a row written before a column existed ran with (`sph.wheel_run`'s defaults then)
@@ -63,7 +64,7 @@ def plan_settings(plan) -> dict:
                solver_version=SOLVER_VERSION)
     if plan.dim == 3:
         out.update(breadth_m=0.57, depth_m=0.3, side_walls="dummy",
-                   mass_scale=float(plan.wheel_mass_scale), bin_ahead_m=_default_ahead())
+                   mass_scale=float(plan.wheel_mass_scale), bin_ahead_m=_default_ahead(3))
     return out
 
 
@@ -84,7 +85,7 @@ def summary_row(run, soil: str, *, image: bool = True) -> dict:
     settings from its parameters and, with `image`, the image path's mean angles over the
     snapshots (`image_angles`) and the soil field's θm next to the rim."""
     from ..sph import SOLVER_VERSION
-    from ..sph._scenes import WHEEL_BIN_AHEAD_RADII
+    from ..sph._runs import KEYLESS_AHEAD_RADII
     from ..sph._solver import H_RATIO
     from ._pipeline import _field_theta_m, image_angles
 
@@ -98,7 +99,7 @@ def summary_row(run, soil: str, *, image: bool = True) -> dict:
                side_walls=p.get("side_walls", "dummy" if run.dim == 3 else ""),
                mass_scale=float(p.get("mass_scale", 1.0)),
                h_ratio=float(p.get("h_ratio", H_RATIO)),
-               bin_ahead_m=float(p.get("ahead", WHEEL_BIN_AHEAD_RADII * float(p["radius"]))))
+               bin_ahead_m=float(p.get("ahead", KEYLESS_AHEAD_RADII * float(p["radius"]))))
     row.update({k: s.get(k, math.nan) for k in COLUMNS if k not in row})
     row["shorter_wall_s"], row["shorter_particle_steps"] = shorter_costs(s)
     if image and run.snapshots:
@@ -124,13 +125,17 @@ def _parse(value: str):
 def read_summaries(path) -> list:
     """The rows of a summaries CSV as dicts of numbers, booleans and strings (missing cells
     NaN; columns the file predates at what runs then used)."""
+    from ..sph._runs import KEYLESS_AHEAD_RADII
+    from ..sph._scenes import WHEEL_RADIUS
+
     with open(path, newline="") as f:
         rows = [{k: _parse(v) for k, v in raw.items() if k in COLUMNS}
                 for raw in csv.DictReader(f)]
     for row in rows:
         for k, v in _DEFAULTS.items():
             row.setdefault(k, v)
-        row.setdefault("bin_ahead_m", _default_ahead())
+        # a row older than the column ran in the bin of the runs keyed without `ahead`
+        row.setdefault("bin_ahead_m", KEYLESS_AHEAD_RADII * WHEEL_RADIUS)
     return rows
 
 

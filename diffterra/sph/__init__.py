@@ -43,6 +43,7 @@ from ._runs import default_cache_dir as default_cache_dir
 from ._runs import plate_run as plate_run
 from ._runs import wheel_run as wheel_run
 from ._runs import wheel_runs as wheel_runs
+from ._scenes import WHEEL_BIN_AHEAD_RADII as WHEEL_BIN_AHEAD_RADII
 from ._scenes import WHEEL_RUN_DEFAULTS as WHEEL_RUN_DEFAULTS
 from ._scenes import WHEEL_TRAVEL_STEP as WHEEL_TRAVEL_STEP
 from ._scenes import Scene as Scene
@@ -112,6 +113,7 @@ __all__ = [
     "wheel_runs",
     "Scene",
     "SideWalls",
+    "WHEEL_BIN_AHEAD_RADII",
     "WHEEL_RUN_DEFAULTS",
     "WHEEL_TRAVEL_STEP",
     "WheelRunDefaults",

@@ -290,6 +290,12 @@ def _soil_of(soil) -> tuple[str, SPHSoil]:
     return "custom", soil
 
 
+#: the bin's soil ahead [radii] of the runs made before `ahead` was a parameter (2.5 radii in
+#: 2D and 3D): an `ahead` of that many radii stays out of the cache key, any other enters it
+#: (so does the 3D default, `WHEEL_BIN_AHEAD_RADII[3]`: 1.5 radii)
+KEYLESS_AHEAD_RADII = 2.5
+
+
 def _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radius, width,
                   frames, snapshots, float32, ramp=None, dim=2, breadth=None,
                   side_walls=None, mass_scale=1.0, h_ratio=H_RATIO, ahead=None):
@@ -326,8 +332,10 @@ def _wheel_params(name, sp, load, slip, spacing, speed, travel, depth, cfl, radi
         if not float(ahead) > float(radius):
             raise ValueError(f"ahead must exceed the wheel radius {radius} m (the rim would "
                              f"reach the end wall), got {ahead}")
-        if float(ahead) != WHEEL_BIN_AHEAD_RADII * float(radius):   # likewise
-            extra["ahead"] = float(ahead)
+    else:
+        ahead = WHEEL_BIN_AHEAD_RADII[dim] * float(radius)
+    if float(ahead) != KEYLESS_AHEAD_RADII * float(radius):   # likewise
+        extra["ahead"] = float(ahead)
     if dim == 2 and (breadth is not None or side_walls is not None
                      or float(mass_scale) != 1.0):
         raise ValueError("breadth, side_walls and mass_scale are the 3D scene's; a "
@@ -359,7 +367,8 @@ def _wheel_scene(sp, params):
               speed=params["speed"], spacing=params["spacing"], travel=params["travel"],
               depth=params["depth"], cfl=params["cfl"], ramp=_ramp(params),
               dtype=jnp.float32 if params["float32"] else jnp.float64,
-              h_ratio=params.get("h_ratio", H_RATIO), ahead=params.get("ahead"))
+              h_ratio=params.get("h_ratio", H_RATIO),
+              ahead=params.get("ahead", KEYLESS_AHEAD_RADII * params["radius"]))
     if params.get("dim", 2) == 3:
         return _scenes.wheel_test_3d(sp, breadth=params["breadth"], symmetry=True,
                                      side_walls=params.get("side_walls", "dummy"),
@@ -442,7 +451,8 @@ def wheel_run(soil="clay-w20", *, load: float = 5000.0, slip: float = 0.2,
     `sph.wheel_mass_scale`). `h_ratio`: the kernel's
     smoothing length h / dx (default 1.3; the time step stays that of h = 1.3 dx, so a
     smaller h changes the neighbour sums only). `ahead` [m]: the bin's soil ahead of the
-    wheel centre's last position (default 2.5 radii, `sph.wheel_bin_length`).
+    wheel centre's last position (default `WHEEL_BIN_AHEAD_RADII[dim]` radii: 2.5 in 2D,
+    1.5 in 3D; `sph.wheel_bin_length`).
     `wheel`: a `diffterra.Wheel` (the Bekker–Wong model's) in place of `radius` and `width`.
     """
     radius, width = _wheel_size(wheel, radius, width)

@@ -481,17 +481,22 @@ def wheel_travels(travel: float, max_travel: float, frames: int) -> tuple:
     return tuple((t, max(1, int(round(frames * t / travel)))) for t in out)
 
 
-# soil ahead of the wheel centre's last position [radii]: with plane-strain sinkage of
-# 60–170 mm the heap reaches about 1.5 r ahead of the centre; 0.3 m past the rim let it
-# touch the end wall
-WHEEL_BIN_AHEAD_RADII = 2.5
+#: soil ahead of the wheel centre's last position [radii] by dimension. 2D: with
+#: plane-strain sinkage of 60–170 mm the heap reaches about 1.5 r ahead of the centre; 0.3 m
+#: past the rim let it touch the end wall. 3D (sinkage 30–80 mm, the rut's soil pushed to the
+#: sides): 1.5 r (0.62 m for the paper's wheel) against 2.5 r on the 16 paper conditions,
+#: 0.87 of the particle-steps, all steady, every change within 2.6 standard errors
+#: (benchmarks/results/wheel3d_ahead062_grid_vs_grid.md)
+WHEEL_BIN_AHEAD_RADII = {2: 2.5, 3: 1.5}
 
 
-def wheel_bin_length(radius, travel, speed, ramp, ahead=None):
+def wheel_bin_length(radius, travel, speed, ramp, ahead=None, dim=2):
     """(x_start, length) [m] of a wheel test's bin: the wheel starts r + 0.1 m from the back
     wall, travels `travel` at `speed` after the ω ramp (`speed`·`ramp` allowed for it) and
-    ends `ahead` [m] (default `WHEEL_BIN_AHEAD_RADII` radii) short of the front wall."""
-    ahead = WHEEL_BIN_AHEAD_RADII * radius if ahead is None else float(ahead)
+    ends `ahead` [m] (default `WHEEL_BIN_AHEAD_RADII[dim]` radii: 2.5 in 2D, 1.5 in 3D)
+    short of the front wall. The 3D scene rounds the length to whole rows of dx
+    (`wheel_test_3d`)."""
+    ahead = WHEEL_BIN_AHEAD_RADII[dim] * radius if ahead is None else float(ahead)
     if not ahead > radius:
         raise ValueError(f"ahead must exceed the wheel radius {radius} m (the rim would reach "
                          f"the end wall), got {ahead}")
@@ -518,7 +523,7 @@ def wheel_test(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load=50
     Bin: `depth` deep (rounded to whole rows of `spacing`, `whole_rows`; `meta["surface"]` is
     the soil surface the sinkage is measured from), long enough for the start, the travel and
     `ahead` [m] beyond the wheel centre's last position (`wheel_bin_length`; default 2.5
-    radii)."""
+    radii, `WHEEL_BIN_AHEAD_RADII[2]`)."""
     depth = whole_rows(depth, spacing)
     x_start, length = wheel_bin_length(radius, travel, speed, ramp, ahead)
     soil_x = _lattice(0.0, length, 0.0, depth, spacing)
@@ -577,8 +582,9 @@ def wheel_test_3d(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load
     driven as `wheel_test` (ω ramped after settling, v = rω(1 − s), eq. 2). Bin: `breadth`
     [m] across, centred on the mid-plane (default the paper's 570 mm; its half rounded to
     whole rows, at least the wheel's half width and two rows: `wheel_bin_breadth`, 600 mm at
-    dx 30 mm), `depth` deep (default the paper's 300 mm), length as in 2D (`ahead` [m]
-    beyond the wheel's last position, `wheel_bin_length`). With `symmetry` only the half
+    dx 30 mm), `depth` deep (default the paper's 300 mm), length as in 2D with `ahead` [m]
+    beyond the wheel's last position (default 1.5 radii, `WHEEL_BIN_AHEAD_RADII[3]`;
+    `wheel_bin_length`), rounded to whole rows of dx. With `symmetry` only the half
     y ≥ 0 is simulated against a free-slip symmetry plane at the mid-plane: half the
     particles, the same forces (`Body.force` and `moment` are the whole wheel's, N and N·m,
     either way). Side walls as `side_walls` (`SideWalls`: rough dummy particles or free
@@ -587,7 +593,7 @@ def wheel_test_3d(soil: SPHSoil, *, radius=WHEEL_RADIUS, width=WHEEL_WIDTH, load
     soil, gravity = mass_scaled(soil, mass_scale)
     depth = whole_rows(depth, spacing)
     half = 0.5 * wheel_bin_breadth(breadth, spacing, width)
-    x_start, length = wheel_bin_length(radius, travel, speed, ramp, ahead)
+    x_start, length = wheel_bin_length(radius, travel, speed, ramp, ahead, dim=3)
     length = whole_rows(length, spacing)
     omega_target = speed / (radius * (1.0 - slip))
     rim_speed = speed / (1.0 - max(slip, 0.5))
