@@ -11,15 +11,15 @@ checkout measured in the same run.
 Each case runs in its own process with the tree's `diffterra` on the path (compilation
 excluded: one warm-up call, then the best of 2 timed calls of `--steps` steps). The wheel
 rows' scene is the 3D wheel test with no travel in the bin of the runs these rows were first
-measured for (1.63 m long: start, 2.5 radii ahead; the default is 1.5 radii since): the same per-step work as a run's, contact included. The driven rows are the 3D
-grid's run (7000 N / slip 0.4 at 0.222 m/s, mass scale 4) advanced through a short
-settling and ω ramp (0.05 s each), then timed over 4 × `--steps` steps of the drive under
-each neighbour schedule (rebuilt every N steps, or `Config.adaptive_rebuild` checked every
-N): what a rebuild costs
-depends on how far the particles move, so these rows are the ones to read for the schedule.
-The "wheel 3D grid" rows are the same run in the grid's whole bin (1.5 m of travel: 19k
-particles), the scene whose per-particle speed the 3D step's row blocks are sized for.
-A baseline checkout without `adaptive_rebuild` skips those rows.
+measured for (1.63 m long: start, 2.5 radii ahead; the default is 1.5 radii since): the
+same per-step work as a run's, contact included. The driven rows are the 3D grid's run
+(7000 N / slip 0.4 at 0.222 m/s, mass scale 4) advanced through a short settling and ω
+ramp (0.05 s each), then timed over 4 × `--steps` steps of the drive under each neighbour
+schedule (rebuilt every N steps, or `Config.adaptive_rebuild` checked every N): what a
+rebuild costs depends on how far the particles move, so these rows are the ones to read
+for the schedule. The "wheel 3D grid" rows are the same run in the grid's whole bin (1.5 m
+of travel: 19k particles), the scene whose per-particle speed the 3D step's row blocks are
+sized for. A baseline checkout without `adaptive_rebuild` skips those rows.
 """
 
 from __future__ import annotations
