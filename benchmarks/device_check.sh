@@ -6,8 +6,8 @@
 #
 # 1. the 3D step on the grid's wheel scene (dx 30 mm, float32; target ≥ 1e8 particle-steps/s),
 # 2. one steady 3D wheel run, 20 % clay 7000 N / slip 0.4 at the grid's settings (CFL 0.3,
-#    mass scaling × 8; target ≤ 30 s; the CPU's: 815 s in a slow spell, 2.95e8 particle-steps,
-#    benchmarks/results/wheel3d_grid.md),
+#    mass scaling × 8, 1.5 radii of soil ahead; target ≤ 30 s; the CPU's: 2.57e8 particle-steps,
+#    609 s as run, benchmarks/results/wheel3d_w20_rerun.md),
 # reports and the log under $OUT (copy them into benchmarks/results/ with the card's name).
 set -o pipefail
 export PYTHONPATH="$PWD" PYTHONUNBUFFERED=1 DIFFTERRA_COMPILATION_CACHE=0
