@@ -63,12 +63,12 @@ if args.cache is not None:
         if not (name.startswith("wheel-") and name.endswith(".npz")):
             continue
         with np.load(os.path.join(args.cache, name)) as z:
-            arrays = {k: z[k] for k in z.files}
-        meta = json.loads(str(arrays.pop("meta")))
-        p = meta["params"]
-        if p.get("dim") != 3 or p.get("ahead") != 0.62 or (
-                p["soil"], p["load"], p["slip"], p["travel"]) not in wanted:
-            continue
+            meta = json.loads(str(z["meta"]))
+            p = meta["params"]
+            if p.get("dim") != 3 or p.get("ahead") != 0.62 or (
+                    p["soil"], p["load"], p["slip"], p["travel"]) not in wanted:
+                continue
+            arrays = {k: z[k] for k in z.files if k != "meta"}
         assert _runs._cache_path(args.cache, "wheel", p) == os.path.join(args.cache, name)
         meta["params"] = dict(p, ahead=float(default))
         dst = _runs._cache_path(args.cache, "wheel", meta["params"])
